@@ -1,0 +1,75 @@
+"""Configs: every config composes; every declared constraint is enforced (one common test)."""
+
+import math
+from dataclasses import asdict
+
+import pytest
+
+from tslip import ConfigError, Model, Tolerances
+from tslip import config as C
+from tslip.model import PARAMETER_CONSTRAINTS, validate
+from tslip.stride import TOLERANCE_CONSTRAINTS
+
+
+def _group_options(group):
+    return sorted(p.stem for p in (C.config_dir() / group).glob("*.yaml"))
+
+
+@pytest.mark.parametrize("name", C.config_names())
+def test_every_primary_config_composes_with_every_model(name):
+    for model in _group_options("model"):
+        cfg = C.compose(name, [f"model={model}"])
+        m = C.model_from(cfg)
+        assert m.name == model
+        C.tolerances_from(cfg)
+
+
+def test_model_configs_hold_table_2_2():
+    for model in _group_options("model"):
+        m = C.model_from(C.compose("stride", [f"model={model}"]))
+        assert (m.m, m.J, m.g, m.d_hip, m.r0, m.k) == (80.0, 5.0, 9.8, 0.1, 1.0, 20000.0)
+
+
+def _outside(interval):
+    bad = [math.nan, math.inf]
+    if math.isfinite(interval.low):
+        bad.append(interval.low - 1.0 if interval.closed_low else interval.low)
+    if math.isfinite(interval.high):
+        bad.append(interval.high + 1.0 if interval.closed_high else interval.high)
+    return bad
+
+
+@pytest.mark.parametrize("key", sorted(PARAMETER_CONSTRAINTS))
+def test_every_model_constraint_is_enforced(key):
+    interval, _ = PARAMETER_CONSTRAINTS[key]
+    defaults = asdict(Model())
+    validate(defaults)
+    for bad in _outside(interval):
+        with pytest.raises(ConfigError, match=key):
+            validate({**defaults, key: bad})
+
+
+@pytest.mark.parametrize("key", sorted(TOLERANCE_CONSTRAINTS))
+def test_every_integrator_constraint_is_enforced(key):
+    interval, _ = TOLERANCE_CONSTRAINTS[key]
+    for bad in _outside(interval):
+        with pytest.raises(ConfigError, match=key):
+            Tolerances(**{key: bad})
+
+
+def test_cross_constraint_and_unknown_keys():
+    with pytest.raises(ConfigError, match="r0"):
+        Model(r0=0.1, d_hip=0.2)
+    with pytest.raises(ConfigError, match="unknown model parameter"):
+        Model.from_mapping({"m": 80.0, "mass": 3})
+    with pytest.raises(ConfigError, match="Could not override"):
+        C.compose("stride", ["model.mass=3"])
+    with pytest.raises(ConfigError):
+        C.compose("stride", ["model=nonexistent"])
+    with pytest.raises(ConfigError, match="must be a number"):
+        C.model_from(C.compose("stride", ["model.m=heavy"]))
+
+
+def test_overrides_reach_the_model():
+    m = C.model_from(C.compose("stride", ["model=cpp", "model.k=15000", "model.damping=20"]))
+    assert (m.name, m.k, m.damping) == ("cpp", 15000.0, 20.0)

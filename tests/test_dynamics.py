@@ -1,0 +1,120 @@
+"""Stance identities (CPP, radial embedding), a second formulation, and the flight phase."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from tslip import Tolerances, apex_map, controls_for
+from tslip import dynamics as dyn
+from tslip import integrator as I
+from tslip.geometry import cartesian_to_virtual, hip_height_in_flight, virtual_to_cartesian
+
+X_EMB = [1.2301, 4.1611, 0.0, 0.0]
+ALPHA_EMB = np.deg2rad(113.0)
+
+
+def _stance_samples(model, apex, alpha, n=25, **ctrl):
+    """States along an integrated stance (touchdown .. liftoff) with their parameters."""
+    status, f = apex_map(model, apex, alpha, **ctrl)
+    assert status == "ok"
+    y0 = np.array([f["td_x"] - f["x_toe"], f["td_z"], f["td_theta"], f["td_xd"], f["td_zd"],
+                   f["td_thetadot"]])
+    p = dyn.param_vector(model.physical(), controls_for(model, alpha, **ctrl), r0v=f["td_rv"])
+    ts = np.linspace(0.0, f["t_stance"], n)
+    ys = [y0] + [I.solve(dyn.stance_rhs, 0.0, y0, t, p, 1e-12, 1e-14, 0.005)[0] for t in ts[1:]]
+    return ts, np.array(ys), p, f
+
+
+def _accel(y, p):
+    K = np.empty((1, 6))
+    dyn.stance_rhs(0.0, y, p, K, 0)
+    return K[0]
+
+
+@pytest.mark.parametrize("kp,kd", [(0.0, 0.0), (800.0, 60.0)])
+def test_embedded_radial_identity_along_stance(embedded, kp, kd):
+    # eq. 4.2 / NOTES §2: rddot_v = (k_v / m)(r0v - r_v), with or without the PD torque
+    ts, ys, p, f = _stance_samples(embedded, [1.25, 4.0, 0.08, 0.2], ALPHA_EMB, kp=kp, kd=kd)
+    w2 = p[dyn.P_KV] / p[dyn.P_M]
+    worst = 0.0
+    for y in ys:
+        a = _accel(y, p)
+        x, z, xd, zd, xdd, zdd = y[0], y[1], y[3], y[4], a[3], a[4]
+        rv = np.hypot(x, z)
+        rvd = (x * xd + z * zd) / rv
+        rvdd = (xd * xd + zd * zd + x * xdd + z * zdd - rvd * rvd) / rv
+        worst = max(worst, abs(rvdd - w2 * (p[dyn.P_R0V] - rv)))
+    assert worst < 1e-9
+    # hence r_v(t) is exactly the sinusoid of eq. 5.3
+    rv_td, rvd_td = f["td_rv"], f["td_rvd"]
+    w0 = np.sqrt(w2)
+    rv_t = np.hypot(ys[:, 0], ys[:, 1])
+    np.testing.assert_allclose(rv_t, rv_td + rvd_td / w0 * np.sin(w0 * ts), atol=1e-10)
+    assert f["t_bottom"] == pytest.approx(np.pi / (2 * w0), rel=1e-9)  # eq. 5.9, exact here
+
+
+def test_cpp_identities_along_stance(cpp):
+    # Q_theta = 0 (pitch rate conserved) and the GRF points along toe -> COM
+    ts, ys, p, _ = _stance_samples(cpp, [1.2, 3.7, 0.05, 0.1], np.deg2rad(109.8))
+    for y in ys[1:]:
+        fr, qx, qz, qth = dyn.stance_forces(y, p)
+        assert abs(qth) < 1e-12 * abs(fr)
+        assert abs(qx * y[1] - qz * y[0]) / (np.hypot(qx, qz) * np.hypot(y[0], y[1])) < 1e-14
+    np.testing.assert_allclose(ys[:, 5], 0.1, atol=1e-13)
+
+
+def test_second_formulation_in_virtual_polar_coordinates(embedded):
+    # The embedded stance integrated as rddot_v = w0^2 (r0v - r_v),
+    # thetaddot_v = (g sin theta_v - 2 rdot_v thetadot_v) / r_v agrees with the cartesian model.
+    status, f = apex_map(embedded, [1.3, 3.5, 0.05, 0.0], np.deg2rad(114.0),
+                         tol=Tolerances(rtol=1e-12, atol=1e-14))
+    assert status == "ok"
+    w2, g, r0v = embedded.kv / embedded.m, embedded.g, f["td_rv"]
+
+    def polar(t, u):
+        rv, rvd, thv, thvd = u
+        return [rvd, w2 * (r0v - rv), thvd, (g * np.sin(thv) - 2 * rvd * thvd) / rv]
+
+    u0 = [f["td_rv"], f["td_rvd"], f["td_thv"], f["td_thvd"]]
+    sol = solve_ivp(polar, (0, f["t_stance"]), u0, method="DOP853", rtol=1e-13, atol=1e-15)
+    x, z, xd, zd = virtual_to_cartesian(*sol.y[:, -1])
+    num = np.array([f["lo_x"] - f["x_toe"], f["lo_z"], f["lo_xd"], f["lo_zd"]])
+    assert np.max(np.abs(np.array([x, z, xd, zd]) - num)) < 1e-9
+
+
+@pytest.mark.parametrize("thetadot", [0.0, 0.26, -1.7, 12.0])
+def test_touchdown_time_is_the_root_of_5_26(thetadot):
+    z, theta, alpha, g, r0, d = 1.4, 0.1, np.deg2rad(110.0), 9.8, 1.0, 0.1
+    t = dyn.touchdown_time(z, 0.0, theta, thetadot, alpha, g, r0, d)
+    gap = lambda s: hip_height_in_flight(z, 0.0, theta, thetadot, s, g, d) - r0 * np.sin(alpha)  # noqa: E731
+    assert abs(gap(t)) < 1e-12
+    grid = np.linspace(0, t, 2000)[:-1]
+    assert np.all(gap(grid) > 0)  # it is the first root
+    assert t == pytest.approx(brentq(gap, 0, t + 0.01 if gap(t + 0.01) < 0 else t, xtol=1e-15),
+                              abs=1e-12)
+
+
+def test_flight_energy_and_ballistic_closed_form(embedded):
+    status, f = apex_map(embedded, [1.5, 3.0, 0.05, 0.1], np.deg2rad(112.0))
+    assert status == "ok"
+    m, g = embedded.m, embedded.g
+    e_apex = m * g * 1.5 + 0.5 * m * 3.0**2
+    e_td = m * g * f["td_z"] + 0.5 * m * (f["td_xd"] ** 2 + f["td_zd"] ** 2)
+    assert e_td == pytest.approx(e_apex, rel=1e-14)
+    t = f["t_descent"]
+    assert f["td_z"] == pytest.approx(1.5 - 0.5 * g * t * t, abs=1e-14)
+    assert f["td_x"] == pytest.approx(3.0 * t, abs=1e-14)
+    assert f["td_theta"] == pytest.approx(0.05 + 0.1 * t, abs=1e-15)
+    e_lo = m * g * f["lo_z"] + 0.5 * m * (f["lo_xd"] ** 2 + f["lo_zd"] ** 2)
+    e_next = m * g * f["apex_z"] + 0.5 * m * f["apex_xd"] ** 2
+    assert e_next == pytest.approx(e_lo, rel=1e-14)
+    assert f["t_ascent"] == pytest.approx(f["lo_zd"] / g, rel=1e-15)
+
+
+def test_virtual_touchdown_state_matches_transform(embedded):
+    status, f = apex_map(embedded, X_EMB, ALPHA_EMB)
+    rv, rvd, thv, thvd = cartesian_to_virtual(f["td_x"] - f["x_toe"], f["td_z"], f["td_xd"],
+                                              f["td_zd"])
+    assert (rv, rvd, thv, thvd) == pytest.approx((f["td_rv"], f["td_rvd"], f["td_thv"],
+                                                  f["td_thvd"]), abs=1e-15)

@@ -1,0 +1,86 @@
+"""The numerical apex map: the thesis' fixed points, agreement with solve_ivp, statuses."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq
+
+from tslip import FIELDS, STATUS, apex_map, apex_map_batch, controls_for
+from tslip.reference import apex_map_scipy, random_points, relative_error
+from tslip.stride import FIELD
+
+LO = [FIELD[f"lo_{s}"] for s in ("x", "z", "xd", "zd", "theta", "thetadot")]
+APEX = [FIELD[f"apex_{s}"] for s in ("x", "z", "xd", "theta", "thetadot")]
+
+
+def test_cpp_fixed_point_speed_at_z_1_2(cpp):
+    # Fig. 3.2 / NOTES §4: X* = (1.2, 3.7096, 0, 0) at alpha = 109.8 deg, d = Kp = Kd = 0
+    alpha = np.deg2rad(109.8)
+
+    def dz(xd):
+        return apex_map(cpp, [1.2, xd, 0.0, 0.0], alpha)[1]["apex_z"] - 1.2
+
+    xd_star = brentq(dz, 3.5, 3.9, xtol=1e-12)
+    assert abs(xd_star - 3.7096) < 2e-4
+    f = apex_map(cpp, [1.2, xd_star, 0.0, 0.0], alpha)[1]
+    assert abs(f["apex_xd"] - xd_star) < 1e-8  # the whole state returns
+    assert f["apex_theta"] == 0.0 and f["apex_thetadot"] == 0.0
+
+
+def test_embedded_fixed_point(embedded):
+    # Fig. 6.6 / NOTES §4: X* = (1.2301, 4.1611, 0, 0), alpha_n ~ 113 deg, k_v = 20 kN/m
+    x = np.array([1.2301, 4.1611, 0.0, 0.0])
+    status, f = apex_map(embedded, x, np.deg2rad(113.0), kv=20000.0)
+    assert status == "ok"
+    nxt = np.array([f["apex_z"], f["apex_xd"], f["apex_theta"], f["apex_thetadot"]])
+    assert np.max(np.abs(nxt - x)) < 1e-3
+    # the stride is nearly symmetric there: theta_v at liftoff mirrors touchdown
+    assert abs(f["lo_thv"] + f["td_thv"]) < 1e-3
+
+
+@pytest.mark.parametrize("code", [0, 1])
+def test_agrees_with_solve_ivp_on_random_points(embedded, code):
+    apex, ctrl = random_points(120, code, seed=7)
+    out, status = apex_map_batch(apex, ctrl, embedded.physical())
+    ok = np.where(status == 0)[0][:25]
+    assert ok.size >= 20
+    worst = 0.0
+    for i in ok:
+        ref = apex_map_scipy(apex[i], ctrl[i], embedded.physical())
+        worst = max(worst, relative_error(out[i, LO], ref["lo"]),
+                    relative_error(out[i, APEX], ref["apex"]),
+                    relative_error(out[i, FIELD["t_stance"]], ref["t_stance"]))
+    assert worst < 1e-8
+
+
+def test_statuses(embedded, cpp):
+    phys = embedded.physical()
+    apex = np.array([
+        [0.9, 3.0, 0.0, 0.0],     # below the touchdown height
+        [1.2301, 4.1611, 0.0, 0.0],
+        [1.2, 8.0, 0.0, 0.0],     # the template needs a pulling leg at touchdown
+    ])
+    alpha = np.deg2rad([113.0, 113.0, 113.0])
+    ctrl = np.array([controls_for(embedded, a) for a in alpha])
+    out, status = apex_map_batch(apex, ctrl, phys)
+    names = [STATUS[s] for s in status]
+    assert names[0] == "no_touchdown" and np.isnan(out[0, FIELD["t_stance"]])
+    assert names[1] == "ok"
+    assert names[2] == "pull_at_touchdown" and out[2, FIELD["fr_td"]] < 0
+    assert len(FIELDS) == out.shape[1]
+    # a soft leg (k = 2 kN/m) dropped from 3 m collapses: the hip reaches the ground
+    soft = replace(cpp, k=2000.0)
+    out, status = apex_map_batch([[3.0, 0.5, 0.0, 0.0]], controls_for(soft, np.deg2rad(95.0)),
+                                 soft.physical())
+    assert STATUS[status[0]] == "falls"
+    assert out[0, FIELD["compression"]] > 0.85
+
+
+def test_batch_equals_single_points(embedded):
+    apex, ctrl = random_points(30, 1, seed=3)
+    out, status = apex_map_batch(apex, ctrl, embedded.physical())
+    for i in (0, 7, 19):
+        o1, s1 = apex_map_batch(apex[i:i + 1], ctrl[i:i + 1], embedded.physical())
+        assert s1[0] == status[i]
+        np.testing.assert_array_equal(o1[0], out[i])

@@ -1,0 +1,136 @@
+"""The ``tslip`` command line. Thin: it parses, composes configs and hands over.
+
+Every bad input is a ``ConfigError``, printed as one line with exit code 2 before any work.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Optional
+
+import typer
+from omegaconf import OmegaConf
+
+from .model import ConfigError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True,
+                  help="Trunk-SLIP running model: strides, sweeps and the thesis' results.")
+
+
+class ModelName(str, Enum):
+    cpp = "cpp"
+    embedded = "embedded"
+
+
+def _fail(exc: Exception) -> None:
+    typer.echo(f"error: {exc}", err=True)
+    raise typer.Exit(code=2)
+
+
+@app.callback()
+def main() -> None:
+    """Trunk-SLIP running model: strides, sweeps and the thesis' results."""
+
+
+@app.command()
+def stride(
+    overrides: Optional[list[str]] = typer.Argument(None, help="Hydra overrides, e.g. model.m=70"),
+    model: ModelName = typer.Option(ModelName.embedded, help="Stance model."),
+    z: Optional[float] = typer.Option(None, help="Apex height z [m]."),
+    xd: Optional[float] = typer.Option(None, help="Apex forward speed [m/s]."),
+    theta_deg: float = typer.Option(0.0, help="Apex pitch [deg]."),
+    thetadot_deg: float = typer.Option(0.0, help="Apex pitch rate [deg/s]."),
+    alpha_deg: Optional[float] = typer.Option(None, help="Touchdown leg angle [deg]."),
+    kv: Optional[float] = typer.Option(None, help="Virtual stiffness k_v [N/m] (embedded)."),
+    damping: Optional[float] = typer.Option(None, help="Leg damping d [N s/m] (cpp)."),
+    kp: Optional[float] = typer.Option(None, help="PD pitch gain Kp [N m/rad]."),
+    kd: Optional[float] = typer.Option(None, help="PD pitch gain Kd [N m s/rad]."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object."),
+    points: Optional[Path] = typer.Option(None, help="Batch input table (.csv or .parquet)."),
+    out: Optional[Path] = typer.Option(None, help="Batch output table (.csv or .parquet)."),
+) -> None:
+    """One stride of the numerical apex-to-apex map, or a table of them (--points/--out)."""
+    from . import config
+    from . import points as pts
+    from .store import provenance, read_table, write_table
+
+    try:
+        cfg = config.compose("stride", [f"model={model.value}", *(overrides or [])])
+        base = config.model_from(cfg)
+        tol = config.tolerances_from(cfg)
+        if points is not None:
+            if out is None or out.suffix not in (".csv", ".parquet"):
+                raise ConfigError("--points needs --out ending in .csv or .parquet")
+            if not points.is_file():
+                raise ConfigError(f"no such points file: {points}")
+            try:
+                frame = read_table(points)
+            except Exception as exc:
+                raise ConfigError(f"cannot read {points}: {exc}") from None
+            models = {base.name: base}
+            other = "cpp" if base.name == "embedded" else "embedded"
+            models[other] = config.model_from(
+                config.compose("stride", [f"model={other}", *(overrides or [])]))
+            apex, ctrl = pts.prepare(frame, models)
+        else:
+            if z is None or xd is None or alpha_deg is None:
+                raise ConfigError("a single stride needs --z, --xd and --alpha-deg")
+            from dataclasses import replace
+
+            given = {"kv": kv, "damping": damping, "kp": kp, "kd": kd}
+            base = replace(base, **{k: v for k, v in given.items() if v is not None})
+            alpha = math.radians(alpha_deg)
+            apex = [pts.check_apex(base, z, xd, math.radians(theta_deg),
+                                   math.radians(thetadot_deg), alpha)]
+            from .stride import controls_for
+
+            ctrl = controls_for(base, alpha)[None, :]
+    except ConfigError as exc:
+        _fail(exc)
+
+    import numpy as np
+
+    res, status = pts.run(np.asarray(apex, dtype=float), ctrl, base, tol)
+    if points is not None:
+        table = frame.reset_index(drop=True).join(pts.flat("numerical", res, status))
+        meta = provenance(OmegaConf.to_container(cfg, resolve=True))
+        write_table(table, out, meta)
+        typer.echo(f"wrote {len(table)} strides to {out}")
+        return
+    record = {"model": base.name, "numerical": pts.nested(res[0], status[0])}
+    if as_json:
+        typer.echo(json.dumps(record))
+        return
+    _print_stride(record)
+
+
+def _print_stride(record: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    num = record["numerical"]
+    table = Table(title=f"{record['model']} stride: {num['status']}")
+    table.add_column("event")
+    names = ("x", "z", "xd", "zd", "theta", "thetadot")
+    for n in names:
+        table.add_column(n, justify="right")
+    for group in ("touchdown", "bottom", "liftoff", "apex"):
+        vals = num[group]
+        table.add_row(group, *("" if vals.get(n) is None else f"{vals[n]:.6f}" for n in names))
+    console = Console()
+    console.print(table)
+    for key in ("t_descent", "t_stance", "t_ascent", "compression_v", "compression"):
+        v = num[key]
+        console.print(f"{key:>14}: {'-' if v is None else f'{v:.6f}'}")
+
+
+def run() -> None:  # pragma: no cover - console entry
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(app())

@@ -1,0 +1,118 @@
+"""Stance and flight dynamics of the TSLIP with the CPP + PD hip torque (chapters 2-4).
+
+Stance state y = (x, z, theta, xdot, zdot, thetadot), toe at the origin. The kernels take a
+float parameter vector laid out by the ``P_*`` indices below, so one compiled right-hand side
+serves both stance models:
+
+* ``cpp``: F_r = -k (r - r0) - d rdot (eq. 2.3), tau = tau_m + tau_pd (eqs. 3.1, 3.2);
+* ``embedded``: the same torque, with F_r chosen so that the virtual leg obeys
+  rddot_v = (k_v / m) (r0v - r_v) exactly (eqs. 4.2-4.7, NOTES §2): F_embedding = F_r + k (r - r0)
+  + d rdot is reported, not needed.
+
+The generalized force is Q = F_r D_q r + tau D_q psi (eq. A.3) and M qddot = Q - (0, m g, 0)
+(eq. 2.2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .geometry import hip_height_in_flight, jit, leg_jacobians
+
+# Parameter vector layout shared by the compiled kernels.
+P_M, P_J, P_G, P_D, P_R0, P_K, P_DAMP, P_KP, P_KD, P_THREF, P_KV, P_R0V, P_MODEL = range(13)
+N_PARAMS = 13
+MODEL_CPP = 0
+MODEL_EMBEDDED = 1
+
+
+def param_vector(phys, ctrl, r0v=0.0):
+    """The kernels' parameter vector from (m, J, g, d_hip, r0, k) and a controls row.
+
+    ``ctrl`` is (model code, alpha, kv, damping, kp, kd, theta_ref), see ``tslip.stride``.
+    """
+    p = np.zeros(N_PARAMS)
+    p[:6] = phys
+    p[P_MODEL], p[P_KV], p[P_DAMP] = ctrl[0], ctrl[2], ctrl[3]
+    p[P_KP], p[P_KD], p[P_THREF] = ctrl[4], ctrl[5], ctrl[6]
+    p[P_R0V] = r0v
+    return p
+
+
+@jit
+def stance_forces(y, p):
+    """Leg force F_r and generalized force (Q_x, Q_z, Q_theta) in stance.
+
+    (Q_x, Q_z) is also the ground reaction force, since the leg is massless.
+    """
+    x, z, th, xd, zd, thd = y[0], y[1], y[2], y[3], y[4], y[5]
+    r, rx, rz, rth, ax, az, psith = leg_jacobians(x, z, th, p[P_D])
+    c = -rth / psith  # CPP torque gain, eq. 3.1 / B.6
+    tau_pd = p[P_KP] * (p[P_THREF] - th) - p[P_KD] * thd  # eq. 3.2
+    gx = rx + c * ax  # COM force per unit F_r
+    gz = rz + c * az
+    if p[P_MODEL] == MODEL_CPP:
+        rdot = rx * xd + rz * zd + rth * thd
+        fr = -p[P_K] * (r - p[P_R0]) - p[P_DAMP] * rdot  # eq. 2.3
+    else:
+        # Radial embedding (NOTES §2): the radial COM force F_v that makes
+        # m (rddot_v - r_v thetadot_v^2) = F_v - m g cos(theta_v) with rddot_v = w0^2 (r0v - r_v).
+        rv = np.sqrt(x * x + z * z)
+        ex = x / rv
+        ez = z / rv
+        ang = x * zd - z * xd  # r_v^2 thetadot_v
+        fv = p[P_KV] * (p[P_R0V] - rv) - p[P_M] * ang * ang / (rv * rv * rv) + p[P_M] * p[P_G] * ez
+        h = gx * ex + gz * ez  # F_v = F_r h + tau_pd (D alpha . e_r)
+        fr = (fv - tau_pd * (ax * ex + az * ez)) / h
+    return fr, fr * gx + tau_pd * ax, fr * gz + tau_pd * az, tau_pd * psith
+
+
+@jit
+def stance_rhs(t, y, p, out, row):
+    """Right-hand side of the stance EOM (eq. 2.2), written into ``out[row]``."""
+    _, qx, qz, qth = stance_forces(y, p)
+    out[row, 0] = y[3]
+    out[row, 1] = y[4]
+    out[row, 2] = y[5]
+    out[row, 3] = qx / p[P_M]
+    out[row, 4] = qz / p[P_M] - p[P_G]
+    out[row, 5] = qth / p[P_J]
+
+
+@jit
+def touchdown_time(z, zd, theta, thetadot, alpha, g, r0, d_hip):
+    """First t > 0 with z_hip(t) = r0 sin(alpha) on a ballistic flight (eq. 5.26), or -1.
+
+    z_hip(t) is concave while |thetadot| < sqrt(g / d_hip), so Newton's method started to the
+    right of the root converges monotonically to it. Faster spins fall back to a scan.
+    """
+    target = r0 * np.sin(alpha)
+    if hip_height_in_flight(z, zd, theta, thetadot, 0.0, g, d_hip) <= target:
+        return -1.0
+    disc = zd * zd + 2.0 * g * (z + d_hip - target)
+    t = (zd + np.sqrt(disc)) / g  # z_hip(t) <= target here
+    if d_hip * thetadot * thetadot >= g:
+        # not concave: scan for the first sign change, then bisect
+        n = 512
+        dt = t / n
+        lo = 0.0
+        for i in range(1, n + 1):
+            if hip_height_in_flight(z, zd, theta, thetadot, i * dt, g, d_hip) <= target:
+                t = i * dt
+                lo = (i - 1) * dt
+                break
+        for _ in range(100):
+            mid = 0.5 * (lo + t)
+            if hip_height_in_flight(z, zd, theta, thetadot, mid, g, d_hip) > target:
+                lo = mid
+            else:
+                t = mid
+        return t
+    for _ in range(60):
+        f = hip_height_in_flight(z, zd, theta, thetadot, t, g, d_hip) - target
+        df = zd - g * t + d_hip * thetadot * np.sin(theta + thetadot * t)
+        step = f / df
+        t -= step
+        if abs(step) <= 1e-15 * t:
+            break
+    return t

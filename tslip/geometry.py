@@ -1,0 +1,145 @@
+"""Geometry of the Trunk-SLIP: hip, leg, virtual leg, Jacobians and coordinate maps.
+
+This is the one place for these formulas; the numerical ground truth and the analytic
+approximation both import them. Every function is compiled with numba and accepts scalars or
+numpy arrays alike, so the same source serves the compiled integrator and vectorized code.
+
+Conventions (NOTES §1): x forward, z up, the toe at the origin during stance; body pitch
+theta > 0 leans forward; the leg angle alpha is the angle of toe -> hip from +x,
+counter-clockwise; the virtual leg runs toe -> COM with theta_v = atan2(-x, z).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+#: Floating-point relaxations for the compiled kernels: FMA contraction and reciprocals only,
+#: so NaN and infinity keep their IEEE meaning (the kernels use NaN for "not reached").
+FASTMATH = {"contract", "arcp"}
+
+jit = njit(cache=True, fastmath=FASTMATH)
+
+
+@jit
+def hip_position(x, z, theta, d_hip):
+    """Hip position from the COM position and pitch (eq. A.6)."""
+    return x - d_hip * np.sin(theta), z - d_hip * np.cos(theta)
+
+
+@jit
+def leg_length(x, z, theta, d_hip):
+    """Physical leg length r = |hip - toe| (eq. A.5)."""
+    xh = x - d_hip * np.sin(theta)
+    zh = z - d_hip * np.cos(theta)
+    return np.sqrt(xh * xh + zh * zh)
+
+
+@jit
+def leg_angle(x, z, theta, d_hip):
+    """Leg angle alpha = atan2(z_hip, x_hip) (eq. A.6)."""
+    xh = x - d_hip * np.sin(theta)
+    zh = z - d_hip * np.cos(theta)
+    return np.arctan2(zh, xh)
+
+
+@jit
+def leg_body_angle(x, z, theta, d_hip):
+    """Leg-body angle psi = alpha + theta + pi/2 (eq. A.5)."""
+    xh = x - d_hip * np.sin(theta)
+    zh = z - d_hip * np.cos(theta)
+    return np.arctan2(zh, xh) + theta + 0.5 * np.pi
+
+
+@jit
+def leg_jacobians(x, z, theta, d_hip):
+    """r, D_q r and D_q psi together, sharing one sin/cos (eqs. A.5-A.7).
+
+    Returns (r, r_x, r_z, r_theta, psi_x, psi_z, psi_theta); (psi_x, psi_z) = D_(x,z) alpha.
+    """
+    s = np.sin(theta)
+    c = np.cos(theta)
+    xh = x - d_hip * s
+    zh = z - d_hip * c
+    r2 = xh * xh + zh * zh
+    r = np.sqrt(r2)
+    return (r, xh / r, zh / r, d_hip * (z * s - x * c) / r,
+            -zh / r2, xh / r2, 1.0 + d_hip * (xh * s + zh * c) / r2)
+
+
+@jit
+def grad_r(x, z, theta, d_hip):
+    """Jacobian D_q r over q = (x, z, theta) (eq. A.7)."""
+    xh = x - d_hip * np.sin(theta)
+    zh = z - d_hip * np.cos(theta)
+    r = np.sqrt(xh * xh + zh * zh)
+    return xh / r, zh / r, d_hip * (z * np.sin(theta) - x * np.cos(theta)) / r
+
+
+@jit
+def grad_psi(x, z, theta, d_hip):
+    """Jacobian D_q psi over q = (x, z, theta) (eq. A.7).
+
+    The first two entries are also D_(x,z) alpha, since psi - alpha depends on theta only.
+    """
+    xh = x - d_hip * np.sin(theta)
+    zh = z - d_hip * np.cos(theta)
+    r2 = xh * xh + zh * zh
+    return -zh / r2, xh / r2, 1.0 + d_hip * (xh * np.sin(theta) + zh * np.cos(theta)) / r2
+
+
+@jit
+def cpp_torque_gain(x, z, theta, d_hip):
+    """Gain c of the CPP hip torque tau_m = c F_r (eq. 3.1, NOTES §2).
+
+    c = -(dr/dtheta) / (dpsi/dtheta), the torque that makes Q_theta vanish, so that the
+    ground reaction force passes through the COM.
+    """
+    xh = x - d_hip * np.sin(theta)
+    zh = z - d_hip * np.cos(theta)
+    r2 = xh * xh + zh * zh
+    r_theta = d_hip * (z * np.sin(theta) - x * np.cos(theta)) / np.sqrt(r2)
+    psi_theta = 1.0 + d_hip * (xh * np.sin(theta) + zh * np.cos(theta)) / r2
+    return -r_theta / psi_theta
+
+
+@jit
+def cpp_torque_gain_gamma(r, psi, d_hip):
+    """The same gain written as r tan(gamma) with gamma from eq. B.6 (eq. B.7)."""
+    return r * d_hip * np.sin(psi) / (r - d_hip * np.cos(psi))
+
+
+@jit
+def cartesian_to_virtual(x, z, xd, zd):
+    """T_c->v: COM state relative to the toe -> (r_v, rdot_v, theta_v, thetadot_v) (B.9-B.11)."""
+    r2 = x * x + z * z
+    rv = np.sqrt(r2)
+    return rv, (x * xd + z * zd) / rv, np.arctan2(-x, z), (x * zd - z * xd) / r2
+
+
+@jit
+def virtual_to_cartesian(rv, rvd, thv, thvd):
+    """T_v->c: (r_v, rdot_v, theta_v, thetadot_v) -> (x, z, xdot, zdot) from the toe (B.12)."""
+    s = np.sin(thv)
+    c = np.cos(thv)
+    return -rv * s, rv * c, -rvd * s - rv * thvd * c, rvd * c - rv * thvd * s
+
+
+@jit
+def touchdown_com(alpha, theta, r0, d_hip):
+    """COM position relative to the toe when the leg of length r0 touches down at alpha."""
+    return r0 * np.cos(alpha) + d_hip * np.sin(theta), r0 * np.sin(alpha) + d_hip * np.cos(theta)
+
+
+@jit
+def virtual_touchdown_angle(alpha, theta, r0, d_hip):
+    """Virtual leg angle theta_v at touchdown as a function of alpha and theta (B.3, B.9)."""
+    x = r0 * np.cos(alpha) + d_hip * np.sin(theta)
+    z = r0 * np.sin(alpha) + d_hip * np.cos(theta)
+    return np.arctan2(-x, z)
+
+
+@jit
+def hip_height_in_flight(z, zd, theta, thetadot, t, g, d_hip):
+    """z_hip(t) on a ballistic flight from (z, zdot, theta, thetadot) (eqs. 5.24, 5.26)."""
+    return z + zd * t - 0.5 * g * t * t - d_hip * np.cos(theta + thetadot * t)

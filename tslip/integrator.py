@@ -1,0 +1,195 @@
+"""A compiled embedded Runge-Kutta pair: Dormand-Prince 8(5,3) with 7th-order dense output.
+
+This is Hairer's DOP853 (the tableau scipy publishes in ``dop853_coefficients``), with scipy's
+error norm and step-size control, compiled with numba. The right-hand side is a compiled
+function ``rhs(t, y, p, K, row)``, writing dy/dt into ``K[row]``, passed in as an argument.
+The pieces are exposed separately (one step, the error norm, the dense output and its
+evaluation) so that an event-driven loop, such as the stance in ``tslip.stride``, is built
+from them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+from scipy.integrate._ivp import dop853_coefficients as _coef
+
+from .geometry import FASTMATH
+
+jit = njit(cache=True, fastmath=FASTMATH)
+
+N_STAGES = 12
+ORDER = 8
+A = np.ascontiguousarray(_coef.A, dtype=np.float64)  # (16, 16), rows 13-15: dense output
+B = np.ascontiguousarray(_coef.B, dtype=np.float64)
+C = np.ascontiguousarray(_coef.C, dtype=np.float64)
+E3 = np.ascontiguousarray(_coef.E3, dtype=np.float64)
+E5 = np.ascontiguousarray(_coef.E5, dtype=np.float64)
+D = np.ascontiguousarray(_coef.D, dtype=np.float64)  # (4, 16)
+N_STAGES_EXTENDED = A.shape[0]
+INTERPOLATOR_POWER = 7
+
+SAFETY = 0.9
+MIN_FACTOR = 0.2
+MAX_FACTOR = 10.0
+ERROR_EXPONENT = -1.0 / ORDER  # scipy: -1 / (error_estimator_order + 1)
+
+
+@jit
+def workspace(n):
+    """Arrays a loop needs: stages K (16, n), dense coefficients F (7, n), scratch (n,)."""
+    return np.empty((N_STAGES_EXTENDED, n)), np.empty((INTERPOLATOR_POWER, n)), np.empty(n)
+
+
+@jit
+def rk_step(rhs, t, y, f, h, p, K, y_new, tmp):
+    """One DOP853 step of size h from (t, y) with f = rhs(t, y); fills K and y_new.
+
+    K[12] holds rhs(t + h, y_new) on return (the next step's f).
+    """
+    n = y.size
+    for i in range(n):
+        K[0, i] = f[i]
+    for s in range(1, N_STAGES):
+        for i in range(n):
+            acc = 0.0
+            for j in range(s):
+                acc += A[s, j] * K[j, i]
+            tmp[i] = y[i] + h * acc
+        rhs(t + C[s] * h, tmp, p, K, s)
+    for i in range(n):
+        acc = 0.0
+        for j in range(N_STAGES):
+            acc += B[j] * K[j, i]
+        y_new[i] = y[i] + h * acc
+    rhs(t + h, y_new, p, K, N_STAGES)
+
+
+@jit
+def error_norm(K, h, y, y_new, rtol, atol):
+    """scipy's DOP853 error norm of the step just taken (< 1 means accept)."""
+    n = y.size
+    e5 = 0.0
+    e3 = 0.0
+    for i in range(n):
+        scale = atol + rtol * max(abs(y[i]), abs(y_new[i]))
+        a5 = 0.0
+        a3 = 0.0
+        for j in range(N_STAGES + 1):
+            a5 += E5[j] * K[j, i]
+            a3 += E3[j] * K[j, i]
+        e5 += (a5 / scale) ** 2
+        e3 += (a3 / scale) ** 2
+    if e5 == 0.0 and e3 == 0.0:
+        return 0.0
+    return abs(h) * e5 / np.sqrt((e5 + 0.01 * e3) * n)
+
+
+@jit
+def step_factor(err, rejected):
+    """Step-size factor after a step with error norm ``err`` (scipy's controller)."""
+    if err < 1.0:
+        if err == 0.0:
+            factor = MAX_FACTOR
+        else:
+            factor = min(MAX_FACTOR, SAFETY * err**ERROR_EXPONENT)
+        if rejected:
+            factor = min(1.0, factor)
+        return factor
+    return max(MIN_FACTOR, SAFETY * err**ERROR_EXPONENT)
+
+
+@jit
+def dense_build(rhs, t, y, y_new, h, p, K, F, tmp):
+    """The 7th-order dense output of the accepted step [t, t + h] into F (3 extra stages)."""
+    n = y.size
+    for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
+        for i in range(n):
+            acc = 0.0
+            for j in range(s):
+                acc += A[s, j] * K[j, i]
+            tmp[i] = y[i] + h * acc
+        rhs(t + C[s] * h, tmp, p, K, s)
+    for i in range(n):
+        dy = y_new[i] - y[i]
+        F[0, i] = dy
+        F[1, i] = h * K[0, i] - dy
+        F[2, i] = 2.0 * dy - h * (K[N_STAGES, i] + K[0, i])
+        for r in range(4):
+            acc = 0.0
+            for j in range(N_STAGES_EXTENDED):
+                acc += D[r, j] * K[j, i]
+            F[3 + r, i] = h * acc
+
+
+@jit
+def dense_eval(F, y, s, out):
+    """Dense output at the fraction s in [0, 1] of the step that starts at y."""
+    n = y.size
+    for i in range(n):
+        acc = 0.0
+        for k in range(INTERPOLATOR_POWER - 1, -1, -1):
+            acc += F[k, i]
+            if (INTERPOLATOR_POWER - 1 - k) % 2 == 0:
+                acc *= s
+            else:
+                acc *= 1.0 - s
+        out[i] = acc + y[i]
+
+
+@jit
+def solve(rhs, t0, y0, t_end, p, rtol, atol, h0):
+    """Integrate from t0 to t_end with adaptive steps; returns (y(t_end), n_rhs, ok)."""
+    n = y0.size
+    K = np.empty((N_STAGES_EXTENDED, n))
+    tmp = np.empty(n)
+    y = y0.copy()
+    y_new = np.empty(n)
+    f = np.empty(n)
+    rhs(t0, y, p, K, 0)
+    f[:] = K[0]
+    nfev = 1
+    t = t0
+    h = min(h0, t_end - t0)
+    rejected = False
+    for _ in range(1_000_000):
+        if t >= t_end:
+            return y, nfev, True
+        h = min(h, t_end - t)
+        rk_step(rhs, t, y, f, h, p, K, y_new, tmp)
+        nfev += N_STAGES
+        err = error_norm(K, h, y, y_new, rtol, atol)
+        fac = step_factor(err, rejected)
+        if err < 1.0:
+            t = t_end if h >= t_end - t else t + h
+            for i in range(n):
+                y[i] = y_new[i]
+                f[i] = K[N_STAGES, i]
+            rejected = False
+        else:
+            rejected = True
+        h *= fac
+        if h < 1e-14 * max(1.0, abs(t)):
+            return y, nfev, False
+    return y, nfev, False
+
+
+@jit
+def fixed_step(rhs, t0, y0, h, n_steps, p):
+    """n_steps DOP853 steps of constant size h (for the order-of-convergence test)."""
+    n = y0.size
+    K = np.empty((N_STAGES_EXTENDED, n))
+    tmp = np.empty(n)
+    y = y0.copy()
+    y_new = np.empty(n)
+    f = np.empty(n)
+    rhs(t0, y, p, K, 0)
+    f[:] = K[0]
+    t = t0
+    for _ in range(n_steps):
+        rk_step(rhs, t, y, f, h, p, K, y_new, tmp)
+        t += h
+        for i in range(n):
+            y[i] = y_new[i]
+            f[i] = K[N_STAGES, i]
+    return y

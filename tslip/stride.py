@@ -1,0 +1,382 @@
+"""The numerical apex-to-apex return map: the ground truth (thesis 3.2, 5.4, NOTES §3).
+
+From an apex state X = (z, xdot, theta, thetadot) at x = 0 and the stance controls, one stride
+is: the exact ballistic descent to touchdown (root of eq. 5.26, pitch rotating at thetadot),
+the stance integrated by the compiled DOP853 with located bottom and liftoff events, and the
+closed-form ascent to the next apex (eq. 5.29).
+
+Liftoff is the first downward zero crossing of the vertical ground reaction force after the
+bottom event (rdot_v >= 0) (NOTES §3). x is in the world frame, with the starting apex at x = 0.
+
+``apex_map_batch`` is the array API the later stages use; ``apex_map`` wraps one point.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import dynamics as dyn
+from .geometry import cartesian_to_virtual, grad_r, jit, touchdown_com
+from .integrator import (
+    N_STAGES,
+    dense_build,
+    dense_eval,
+    error_norm,
+    rk_step,
+    step_factor,
+    workspace,
+)
+from .model import ConfigError, Interval
+
+#: Point statuses of the numerical map.
+STATUS = (
+    "ok",
+    "no_touchdown",
+    "pull_at_touchdown",
+    "no_liftoff",
+    "falls",
+    "liftoff_downward",
+    "integration_failed",
+)
+OK, NO_TOUCHDOWN, PULL_AT_TOUCHDOWN, NO_LIFTOFF, FALLS, LIFTOFF_DOWNWARD, INTEGRATION_FAILED = (
+    range(len(STATUS))
+)
+
+_STATE6 = ("x", "z", "xd", "zd", "theta", "thetadot")
+_VIRTUAL = ("rv", "rvd", "thv", "thvd")
+#: Columns of the output array of ``apex_map_batch``.
+FIELDS = (
+    ("t_descent", *(f"td_{s}" for s in _STATE6), "x_toe")
+    + (*(f"td_{s}" for s in _VIRTUAL), "fr_td")
+    + ("t_bottom", *(f"b_{s}" for s in _STATE6))
+    + ("t_stance", *(f"lo_{s}" for s in _STATE6), *(f"lo_{s}" for s in _VIRTUAL))
+    + ("t_ascent", "apex_x", "apex_z", "apex_xd", "apex_theta", "apex_thetadot")
+    + ("compression_v", "compression", "n_rhs")
+)
+FIELD = {name: i for i, name in enumerate(FIELDS)}
+N_FIELDS = len(FIELDS)
+
+#: Columns of the controls array: model code, alpha, kv, damping, kp, kd, theta_ref.
+CONTROLS = ("model", "alpha", "kv", "damping", "kp", "kd", "theta_ref")
+
+# Field offsets, as compile-time constants for the kernel.
+_TD = FIELD["td_x"]
+_TDV = FIELD["td_rv"]
+_B = FIELD["b_x"]
+_LO = FIELD["lo_x"]
+_LOV = FIELD["lo_rv"]
+_APEX = FIELD["apex_x"]
+_F_TDESC, _F_XTOE, _F_FRTD = FIELD["t_descent"], FIELD["x_toe"], FIELD["fr_td"]
+_F_TB, _F_TS, _F_TA = FIELD["t_bottom"], FIELD["t_stance"], FIELD["t_ascent"]
+_F_CV, _F_C, _F_NRHS = FIELD["compression_v"], FIELD["compression"], FIELD["n_rhs"]
+
+_EV_BOTTOM, _EV_LEG, _EV_LIFTOFF = 0, 1, 2
+
+
+@jit
+def _event_value(kind, y, p):
+    """Bottom: rdot_v (rising). Leg: rdot (rising, for min r). Liftoff: vertical GRF (falling)."""
+    if kind == _EV_BOTTOM:
+        return (y[0] * y[3] + y[1] * y[4]) / np.sqrt(y[0] * y[0] + y[1] * y[1])
+    if kind == _EV_LEG:
+        rx, rz, rth = grad_r(y[0], y[1], y[2], p[dyn.P_D])
+        return rx * y[3] + rz * y[4] + rth * y[5]
+    return dyn.stance_forces(y, p)[2]
+
+
+@jit
+def _locate(kind, F, y_old, p, g0, g1, ytmp):
+    """Fraction s of the step where the event crosses zero (Illinois on the dense output)."""
+    a, b, fa, fb = 0.0, 1.0, g0, g1
+    side = 0
+    s_prev = -1.0
+    s = 1.0
+    for _ in range(200):
+        s = (a * fb - b * fa) / (fb - fa)
+        if abs(s - s_prev) <= 1e-15:
+            break
+        s_prev = s
+        dense_eval(F, y_old, s, ytmp)
+        fs = _event_value(kind, ytmp, p)
+        if fs == 0.0:
+            break
+        if (fs > 0.0) == (fb > 0.0):
+            b, fb = s, fs
+            if side == -1:
+                fa *= 0.5
+            side = -1
+        else:
+            a, fa = s, fs
+            if side == 1:
+                fb *= 0.5
+            side = 1
+    dense_eval(F, y_old, s, ytmp)
+    return s
+
+
+@jit
+def _store_state(out, at, y, x_shift):
+    out[at + 0] = y[0] + x_shift
+    out[at + 1] = y[1]
+    out[at + 2] = y[3]
+    out[at + 3] = y[4]
+    out[at + 4] = y[2]
+    out[at + 5] = y[5]
+
+
+@jit
+def _store_virtual(out, at, y):
+    rv, rvd, thv, thvd = cartesian_to_virtual(y[0], y[1], y[3], y[4])
+    out[at + 0] = rv
+    out[at + 1] = rvd
+    out[at + 2] = thv
+    out[at + 3] = thvd
+
+
+@jit
+def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
+    """Integrate one stance from touchdown state y (toe frame); fills out, returns status."""
+    K, F, tmp, y_new, f, g_old, g_new = ws
+    dyn.stance_rhs(0.0, y, p, K, 0)
+    f[:] = K[0]
+    nfev = 1
+    for k in range(3):
+        g_old[k] = _event_value(k, y, p)
+    rv_min = np.sqrt(y[0] * y[0] + y[1] * y[1])
+    r0 = p[dyn.P_R0]
+    r_min = r0
+    bottom = False
+    t = 0.0
+    h = 0.2 / np.sqrt((p[dyn.P_KV] if p[dyn.P_MODEL] == dyn.MODEL_EMBEDDED else p[dyn.P_K]) / p[0])
+    rejected = False
+    status = NO_LIFTOFF
+    while t < t_max:
+        h = min(h, t_max - t)
+        rk_step(dyn.stance_rhs, t, y, f, h, p, K, y_new, tmp)
+        nfev += N_STAGES
+        err = error_norm(K, h, y, y_new, rtol, atol)
+        fac = step_factor(err, rejected)
+        if err >= 1.0:
+            rejected = True
+            h *= fac
+            if h < 1e-15:
+                status = INTEGRATION_FAILED
+                break
+            continue
+        rejected = False
+        g_new[0] = (y_new[0] * y_new[3] + y_new[1] * y_new[4]) / np.sqrt(
+            y_new[0] * y_new[0] + y_new[1] * y_new[1]
+        )
+        g_new[1] = _event_value(_EV_LEG, y_new, p)
+        g_new[2] = p[dyn.P_M] * (K[N_STAGES, 4] + p[dyn.P_G])  # vertical GRF from zddot
+        hit_b = (not bottom) and g_old[0] < 0.0 <= g_new[0]
+        hit_r = g_old[1] < 0.0 <= g_new[1]
+        hit_lo = g_old[2] > 0.0 >= g_new[2]
+        if hit_b or hit_r or hit_lo:
+            dense_build(dyn.stance_rhs, t, y, y_new, h, p, K, F, tmp)
+            nfev += 3
+            if hit_b:
+                s = _locate(_EV_BOTTOM, F, y, p, g_old[0], g_new[0], tmp)
+                bottom = True
+                out[_F_TB] = t + s * h
+                _store_state(out, _B, tmp, x_toe)
+                rv_min = min(rv_min, np.sqrt(tmp[0] * tmp[0] + tmp[1] * tmp[1]))
+            if hit_r:
+                _locate(_EV_LEG, F, y, p, g_old[1], g_new[1], tmp)
+                xh = tmp[0] - p[dyn.P_D] * np.sin(tmp[2])
+                zh = tmp[1] - p[dyn.P_D] * np.cos(tmp[2])
+                r_min = min(r_min, np.sqrt(xh * xh + zh * zh))
+            if hit_lo:
+                s = _locate(_EV_LIFTOFF, F, y, p, g_old[2], g_new[2], tmp)
+                if _event_value(_EV_BOTTOM, tmp, p) >= 0.0:
+                    out[_F_TS] = t + s * h
+                    _store_state(out, _LO, tmp, x_toe)
+                    _store_virtual(out, _LOV, tmp)
+                    status = OK
+                    break
+        rv_min = min(rv_min, np.sqrt(y_new[0] * y_new[0] + y_new[1] * y_new[1]))
+        xh = y_new[0] - p[dyn.P_D] * np.sin(y_new[2])
+        zh = y_new[1] - p[dyn.P_D] * np.cos(y_new[2])
+        r_min = min(r_min, np.sqrt(xh * xh + zh * zh))
+        if y_new[1] <= 0.0 or zh <= 0.0:
+            status = FALLS
+            break
+        t += h
+        for i in range(6):
+            y[i] = y_new[i]
+            f[i] = K[N_STAGES, i]
+        g_old[:] = g_new
+        h *= fac
+    out[_F_CV] = (out[_TDV] - rv_min) / out[_TDV]
+    out[_F_C] = (r0 - r_min) / r0
+    out[_F_NRHS] = nfev
+    return status
+
+
+@jit
+def make_workspace():
+    """Scratch arrays of one stride, allocated once per batch."""
+    K, F, tmp = workspace(6)
+    return K, F, tmp, np.empty(6), np.empty(6), np.empty(3), np.empty(3), np.empty(6), np.empty(
+        dyn.N_PARAMS
+    )
+
+
+@jit
+def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
+    """One stride from apex (z, xdot, theta, thetadot) with controls ``ctrl`` (see CONTROLS).
+
+    ``phys`` is (m, J, g, d_hip, r0, k). Fills ``out`` (N_FIELDS, NaN where not reached) and
+    returns the status code.
+    """
+    out[:] = np.nan
+    z_a, xd_a, th_a, thd_a = apex[0], apex[1], apex[2], apex[3]
+    y, p = ws[7], ws[8]
+    p[:6] = phys
+    p[dyn.P_MODEL] = ctrl[0]
+    alpha = ctrl[1]
+    p[dyn.P_KV] = ctrl[2]
+    p[dyn.P_DAMP] = ctrl[3]
+    p[dyn.P_KP] = ctrl[4]
+    p[dyn.P_KD] = ctrl[5]
+    p[dyn.P_THREF] = ctrl[6]
+    g, d_hip, r0 = p[dyn.P_G], p[dyn.P_D], p[dyn.P_R0]
+
+    t_td = dyn.touchdown_time(z_a, 0.0, th_a, thd_a, alpha, g, r0, d_hip)
+    if t_td < 0.0:
+        return NO_TOUCHDOWN
+    th_td = th_a + thd_a * t_td
+    x_rel, z_rel = touchdown_com(alpha, th_td, r0, d_hip)
+    x_toe = xd_a * t_td - x_rel
+    y[0] = x_rel
+    y[1] = z_a - 0.5 * g * t_td * t_td
+    y[2] = th_td
+    y[3] = xd_a
+    y[4] = -g * t_td
+    y[5] = thd_a
+    out[_F_TDESC] = t_td
+    out[_F_XTOE] = x_toe
+    _store_state(out, _TD, y, x_toe)
+    _store_virtual(out, _TDV, y)
+    p[dyn.P_R0V] = out[_TDV]  # r0v := r_v at touchdown (NOTES §3)
+    fr_td = dyn.stance_forces(y, p)[0]
+    out[_F_FRTD] = fr_td
+    if fr_td < 0.0:
+        return PULL_AT_TOUCHDOWN
+
+    status = _stance(y, p, x_toe, rtol, atol, t_max, out, ws[:7])
+    if status != OK:
+        return status
+    zd_lo = out[_LO + 3]
+    if zd_lo <= 0.0:
+        return LIFTOFF_DOWNWARD
+    t_up = zd_lo / g  # eq. 5.29
+    out[_F_TA] = t_up
+    out[_APEX + 0] = out[_LO + 0] + out[_LO + 2] * t_up
+    out[_APEX + 1] = out[_LO + 1] + 0.5 * zd_lo * zd_lo / g
+    out[_APEX + 2] = out[_LO + 2]
+    out[_APEX + 3] = out[_LO + 4] + out[_LO + 5] * t_up
+    out[_APEX + 4] = out[_LO + 5]
+    return OK
+
+
+@jit
+def _batch(apex, ctrl, phys, rtol, atol, t_max, out, status):
+    ws = make_workspace()
+    for i in range(apex.shape[0]):
+        status[i] = apex_map_point(apex[i], ctrl[i], phys, rtol, atol, t_max, out[i], ws)
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Integrator settings of the ground truth (``conf/integrator``).
+
+    The defaults keep the next apex, liftoff state and stance time within about 2e-9
+    (relative) of solve_ivp DOP853 at rtol 1e-11 (``experiments/bench_stride.py``).
+    """
+
+    rtol: float = 3e-10
+    atol: float = 1e-12
+    t_max: float = 5.0
+
+    def __post_init__(self) -> None:
+        for key, (interval, unit) in TOLERANCE_CONSTRAINTS.items():
+            v = getattr(self, key)
+            if not interval.contains(v):
+                raise ConfigError(
+                    f"integrator.{key} = {v:g} {unit} is outside its allowed range "
+                    f"{interval.describe()}"
+                )
+
+
+#: Allowed integrator settings, declared as data like the model's.
+TOLERANCE_CONSTRAINTS = {
+    "rtol": (Interval(1e-14, 1e-3), ""),
+    "atol": (Interval(0.0, 1e-3, closed_low=False), ""),
+    "t_max": (Interval(0.0, 100.0, closed_low=False), "s"),
+}
+
+
+def apex_map_batch(apex, controls, phys, tol: Tolerances = Tolerances()):
+    """The numerical apex map over arrays of points.
+
+    Parameters
+    ----------
+    apex : array (n, 4)
+        Apex states (z, xdot, theta, thetadot), SI units and radians, x = 0.
+    controls : array (n, 7)
+        Columns ``CONTROLS``: model code (0 cpp, 1 embedded), alpha, kv, damping, kp, kd,
+        theta_ref.
+    phys : array (6,)
+        (m, J, g, d_hip, r0, k), e.g. ``Model.physical()``.
+    tol : Tolerances
+
+    Returns
+    -------
+    out : array (n, N_FIELDS)
+        Columns ``FIELDS``; NaN where a stage was not reached.
+    status : array (n,) of int8
+        Index into ``STATUS``.
+    """
+    apex = np.ascontiguousarray(np.atleast_2d(apex), dtype=np.float64)
+    controls = np.ascontiguousarray(np.atleast_2d(controls), dtype=np.float64)
+    n = apex.shape[0]
+    if controls.shape[0] != n:
+        controls = np.broadcast_to(controls, (n, controls.shape[1])).copy()
+    out = np.empty((n, N_FIELDS))
+    status = np.empty(n, dtype=np.int8)
+    _batch(apex, controls, np.asarray(phys, dtype=np.float64), tol.rtol, tol.atol, tol.t_max,
+           out, status)
+    return out, status
+
+
+def controls_for(model, alpha, kv=None, damping=None, kp=None, kd=None, theta_ref=None):
+    """A controls row for ``model`` (a ``tslip.Model``); None means the model's default."""
+    return np.array(
+        [
+            model.code,
+            alpha,
+            model.kv if kv is None else kv,
+            model.damping if damping is None else damping,
+            model.kp if kp is None else kp,
+            model.kd if kd is None else kd,
+            model.theta_ref if theta_ref is None else theta_ref,
+        ],
+        dtype=np.float64,
+    )
+
+
+def apex_map(model, apex, alpha, tol: Tolerances = Tolerances(), **controls):
+    """One stride of ``model`` from ``apex`` = (z, xdot, theta, thetadot).
+
+    Returns ``(status_name, fields)`` with ``fields`` a dict keyed by ``FIELDS``.
+    """
+    out, status = apex_map_batch(
+        np.asarray(apex, dtype=np.float64)[None, :],
+        controls_for(model, alpha, **controls)[None, :],
+        model.physical(),
+        tol,
+    )
+    return STATUS[int(status[0])], dict(zip(FIELDS, out[0].tolist()))
