@@ -138,16 +138,19 @@ def dense_eval(F, y, s, out):
 
 
 @jit
+def _start(rhs, t0, y0, p):
+    """Work arrays of a loop and f = rhs(t0, y0)."""
+    n = y0.size
+    K = np.empty((N_STAGES_EXTENDED, n))
+    rhs(t0, y0, p, K, 0)
+    return K, y0.copy(), np.empty(n), K[0].copy(), np.empty(n)
+
+
+@jit
 def solve(rhs, t0, y0, t_end, p, rtol, atol, h0):
     """Integrate from t0 to t_end with adaptive steps; returns (y(t_end), n_rhs, ok)."""
     n = y0.size
-    K = np.empty((N_STAGES_EXTENDED, n))
-    tmp = np.empty(n)
-    y = y0.copy()
-    y_new = np.empty(n)
-    f = np.empty(n)
-    rhs(t0, y, p, K, 0)
-    f[:] = K[0]
+    K, y, y_new, f, tmp = _start(rhs, t0, y0, p)
     nfev = 1
     t = t0
     h = min(h0, t_end - t0)
@@ -178,13 +181,7 @@ def solve(rhs, t0, y0, t_end, p, rtol, atol, h0):
 def fixed_step(rhs, t0, y0, h, n_steps, p):
     """n_steps DOP853 steps of constant size h (for the order-of-convergence test)."""
     n = y0.size
-    K = np.empty((N_STAGES_EXTENDED, n))
-    tmp = np.empty(n)
-    y = y0.copy()
-    y_new = np.empty(n)
-    f = np.empty(n)
-    rhs(t0, y, p, K, 0)
-    f[:] = K[0]
+    K, y, y_new, f, tmp = _start(rhs, t0, y0, p)
     t = t0
     for _ in range(n_steps):
         rk_step(rhs, t, y, f, h, p, K, y_new, tmp)
