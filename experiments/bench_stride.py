@@ -4,7 +4,9 @@
 
 For each model it draws random points across the Table 6.1 ranges (alpha within +-0.4 rad of
 113 deg), checks every point that both reach liftoff on against solve_ivp (DOP853, rtol 1e-11,
-atol 1e-13), and prints the median microseconds per stride of each and their ratio. The
+atol 1e-13), and prints the median microseconds per stride of each and their ratio. Two
+baselines: solve_ivp with the right-hand side as plain Python (what a Python user writes;
+numba disabled in a subprocess) and solve_ivp calling our compiled right-hand side (stricter). The
 compile time and the cache-load time are measured in two fresh processes sharing a new numba
 cache directory.
 """
@@ -42,12 +44,41 @@ def first_call_times() -> tuple[float, float]:
     return t_compile, t_load
 
 
+PURE_PYTHON = """
+import sys, time, numpy as np
+from tslip import Model
+from tslip.reference import apex_map_scipy
+apex, ctrl = np.load(sys.argv[1]), np.load(sys.argv[2])
+phys = Model().physical()
+ts = []
+for a, c in zip(apex, ctrl):
+    t0 = time.perf_counter()
+    apex_map_scipy(a, c, phys)
+    ts.append(time.perf_counter() - t0)
+print(np.median(ts))
+"""
+
+
+def pure_python_baseline(apex, ctrl) -> float:
+    """Median seconds per stride of solve_ivp with the RHS as plain Python (numba disabled)."""
+    with tempfile.TemporaryDirectory() as d:
+        fa, fc = os.path.join(d, "a.npy"), os.path.join(d, "c.npy")
+        np.save(fa, apex)
+        np.save(fc, ctrl)
+        env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+        res = subprocess.run([sys.executable, "-c", PURE_PYTHON, fa, fc], env=env,
+                             capture_output=True, text=True, check=True)
+    return float(res.stdout)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--points", type=int, default=500)
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--scipy-points", type=int, default=0,
                     help="time solve_ivp on this many points only (0: all valid points)")
+    ap.add_argument("--python-points", type=int, default=100,
+                    help="points for the plain-Python-RHS solve_ivp baseline")
     args = ap.parse_args()
 
     from tslip import Model, apex_map_batch
@@ -90,10 +121,14 @@ def main() -> None:
         print(f"  max relative error  liftoff {errs[:, 0].max():.2e}  apex {errs[:, 1].max():.2e}"
               f"  t_stance {errs[:, 2].max():.2e}   (target 1e-8)")
         print(f"  median RHS evaluations per stride: {np.median(out[:, FIELD['n_rhs']]):.0f}")
-        print(f"  solve_ivp DOP853 rtol 1e-11: {us_ref:9.1f} us/stride (median of {n_ref})")
+        n_py = min(args.python_points, len(apex))
+        us_py = 1e6 * pure_python_baseline(apex[:n_py], ctrl[:n_py])
+        print(f"  solve_ivp, Python RHS      : {us_py:9.1f} us/stride (median of {n_py})")
+        print(f"  solve_ivp, compiled RHS    : {us_ref:9.1f} us/stride (median of {n_ref})")
         print(f"  tslip compiled DOP853      : {us_ours:9.2f} us/stride (median of "
               f"{args.repeats} batch runs)")
-        print(f"  ratio                      : {us_ref / us_ours:9.0f}x")
+        print(f"  ratio vs Python-RHS solve_ivp  : {us_py / us_ours:7.0f}x")
+        print(f"  ratio vs compiled-RHS solve_ivp: {us_ref / us_ours:7.0f}x")
 
 
 if __name__ == "__main__":

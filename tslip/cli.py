@@ -108,6 +108,33 @@ def stride(
     _print_stride(record)
 
 
+@app.command()
+def sweep(
+    overrides: Optional[list[str]] = typer.Argument(
+        None, help="Hydra overrides, e.g. grid=table6_1 n_jobs=2 out=results/table6_1"),
+    no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
+) -> None:
+    """Sweep a grid: numerical ground truth and the three approximations, into Parquet."""
+    from . import config
+    from .progress import default_meter
+    from .sweep import run_sweep, settings_from
+
+    try:
+        settings = settings_from(config.compose("sweep", overrides or []))
+        summary = run_sweep(settings, default_meter(not no_progress, "sweep"))
+    except ConfigError as exc:
+        _fail(exc)
+    _print_summary(settings.out, summary)
+
+
+def _print_summary(out: Path, summary: dict) -> None:
+    typer.echo(f"sweep in {out}: {summary['points']:,} points, {summary['valid']:,} valid, "
+               f"{summary['computed_points']:,} computed in {summary['wall_time_s']:.1f} s")
+    for name, count in summary["status_counts"].items():
+        if count:
+            typer.echo(f"  {name:<22} {count:>10,}")
+
+
 def _print_stride(record: dict) -> None:
     from rich.console import Console
     from rich.table import Table

@@ -263,15 +263,14 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     p[dyn.P_R0V] = out[_TDV]  # r0v := r_v at touchdown (NOTES §3)
     fr_td = dyn.stance_forces(y, p)[0]
     out[_F_FRTD] = fr_td
-    if fr_td < 0.0:
-        return PULL_AT_TOUCHDOWN
-
+    # A pulling leg at touchdown (F_r < 0) is flagged, but the stance is still integrated
+    # (the template's motion is defined), so its states stay available, e.g. to alpha_n.
     status = _stance(y, p, x_toe, rtol, atol, t_max, out, ws[:7])
     if status != OK:
-        return status
+        return PULL_AT_TOUCHDOWN if fr_td < 0.0 else status
     zd_lo = out[_LO + 3]
     if zd_lo <= 0.0:
-        return LIFTOFF_DOWNWARD
+        return PULL_AT_TOUCHDOWN if fr_td < 0.0 else LIFTOFF_DOWNWARD
     t_up = zd_lo / g  # eq. 5.29
     out[_F_TA] = t_up
     out[_APEX + 0] = out[_LO + 0] + out[_LO + 2] * t_up
@@ -279,7 +278,7 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     out[_APEX + 2] = out[_LO + 2]
     out[_APEX + 3] = out[_LO + 4] + out[_LO + 5] * t_up
     out[_APEX + 4] = out[_LO + 5]
-    return OK
+    return PULL_AT_TOUCHDOWN if fr_td < 0.0 else OK
 
 
 @jit

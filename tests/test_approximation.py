@@ -1,0 +1,107 @@
+"""The analytic approximate apex map (chapter 5)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tslip import apex_map
+from tslip.approximation import (
+    APPROX_STATUS,
+    METHODS,
+    approximate,
+    approximate_batch,
+    field_index,
+)
+
+X_STAR = [1.2301, 4.1611, 0.0, 0.0]
+
+
+def scalar_map(z, xd, th, thd, alpha, kv, m=80.0, g=9.8, d=0.1, r0=1.0, method="none"):
+    """A straightforward transcription of eqs. 5.24-5.29 (with NOTES §2 repairs), in math."""
+    t_td = math.sqrt(2 * (z - d * math.cos(th) - r0 * math.sin(alpha)) / g)  # 5.27
+    x_rel = r0 * math.cos(alpha) + d * math.sin(th)
+    z_td, zd_td = z - g * t_td**2 / 2, -g * t_td  # 5.24
+    x_toe = xd * t_td - x_rel
+    rv = math.hypot(x_rel, z_td)  # B.11
+    rvd = (x_rel * xd + z_td * zd_td) / rv
+    thv = math.atan2(-x_rel, z_td)
+    thvd = (x_rel * zd_td - z_td * xd) / rv**2
+    w0 = math.sqrt(kv / m)  # 4.4
+    rdd = -g * math.cos(thv + thvd / w0 * (math.pi - 4 * rvd / (rv * w0))) + rv * thvd**2  # 5.14
+    t_lo = (math.pi + math.asin(rdd / (w0 * rvd))) / w0  # 5.15
+    r_lo = rv + rvd / w0 * math.sin(w0 * t_lo)  # 5.3
+    rd_lo = rvd * math.cos(w0 * t_lo)  # 5.4
+
+    def ang(w):  # 5.7, 5.8
+        return (thv + w * t_lo + 2 * w / (w0**2 * rv) * rvd * (math.cos(w0 * t_lo) - 1),
+                w - 2 * w / (w0 * rv) * rvd * math.sin(w0 * t_lo))
+
+    p_td = m * rv**2 * thvd
+    th1, _ = ang(thvd)
+    if method == "saranli":  # 5.19
+        p = p_td + m * g * t_lo / 4 * (r_lo * math.sin(th1) + rv * math.sin(thv))
+    elif method == "arslan":  # 5.21, 5.22
+        r_av = rv + rvd / (w0**2 * t_lo) * (1 - math.cos(w0 * t_lo))
+        p = p_td + m * g * t_lo / 2 * r_av * (math.sin(th1) + math.sin(thv))
+    else:
+        p = p_td
+    th_lo, thd_lo = ang(p / (m * rv**2))  # 5.23
+    x_lo = -r_lo * math.sin(th_lo) + x_toe  # B.12
+    z_lo = r_lo * math.cos(th_lo)
+    xd_lo = -rd_lo * math.sin(th_lo) - r_lo * thd_lo * math.cos(th_lo)
+    zd_lo = rd_lo * math.cos(th_lo) - r_lo * thd_lo * math.sin(th_lo)
+    t_up = zd_lo / g  # 5.29
+    return t_lo, (x_lo, z_lo, xd_lo, zd_lo), (x_lo + xd_lo * t_up, z_lo + zd_lo**2 / (2 * g))
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_symmetric_fixed_point_is_predicted_within_a_few_percent(embedded, method):
+    alpha = np.deg2rad(113.0)
+    _, num = apex_map(embedded, X_STAR, alpha)
+    status, res = approximate(X_STAR, alpha, 20000.0, embedded.physical())
+    assert status == "ok"
+    r = res[method]
+    assert abs(r["apex_z"] - num["apex_z"]) / num["apex_z"] < 0.03
+    assert abs(r["apex_xd"] - num["apex_xd"]) / num["apex_xd"] < 0.03
+    assert abs(res["shared"]["t_stance"] - num["t_stance"]) / num["t_stance"] < 0.01
+
+
+def test_vectorized_equals_scalar_transcription(embedded, rng):
+    n = 300
+    apex = np.column_stack([rng.uniform(1.15, 3, n), rng.uniform(0, 8, n),
+                            np.deg2rad(rng.uniform(-10, 10, n)), np.deg2rad(rng.uniform(0, 15, n))])
+    alpha = np.deg2rad(rng.uniform(95, 125, n))
+    kv = rng.uniform(8e3, 32e3, n)
+    out, status = approximate_batch(apex, alpha, kv, embedded.physical())
+    checked = 0
+    for i in range(n):
+        if APPROX_STATUS[status[i]] != "ok":
+            continue
+        for method in METHODS:
+            t_lo, lo, ap = scalar_map(*apex[i], alpha[i], kv[i], method=method)
+            assert out[i, field_index("t_stance")] == pytest.approx(t_lo, rel=1e-12)
+            got_lo = [out[i, field_index(k, method)] for k in ("lo_x", "lo_z", "lo_xd", "lo_zd")]
+            np.testing.assert_allclose(got_lo, lo, rtol=1e-11, atol=1e-12)
+            got_ap = [out[i, field_index(k, method)] for k in ("apex_x", "apex_z")]
+            np.testing.assert_allclose(got_ap, ap, rtol=1e-11, atol=1e-12)
+        checked += 1
+    assert checked > 200
+
+
+def test_corrections_change_only_the_angular_motion(embedded):
+    alpha = np.deg2rad(118.0)  # an asymmetric stride
+    _, res = approximate([1.5, 3.0, 0.0, 0.0], alpha, 15000.0, embedded.physical())
+    lo_rv = {m: res[m]["lo_rv"] for m in METHODS}
+    assert lo_rv["none"] == lo_rv["saranli"] == lo_rv["arslan"]  # eq. 5.3, shared t_lo
+    assert res["none"]["lo_thv"] != res["saranli"]["lo_thv"] != res["arslan"]["lo_thv"]
+
+
+def test_no_liftoff_and_no_touchdown_statuses(embedded):
+    phys = embedded.physical()
+    # a soft template, fast, on a steep leg: |rddot_lo / (w0 rdot_td)| > 1 in eq. 5.15
+    status, _ = approximate([1.23217978, 5.01279334, 0.0, 0.0], np.deg2rad(99.49173333), 2937.6,
+                            phys)
+    assert status == "approx_no_liftoff"
+    status, _ = approximate([1.0, 3.0, 0.0, 0.0], np.deg2rad(113.0), 20000.0, phys)
+    assert status == "no_touchdown"

@@ -1,0 +1,114 @@
+"""`tslip sweep` end to end: store, determinism, resume after kill -9, Dask, bad configs."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from tslip import apex_map
+from tslip.sweep import load
+
+BIG = ["grid=ci", "grid.kv.step=2", "chunk_size=210", "--no-progress"]  # 13,650 points, 65 files
+
+
+def tslip(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "tslip", *args], capture_output=True,
+                          text=True, timeout=900, **kw)
+
+
+def test_smoke_sweep_end_to_end(tmp_path, embedded):
+    out = tmp_path / "smoke"
+    res = tslip("sweep", "grid=smoke", f"out={out}", "--no-progress")
+    assert res.returncode == 0, res.stderr
+    assert "48 points" in res.stdout
+    frame = pd.read_parquet(out / "data")  # a plain pandas read of the store
+    assert len(frame) == 48 and frame["idx"].nunique() == 48
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["complete"] and manifest["points"] == 48
+    n_valid = int((frame.status == "valid").sum())
+    assert manifest["summary"]["status_counts"]["valid"] == n_valid
+    first = next((out / "data").glob("chunk-*.parquet"))
+    meta = json.loads(pq.read_schema(first).metadata[b"tslip"])
+    assert meta["config"]["grid"]["kv"] == {"values": [20.0]} and meta["git_revision"]
+    # a row agrees with a direct numerical stride at its alpha
+    row = frame.sort_values("idx").iloc[13]
+    _, f = apex_map(embedded, [row.z_a, row.xd_a, row.theta_a, row.thetadot_a], row.alpha)
+    assert row.num_apex_z == pytest.approx(f["apex_z"], rel=1e-14)
+    # the symmetric neutral angle makes the stance symmetric
+    sym = frame[(frame.alpha_rel == 0.0) & frame.num_lo_thv.notna()]
+    assert np.max(np.abs(sym.num_lo_thv + sym.num_td_thv)) < 1e-9
+    # t_s is the same for the three corrections; PEs are finite on valid rows
+    valid = frame[frame.status == "valid"]
+    assert len(valid) > 10
+    assert (valid.pe_t_s_none == valid.pe_t_s_saranli).all()
+    assert (valid.pe_t_s_none == valid.pe_t_s_arslan).all()
+    assert np.isfinite(valid.filter(like="pe_").to_numpy()).all()
+
+
+def test_results_do_not_depend_on_worker_count(tmp_path):
+    args = ["sweep", "grid=ci", "chunk_size=300", "--no-progress"]
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert tslip(*args, f"out={a}", "n_jobs=1").returncode == 0
+    assert tslip(*args, f"out={b}", "n_jobs=2").returncode == 0
+    pd.testing.assert_frame_equal(load(a), load(b))
+
+
+def test_resume_after_kill_9_equals_an_uninterrupted_run(tmp_path):
+    ref, run = tmp_path / "ref", tmp_path / "run"
+    assert tslip("sweep", *BIG, f"out={ref}").returncode == 0
+    proc = subprocess.Popen([sys.executable, "-m", "tslip", "sweep", *BIG, f"out={run}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    deadline = time.time() + 300
+    while time.time() < deadline and len(list((run / "data").glob("chunk-*.parquet"))) < 5:
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    n_before = len(list((run / "data").glob("chunk-*.parquet")))
+    assert 5 <= n_before < 65, "the kill must land mid-run"
+    assert not json.loads((run / "manifest.json").read_text())["complete"]
+    res = tslip("sweep", *BIG, f"out={run}")
+    assert res.returncode == 0, res.stderr
+    assert f"{13650 - 210 * n_before:,} computed" in res.stdout
+    pd.testing.assert_frame_equal(load(run), load(ref))
+    assert not list((run / "data").glob(".*.tmp"))
+
+
+def test_a_changed_config_never_mixes_into_an_old_run(tmp_path):
+    out = tmp_path / "s"
+    assert tslip("sweep", "grid=smoke", f"out={out}", "--no-progress").returncode == 0
+    files = sorted(p.name for p in out.iterdir())
+    res = tslip("sweep", "grid=smoke", "model.kv=15000", f"out={out}", "--no-progress")
+    assert res.returncode == 2 and "another config" in res.stderr
+    assert sorted(p.name for p in out.iterdir()) == files
+
+
+@pytest.mark.parametrize("override,needle", [
+    ("grid.kv.step=0", "step"), ("grid.z.stop=0.5", "inverted"), ("+grid.foo=1", "foo"),
+    ("grid.kv.start=-8", "kv"), ("n_jobs=0", "n_jobs"), ("model=cpp", "embedded"),
+    ("neutral.definition=mean", "neutral"), ("backend=spark", "backend"),
+])
+def test_bad_configs_exit_2_before_any_work(tmp_path, override, needle):
+    out = tmp_path / "never"
+    res = tslip("sweep", "grid=ci", override, f"out={out}")
+    assert res.returncode == 2 and needle in res.stderr
+    assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_dask_local_cluster_gives_the_same_store(tmp_path):
+    pytest.importorskip("distributed")
+    a, b = tmp_path / "loky", tmp_path / "dask"
+    assert tslip("sweep", "grid=smoke", "chunk_size=12", f"out={a}", "--no-progress"
+                 ).returncode == 0
+    res = tslip("sweep", "grid=smoke", "chunk_size=12", "backend=dask", "scheduler=local",
+                "n_jobs=2", f"out={b}", "--no-progress")
+    assert res.returncode == 0, res.stderr
+    pd.testing.assert_frame_equal(load(a), load(b))
