@@ -129,6 +129,29 @@ def main() -> None:
               f"{args.repeats} batch runs)")
         print(f"  ratio vs Python-RHS solve_ivp  : {us_py / us_ours:7.0f}x")
         print(f"  ratio vs compiled-RHS solve_ivp: {us_ref / us_ours:7.0f}x")
+        us_last = us_ours
+    bench_approximation(us_last)
+
+
+def bench_approximation(us_numerical: float, n: int = 1_000_000, repeats: int = 5) -> None:
+    """Throughput of the batched approximate map (all three corrections) on one core."""
+    from tslip import Model
+    from tslip.approximation import approximate_batch
+    from tslip.reference import random_points
+
+    apex, ctrl = random_points(n, 1, seed=99)
+    phys = Model().physical()
+    approximate_batch(apex[:10], ctrl[:10, 1], ctrl[:10, 2], phys)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        approximate_batch(apex, ctrl[:, 1], ctrl[:, 2], phys)
+        times.append(time.perf_counter() - t0)
+    rate = n / float(np.median(times))
+    print(f"\n[approximation] {n:,} points, the three corrections per point")
+    print(f"  {rate / 1e6:.2f} million strides/s (target >= 2), "
+          f"{1e6 / rate:.3f} us/stride: {us_numerical * rate / 1e6:.0f}x faster than the "
+          f"compiled numerical map")
 
 
 if __name__ == "__main__":

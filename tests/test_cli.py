@@ -30,6 +30,16 @@ def test_stride_json_matches_the_api(embedded):
     assert set(num["apex"]) == {"x", "z", "xd", "theta", "thetadot"}
     assert num["apex"]["z"] == pytest.approx(1.2301, abs=1e-3)
     assert num["touchdown"]["x"] > 0 and num["apex"]["x"] > num["liftoff"]["x"]
+    out = json.loads(res.stdout)
+    for method in ("none", "saranli", "arslan"):
+        approx = out[method]
+        assert approx["status"] == "ok"
+        assert set(approx["liftoff"]) == set(num["liftoff"])
+        assert approx["apex"]["z"] == pytest.approx(num["apex"]["z"], rel=0.03)
+        assert approx["t_stance"] == out["none"]["t_stance"]  # shared liftoff time
+    cpp = json.loads(tslip("stride", "--model", "cpp", "--z", "1.2", "--xd", "3.7",
+                           "--alpha-deg", "109.8", "--json").stdout)
+    assert set(cpp) == {"model", "numerical"}
 
 
 def test_stride_batch_csv(tmp_path, embedded, cpp):
@@ -46,6 +56,9 @@ def test_stride_batch_csv(tmp_path, embedded, cpp):
     assert res.returncode == 0, res.stderr
     out = pd.read_csv(dst)
     assert len(out) == 3 and list(out["numerical_status"]) == ["ok"] * 3
+    assert list(out["saranli_status"]) == ["ok", "-", "ok"]
+    assert np.isnan(out.loc[1, "arslan_apex_z"])
+    assert out.loc[0, "none_apex_z"] == pytest.approx(out.loc[0, "numerical_apex_z"], rel=0.03)
     _, f = apex_map(cpp, [1.2, 3.7097, 0, 0], np.deg2rad(109.8))
     assert out.loc[1, "numerical_apex_xd"] == pytest.approx(f["apex_xd"], rel=1e-12)
     _, f = apex_map(embedded, [1.3, 3.0, np.deg2rad(2), np.deg2rad(5)], np.deg2rad(112))

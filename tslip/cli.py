@@ -94,14 +94,19 @@ def stride(
 
     import numpy as np
 
-    res, status = pts.run(np.asarray(apex, dtype=float), ctrl, base, tol)
+    apex = np.asarray(apex, dtype=float)
+    res, status = pts.run(apex, ctrl, base, tol)
+    approx = pts.approximate_points(apex, ctrl, base)
     if points is not None:
-        table = frame.reset_index(drop=True).join(pts.flat("numerical", res, status))
+        table = frame.reset_index(drop=True).join(pts.flat(res, status, approx))
         meta = provenance(OmegaConf.to_container(cfg, resolve=True))
         write_table(table, out, meta)
         typer.echo(f"wrote {len(table)} strides to {out}")
         return
     record = {"model": base.name, "numerical": pts.nested(res[0], status[0])}
+    if base.name == "embedded":
+        for method in pts.METHODS:
+            record[method] = pts.nested_approx(approx[0][0], approx[1][0], method)
     if as_json:
         typer.echo(json.dumps(record))
         return
@@ -145,9 +150,12 @@ def _print_stride(record: dict) -> None:
     names = ("x", "z", "xd", "zd", "theta", "thetadot")
     for n in names:
         table.add_column(n, justify="right")
-    for group in ("touchdown", "bottom", "liftoff", "apex"):
-        vals = num[group]
-        table.add_row(group, *("" if vals.get(n) is None else f"{vals[n]:.6f}" for n in names))
+    rows = [(g, num[g]) for g in ("touchdown", "bottom", "liftoff", "apex")]
+    for method in ("none", "saranli", "arslan"):
+        if method in record:
+            rows += [(f"{g} ({method})", record[method][g]) for g in ("liftoff", "apex")]
+    for label, vals in rows:
+        table.add_row(label, *("" if vals.get(n) is None else f"{vals[n]:.6f}" for n in names))
     console = Console()
     console.print(table)
     for key in ("t_descent", "t_stance", "t_ascent", "compression_v", "compression"):

@@ -27,6 +27,10 @@ _TD_THV = FIELD["td_thv"]
 _LO_THV = FIELD["lo_thv"]
 STEP = 0.04  # rad, bracket search step
 MAX_STEPS = 20
+# Stop when alpha moves less than XTOL or |asymmetry| < FTOL (rad): both sit just above the
+# noise of the integrated asymmetry at the default tolerances.
+XTOL = 1e-11
+FTOL = 1e-11
 ALPHA_MIN = np.deg2rad(60.0)
 ALPHA_MAX = np.deg2rad(170.0)
 
@@ -45,7 +49,7 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     """alpha with theta_v,lo + theta_v,td = 0 for one apex state, or NaN.
 
     The seed is the SLIP estimate theta_v,td ~ xd pi / (2 w0 r0); the bracket grows in steps
-    of STEP rad downhill in |asymmetry|, then the Illinois method refines it to ~1e-12 rad.
+    of STEP rad downhill in |asymmetry|, then the Illinois method refines it (XTOL, FTOL).
     """
     w0 = np.sqrt(ctrl[2] / phys[0])
     a0 = 0.5 * np.pi + apex[1] * np.pi / (2.0 * w0 * phys[4])
@@ -85,12 +89,16 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     lo, hi, flo, fhi = a0, a1, f0, f1
     side = 0
     x = hi
-    for _ in range(100):
+    x_prev = np.inf
+    for _ in range(60):
         x = (lo * fhi - hi * flo) / (fhi - flo)
+        if abs(x - x_prev) < XTOL:
+            break
+        x_prev = x
         fx = _asymmetry(x, apex, ctrl, phys, rtol, atol, t_max, out, ws)
         if np.isnan(fx):
             return np.nan
-        if fx == 0.0 or abs(hi - lo) < 1e-12:
+        if abs(fx) < FTOL:
             break
         if (fx > 0.0) == (fhi > 0.0):
             hi, fhi = x, fx
@@ -102,8 +110,6 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws):
             if side == 1:
                 fhi *= 0.5
             side = 1
-        if abs(fx) < 1e-13:
-            break
     return x
 
 

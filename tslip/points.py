@@ -12,6 +12,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 
+from .approximation import APPROX_STATUS, METHODS, approximate_batch, field_index
 from .model import MODEL_CODE, MODELS, ConfigError, Model
 from .stride import FIELD, STATUS, Tolerances, apex_map_batch
 
@@ -29,6 +30,9 @@ GROUPS = {
 }
 SCALARS = ("t_descent", "t_bottom", "t_stance", "t_ascent", "x_toe", "compression_v",
            "compression", "td_rv", "td_thv", "lo_thv")
+#: The approximations have no bottom state and no compression.
+APPROX_GROUPS = {k: v for k, v in GROUPS.items() if k != "bottom"}
+APPROX_SCALARS = ("t_descent", "t_bottom", "t_stance", "x_toe", "td_rv", "td_thv", "lo_thv")
 
 
 def _number(row: int, column: str, value) -> float:
@@ -102,22 +106,72 @@ def _clean(v: float):
     return None if not math.isfinite(v) else v
 
 
-def nested(out_row: np.ndarray, status: int) -> dict:
-    """One stride's result as the JSON layout of ``tslip stride --json``."""
-    rec: dict = {"status": STATUS[int(status)]}
-    for key in SCALARS:
-        rec[key] = _clean(float(out_row[FIELD[key]]))
-    for group, (prefix, names) in GROUPS.items():
-        rec[group] = {n: _clean(float(out_row[FIELD[prefix + n]])) for n in names}
+def _approx_getter(out_row: np.ndarray, method: str):
+    def get(name):
+        try:
+            return float(out_row[field_index(name)])
+        except ValueError:
+            return float(out_row[field_index(name, method)])
+    return get
+
+
+def _record(get, status: str, groups: dict, scalars: tuple) -> dict:
+    rec: dict = {"status": status}
+    for key in scalars:
+        rec[key] = _clean(get(key))
+    for group, (prefix, names) in groups.items():
+        rec[group] = {n: _clean(get(prefix + n)) for n in names}
     return rec
 
 
-def flat(method: str, out: np.ndarray, status: np.ndarray) -> pd.DataFrame:
-    """Flat columns ``<method>_status``, ``<method>_t_stance``, ``<method>_liftoff_x`` ..."""
-    cols: dict = {f"{method}_status": [STATUS[int(s)] for s in status]}
-    for key in SCALARS:
-        cols[f"{method}_{key}"] = out[:, FIELD[key]]
-    for group, (prefix, names) in GROUPS.items():
-        for n in names:
-            cols[f"{method}_{group}_{n}"] = out[:, FIELD[prefix + n]]
+def nested(out_row: np.ndarray, status: int) -> dict:
+    """One numerical stride as the JSON layout of ``tslip stride --json``."""
+    return _record(lambda k: float(out_row[FIELD[k]]), STATUS[int(status)], GROUPS, SCALARS)
+
+
+def nested_approx(out_row: np.ndarray, status: int, method: str) -> dict:
+    """One approximate stride (``method`` of ``METHODS``) in the same layout."""
+    return _record(_approx_getter(out_row, method), APPROX_STATUS[int(status)], APPROX_GROUPS,
+                   APPROX_SCALARS)
+
+
+def _flat(prefix: str, n: int, status_names, get, groups: dict, scalars: tuple) -> dict:
+    cols: dict = {f"{prefix}_status": list(status_names)}
+    for key in scalars:
+        cols[f"{prefix}_{key}"] = get(key)
+    for group, (fp, names) in groups.items():
+        for name in names:
+            cols[f"{prefix}_{group}_{name}"] = get(fp + name)
+    return cols
+
+
+def flat(out: np.ndarray, status: np.ndarray, approx=None) -> pd.DataFrame:
+    """Flat columns ``numerical_status``, ``numerical_t_stance``, ``numerical_liftoff_x`` ...
+
+    With ``approx = (out, status)`` of ``approximate_batch``, columns ``none_...``,
+    ``saranli_...`` and ``arslan_...`` follow (NaN and status "-" for cpp rows).
+    """
+    n = len(status)
+    cols = _flat("numerical", n, [STATUS[int(s)] for s in status], lambda k: out[:, FIELD[k]],
+                 GROUPS, SCALARS)
+    if approx is not None:
+        a_out, a_status = approx
+        for method in METHODS:
+            def get(name, method=method):
+                try:
+                    return a_out[:, field_index(name)]
+                except ValueError:
+                    return a_out[:, field_index(name, method)]
+            names = ["-" if s < 0 else APPROX_STATUS[int(s)] for s in a_status]
+            cols.update(_flat(method, n, names, get, APPROX_GROUPS, APPROX_SCALARS))
     return pd.DataFrame(cols)
+
+
+def approximate_points(apex: np.ndarray, controls: np.ndarray, model: Model):
+    """The three approximations for the embedded rows of prepared points (status -1 for cpp)."""
+    out, status = approximate_batch(apex, controls[:, 1], controls[:, 2], model.physical())
+    cpp = controls[:, 0] != MODEL_CODE["embedded"]
+    out[cpp] = np.nan
+    status = status.astype(np.int16)
+    status[cpp] = -1
+    return out, status
