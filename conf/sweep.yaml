@@ -1,9 +1,9 @@
 # `tslip sweep`: the numerical ground truth and the three approximations over a grid.
 defaults:
+  - _self_               # first, so that a grid may also set its neutral angle (fig6_6)
   - model: embedded
   - integrator: default
   - grid: ci
-  - _self_
 
 neutral:
   definition: symmetric  # symmetric: theta_v,lo = -theta_v,td (NOTES §3); fixed: fixed_deg

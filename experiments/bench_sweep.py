@@ -12,59 +12,24 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from _measure import run_measured
 
 SUBGRID = ["grid=table6_1", "grid.z.step=0.4", "grid.theta.step=5"]
 SUBGRID_POINTS = 10 * 5 * 5 * 2 * 25 * 25
 FULL_POINTS = 5_250_000
 
 
-def _tree_rss_kib(root: int) -> int:
-    """Resident memory of ``root`` and all its descendants, from /proc."""
-    children: dict[int, list[int]] = {}
-    rss: dict[int, int] = {}
-    for d in os.listdir("/proc"):
-        if not d.isdigit():
-            continue
-        try:
-            stat = Path(f"/proc/{d}/stat").read_text()
-            ppid = int(stat.rsplit(")", 1)[1].split()[1])
-            status = Path(f"/proc/{d}/status").read_text()
-        except OSError:
-            continue
-        children.setdefault(ppid, []).append(int(d))
-        for line in status.splitlines():
-            if line.startswith("VmRSS:"):
-                rss[int(d)] = int(line.split()[1])
-    total, todo = 0, [root]
-    while todo:
-        pid = todo.pop()
-        total += rss.get(pid, 0)
-        todo.extend(children.get(pid, []))
-    return total
-
-
 def run_sweep(args: list[str]) -> tuple[float, float, dict]:
     """(wall seconds, peak tree RSS in MiB, manifest summary) of one `tslip sweep` run."""
-    cmd = [sys.executable, "-m", "tslip", "sweep", *args, "--no-progress"]
-    t0 = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    peak = 0
-    while proc.poll() is None:
-        peak = max(peak, _tree_rss_kib(proc.pid))
-        time.sleep(0.2)
-    wall = time.perf_counter() - t0
-    out, err = proc.communicate()
-    if proc.returncode != 0:
-        raise SystemExit(f"sweep failed: {err}")
+    wall, peak = run_measured([sys.executable, "-m", "tslip", "sweep", *args, "--no-progress"])
     run = next(a.split("=", 1)[1] for a in args if a.startswith("out="))
     summary = json.loads((Path(run) / "manifest.json").read_text())["summary"]
-    return wall, peak / 1024, summary
+    return wall, peak, summary
 
 
 def main() -> None:

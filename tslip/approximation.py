@@ -52,6 +52,27 @@ def _angle(thv_td, w_hat, t, rvd_td, w0, r0v):
 
 
 @jit
+def corrected_rate(method, r0v, rvd_td, thv_td, thvd_td, w0, t_lo, m, g):
+    """The constant virtual angular rate w-hat of a gravity correction (eqs. 5.17-5.23).
+
+    The corrections use the liftoff estimate of the uncorrected first pass (NOTES §3).
+    """
+    p_td = m * r0v * r0v * thvd_td  # p_theta_v at touchdown, eq. 5.19 (NOTES §2)
+    if method == NONE:
+        p_hat = p_td
+    else:
+        thv_first, _ = _angle(thv_td, thvd_td, t_lo, rvd_td, w0, r0v)
+        if method == SARANLI:  # eq. 5.19
+            rv_lo = r0v + rvd_td / w0 * np.sin(w0 * t_lo)
+            p_hat = p_td + m * g * t_lo / 4.0 * (rv_lo * np.sin(thv_first)
+                                                 + r0v * np.sin(thv_td))
+        else:  # ARSLAN, eqs. 5.21-5.22 with r_av over (0, t_lo)
+            r_av = r0v + rvd_td / (w0 * w0 * t_lo) * (1.0 - np.cos(w0 * t_lo))
+            p_hat = p_td + m * g * t_lo / 2.0 * r_av * (np.sin(thv_first) + np.sin(thv_td))
+    return p_hat / (m * r0v * r0v)  # eq. 5.23
+
+
+@jit
 def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, phys, out):
     """The approximate map of one point for all three corrections; fills ``out``, returns status."""
     m, g, d_hip, r0 = phys[0], phys[2], phys[3], phys[4]
@@ -85,18 +106,8 @@ def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, phys, out):
     rv_lo = r0v + rvd_td / w0 * np.sin(w0 * t_lo)
     rvd_lo = rvd_td * np.cos(w0 * t_lo)
     th_lo = th_td + thd_a * t_lo
-    p_td = m * r0v * r0v * thvd_td  # p_theta_v at touchdown, eq. 5.19 (NOTES §2)
-    thv_first, _ = _angle(thv_td, thvd_td, t_lo, rvd_td, w0, r0v)  # uncorrected first pass
-    r_av = r0v + rvd_td / (w0 * w0 * t_lo) * (1.0 - np.cos(w0 * t_lo))  # eq. 5.21 on (0, t_lo)
     for method in range(3):
-        if method == NONE:
-            p_hat = p_td
-        elif method == SARANLI:  # eq. 5.19
-            p_hat = p_td + m * g * t_lo / 4.0 * (rv_lo * np.sin(thv_first)
-                                                 + r0v * np.sin(thv_td))
-        else:  # ARSLAN, eq. 5.22
-            p_hat = p_td + m * g * t_lo / 2.0 * r_av * (np.sin(thv_first) + np.sin(thv_td))
-        w_hat = p_hat / (m * r0v * r0v)  # eq. 5.23
+        w_hat = corrected_rate(method, r0v, rvd_td, thv_td, thvd_td, w0, t_lo, m, g)
         thv_lo, thvd_lo = _angle(thv_td, w_hat, t_lo, rvd_td, w0, r0v)
         x_lo, z_lo, xd_lo, zd_lo = virtual_to_cartesian(rv_lo, rvd_lo, thv_lo, thvd_lo)
         x_lo += x_toe
@@ -155,3 +166,21 @@ def approximate(apex, alpha, kv, phys) -> tuple[str, dict]:
         at = N_SHARED + k * N_METHOD
         res[method] = dict(zip(METHOD_FIELDS, row[at:at + N_METHOD]))
     return APPROX_STATUS[int(status[0])], res
+
+
+def virtual_trajectory(apex, alpha, kv, phys, t):
+    """Approximate stance curves at times t (from touchdown): r_v(t) (eq. 5.3) and, per method,
+    theta_v(t) (eq. 5.8 with w-hat). Returns ``{"r_v": ..., "none": ..., ...}`` or None."""
+    status, res = approximate(apex, alpha, kv, phys)
+    if status != "ok":
+        return None
+    sh = res["shared"]
+    r0v, rvd, thv, thvd = sh["td_rv"], sh["td_rvd"], sh["td_thv"], sh["td_thvd"]
+    m, g = float(phys[0]), float(phys[2])
+    w0 = np.sqrt(kv / m)
+    t = np.asarray(t, dtype=np.float64)
+    curves = {"r_v": r0v + rvd / w0 * np.sin(w0 * t), "t_stance": sh["t_stance"]}
+    for k, method in enumerate(METHODS):
+        w_hat = corrected_rate(k, r0v, rvd, thv, thvd, w0, sh["t_stance"], m, g)
+        curves[method] = _angle(thv, w_hat, t, rvd, w0, r0v)[0]
+    return curves

@@ -132,6 +132,29 @@ def sweep(
     _print_summary(settings.out, summary)
 
 
+@app.command()
+def report(
+    overrides: Optional[list[str]] = typer.Argument(
+        None, help="Hydra overrides, e.g. run=results/table6_1"),
+) -> None:
+    """Table 6.2 and Figures 5.1, 6.1-6.6 of a sweep's store, beside the thesis."""
+    from . import config
+    from .report import build
+
+    try:
+        cfg = config.compose("report", overrides or [])
+        run_dir = Path(str(cfg.run))
+        rep = build(run_dir, None if cfg.out is None else Path(str(cfg.out)),
+                    None if cfg.fig6_6_run is None else Path(str(cfg.fig6_6_run)))
+    except ConfigError as exc:
+        _fail(exc)
+    for title, _, paths in rep.items:
+        typer.echo(f"{title:<11} {', '.join(p.name for p in paths)}")
+    for title, why in rep.skipped:
+        typer.echo(f"{title:<11} skipped: {why}")
+    typer.echo(f"report: {rep.out / 'report.md'} and {rep.out / 'report.html'}")
+
+
 def _print_summary(out: Path, summary: dict) -> None:
     typer.echo(f"sweep in {out}: {summary['points']:,} points, {summary['valid']:,} valid, "
                f"{summary['computed_points']:,} computed in {summary['wall_time_s']:.1f} s")

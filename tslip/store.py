@@ -75,3 +75,8 @@ def read_table(path: Path) -> pd.DataFrame:
     if path.suffix == ".csv":
         return pd.read_csv(path, keep_default_na=True)
     raise ValueError(f"input must end in .csv or .parquet: {path}")
+
+
+def write_text(text: str, path: Path) -> None:
+    """Write text atomically."""
+    _atomic(Path(path), lambda tmp: Path(tmp).write_text(text))

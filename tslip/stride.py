@@ -379,3 +379,24 @@ def apex_map(model, apex, alpha, tol: Tolerances = Tolerances(), **controls):
         tol,
     )
     return STATUS[int(status[0])], dict(zip(FIELDS, out[0].tolist()))
+
+
+def stance_samples(model, apex, alpha, n=200, tol: Tolerances = Tolerances(), **controls):
+    """States along the integrated stance of one stride, touchdown to liftoff.
+
+    Returns ``(status, t, Y, fields)``: n times from touchdown, the stance states Y (n, 6) in the
+    toe frame (x, z, theta, xdot, zdot, thetadot), and the stride's ``apex_map`` fields.
+    """
+    from .dynamics import param_vector, stance_rhs
+    from .integrator import solve
+
+    status, f = apex_map(model, apex, alpha, tol, **controls)
+    if not np.isfinite(f["t_stance"]):
+        return status, None, None, f
+    y0 = np.array([f["td_x"] - f["x_toe"], f["td_z"], f["td_theta"], f["td_xd"], f["td_zd"],
+                   f["td_thetadot"]])
+    p = param_vector(model.physical(), controls_for(model, alpha, **controls), r0v=f["td_rv"])
+    t = np.linspace(0.0, f["t_stance"], n)
+    Y = np.array([y0] + [solve(stance_rhs, 0.0, y0, ti, p, tol.rtol, tol.atol, 0.01)[0]
+                         for ti in t[1:]])
+    return status, t, Y, f
