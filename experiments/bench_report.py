@@ -17,6 +17,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 
 from _measure import run_measured
 
@@ -42,7 +43,7 @@ def make_store(path: Path, rows: int, chunk: int = 20_000, seed: int = 0) -> Non
             elif name == "status":
                 valid = rng.random(n) < 0.7126
                 cols[name] = np.where(valid, "valid", rng.choice(others, n))
-            elif dtype == object or str(dtype).startswith("str"):
+            elif not pd.api.types.is_numeric_dtype(dtype):
                 cols[name] = np.full(n, "ok")
             elif name.startswith("pe_"):
                 cols[name] = rng.lognormal(0.7, 0.8, n)
@@ -54,8 +55,6 @@ def make_store(path: Path, rows: int, chunk: int = 20_000, seed: int = 0) -> Non
                 cols[name] = rng.choice(omega0, n)
             else:
                 cols[name] = rng.random(n)
-        import pandas as pd
-
         store.write_table(pd.DataFrame(cols)[list(template.columns)],
                           path / "data" / f"chunk-{k:06d}.parquet")
     store.write_json({"config_hash": "synthetic", "points": rows, "tslip_version": "bench",

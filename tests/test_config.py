@@ -16,12 +16,23 @@ def _group_options(group):
 
 
 @pytest.mark.parametrize("name", C.config_names())
-def test_every_primary_config_composes_with_every_model(name):
+def test_every_primary_config_composes_with_every_option(name):
+    cfg = C.compose(name)
+    if "model" not in cfg:
+        assert len(cfg) > 0
+        return
     for model in _group_options("model"):
         cfg = C.compose(name, [f"model={model}"])
-        m = C.model_from(cfg)
-        assert m.name == model
+        assert C.model_from(cfg).name == model
         C.tolerances_from(cfg)
+
+
+@pytest.mark.parametrize("grid", _group_options("grid"))
+def test_every_grid_makes_valid_sweep_settings(grid):
+    from tslip.sweep import settings_from
+
+    settings = settings_from(C.compose("sweep", [f"grid={grid}"]))
+    assert settings.grid.size >= 1
 
 
 def test_model_configs_hold_table_2_2():

@@ -190,3 +190,20 @@ def fixed_step(rhs, t0, y0, h, n_steps, p):
             y[i] = y_new[i]
             f[i] = K[N_STAGES, i]
     return y
+
+
+@jit
+def illinois_update(a, b, fa, fb, x, fx, side):
+    """One bracket update of the Illinois (modified regula falsi) method.
+
+    The bracket [a, b] with values fa, fb of opposite sign takes the new point x with value
+    fx; the end that stays twice in a row has its value halved. Returns (a, b, fa, fb, side).
+    The next point is (a fb - b fa) / (fb - fa).
+    """
+    if (fx > 0.0) == (fb > 0.0):
+        if side == -1:
+            fa *= 0.5
+        return a, x, fa, fx, -1
+    if side == 1:
+        fb *= 0.5
+    return x, b, fx, fb, 1

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from .geometry import jit
+from .integrator import illinois_update
 from .stride import (
     FIELD,
     LIFTOFF_DOWNWARD,
@@ -100,16 +101,7 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws):
             return np.nan
         if abs(fx) < FTOL:
             break
-        if (fx > 0.0) == (fhi > 0.0):
-            hi, fhi = x, fx
-            if side == -1:
-                flo *= 0.5
-            side = -1
-        else:
-            lo, flo = x, fx
-            if side == 1:
-                fhi *= 0.5
-            side = 1
+        lo, hi, flo, fhi, side = illinois_update(lo, hi, flo, fhi, x, fx, side)
     return x
 
 

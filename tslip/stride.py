@@ -24,6 +24,7 @@ from .integrator import (
     dense_build,
     dense_eval,
     error_norm,
+    illinois_update,
     rk_step,
     step_factor,
     workspace,
@@ -102,16 +103,7 @@ def _locate(kind, F, y_old, p, g0, g1, ytmp):
         fs = _event_value(kind, ytmp, p)
         if fs == 0.0:
             break
-        if (fs > 0.0) == (fb > 0.0):
-            b, fb = s, fs
-            if side == -1:
-                fa *= 0.5
-            side = -1
-        else:
-            a, fa = s, fs
-            if side == 1:
-                fb *= 0.5
-            side = 1
+        a, b, fa, fb, side = illinois_update(a, b, fa, fb, s, fs, side)
     dense_eval(F, y_old, s, ytmp)
     return s
 
