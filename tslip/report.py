@@ -24,8 +24,9 @@ from . import figures
 from .approximation import METHODS
 from .model import ConfigError, Model
 from .prediction import LABELS, QUANTITIES, SWEEP_STATUS
+from .runs import MANIFEST
 from .store import write_json, write_table, write_text
-from .sweep import MANIFEST, chunk_files
+from .sweep import chunk_files
 
 PE_COLUMNS = [f"pe_{q}_{m}" for q in QUANTITIES for m in METHODS]
 X_STAR = (1.2301, 4.1611, 0.0, 0.0)

@@ -8,8 +8,6 @@ count, and a resumed run equals an uninterrupted one.
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import time
 from dataclasses import asdict, dataclass
@@ -25,6 +23,7 @@ from .model import ConfigError, Interval, Model
 from .neutral import neutral_angles
 from .prediction import QUANTITIES, SWEEP_STATUS, prediction_errors, sweep_status
 from .progress import NoProgress, ProgressMeter
+from .runs import DATA, RunFolder, config_digest
 from .stride import FIELD, STATUS, Tolerances, apex_map_batch, controls_for
 
 BACKENDS = ("loky", "dask")
@@ -43,7 +42,7 @@ NUM_STATES = ("lo_x", "lo_z", "lo_xd", "lo_zd", "lo_theta", "lo_thetadot", "apex
               "compression_v", "compression")
 APPROX_STATES = ("lo_x", "lo_z", "lo_xd", "lo_zd", "lo_thv", "apex_x", "apex_z", "apex_xd",
                  "apex_thetadot")
-MANIFEST = "manifest.json"
+KIND = "sweep"
 
 
 @dataclass(frozen=True)
@@ -58,8 +57,7 @@ class Science:
     chunk_size: int
 
     def digest(self) -> str:
-        blob = json.dumps(asdict(self), sort_keys=True, default=float)
-        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+        return config_digest(asdict(self))
 
 
 @dataclass(frozen=True)
@@ -195,39 +193,11 @@ def compute_chunk(science: Science, start: int, stop: int) -> pd.DataFrame:
     return out
 
 
-DATA = "data"  # chunk files live in <run>/data/, so pandas.read_parquet(<run>/data) reads all
-
-
-def chunk_path(out: Path, k: int) -> Path:
-    return Path(out) / DATA / f"chunk-{k:06d}.parquet"
-
-
-def chunk_files(out: Path) -> list[Path]:
-    return sorted((Path(out) / DATA).glob("chunk-*.parquet"))
-
-
 def run_chunk(science: Science, k: int, start: int, stop: int, out: str, meta: dict) -> int:
     """Compute chunk k and write it atomically; returns its number of rows."""
     frame = compute_chunk(science, start, stop)
-    store.write_table(frame, chunk_path(Path(out), k), meta)
+    store.write_table(frame, RunFolder(Path(out), KIND).chunk(k), meta)
     return len(frame)
-
-
-def _check_run_folder(settings: Settings, digest: str) -> dict | None:
-    path = settings.out / MANIFEST
-    if settings.out.exists() and not path.exists() and any(settings.out.iterdir()):
-        raise ConfigError(f"{settings.out} exists and is not a tslip sweep run folder")
-    if not path.exists():
-        return None
-    try:
-        manifest = json.loads(path.read_text())
-    except (OSError, ValueError):
-        raise ConfigError(f"{path} is unreadable; choose another out=") from None
-    if manifest.get("config_hash") != digest:
-        raise ConfigError(
-            f"{settings.out} holds a sweep of another config (hash "
-            f"{manifest.get('config_hash')}, this one {digest}); choose another out=")
-    return manifest
 
 
 def _executor(settings: Settings):
@@ -269,23 +239,17 @@ def run_sweep(settings: Settings, progress: ProgressMeter | None = None) -> dict
 
     progress = progress or NoProgress()
     science = settings.science
-    digest = science.digest()
-    _check_run_folder(settings, digest)
     grid = settings.grid
     chunks = grid.chunks(science.chunk_size)
+    folder = RunFolder(settings.out, KIND)
+    meta = {**store.provenance(settings.resolved), "config_hash": science.digest()}
+    manifest = folder.open(science.digest(), meta, points=grid.size,
+                           shape=dict(zip([a.name for a in grid.axes], grid.shape)),
+                           chunks=[{"file": f"{DATA}/{folder.chunk(k).name}", "start": s,
+                                    "stop": e} for k, (s, e) in enumerate(chunks)])
     out = settings.out
-    out.mkdir(parents=True, exist_ok=True)
-    (out / DATA).mkdir(exist_ok=True)
-    for stale in (out / DATA).glob(".*.tmp"):  # half-written files of an interrupted run
-        stale.unlink()
-    meta = {**store.provenance(settings.resolved), "config_hash": digest}
-    manifest = {**meta, "points": grid.size, "shape": dict(zip([a.name for a in grid.axes],
-                                                              grid.shape)),
-                "chunks": [{"file": f"{DATA}/{chunk_path(out, k).name}", "start": s, "stop": e}
-                           for k, (s, e) in enumerate(chunks)], "complete": False}
-    store.write_json(manifest, out / MANIFEST)
 
-    todo = [(k, s, e) for k, (s, e) in enumerate(chunks) if not chunk_path(out, k).exists()]
+    todo = [(k, *chunks[k]) for k in folder.todo(len(chunks))]
     done_points = grid.size - sum(e - s for _, s, e in todo)
     t0 = time.perf_counter()
     progress.start(grid.size, done_points)
@@ -303,7 +267,7 @@ def run_sweep(settings: Settings, progress: ProgressMeter | None = None) -> dict
     summary = {"points": grid.size, "valid": counts.get("valid", 0),
                "status_counts": {s: counts.get(s, 0) for s in SWEEP_STATUS},
                "wall_time_s": wall, "computed_points": grid.size - done_points}
-    store.write_json({**manifest, "complete": True, "summary": summary}, out / MANIFEST)
+    folder.complete(manifest, summary)
     return summary
 
 
@@ -312,19 +276,15 @@ def status_counts(out: Path) -> dict:
     import pyarrow.compute as pc
     import pyarrow.dataset as ds
 
-    table = ds.dataset(chunk_files(out), format="parquet").to_table(
-        columns=["status"])
+    table = ds.dataset(chunk_files(out), format="parquet").to_table(columns=["status"])
     counts = pc.value_counts(table.column("status")).to_pylist()
     return {c["values"]: c["counts"] for c in counts}
 
 
-def load(out: Path, columns: list[str] | None = None) -> pd.DataFrame:
-    """A run folder's rows in grid order (optionally only some columns)."""
-    import pyarrow.dataset as ds
+def chunk_files(out: Path) -> list[Path]:
+    return RunFolder(out, KIND).files()
 
-    files = chunk_files(out)
-    if not files:
-        raise ConfigError(f"{out} holds no sweep chunks")
-    cols = None if columns is None else list(dict.fromkeys(["idx", *columns]))
-    frame = ds.dataset(files, format="parquet").to_table(columns=cols).to_pandas()
-    return frame.sort_values("idx", kind="stable").reset_index(drop=True)
+
+def load(out: Path, columns: list[str] | None = None) -> pd.DataFrame:
+    """A sweep's rows in grid order (optionally only some columns)."""
+    return RunFolder(out, KIND).read(columns)
