@@ -132,6 +132,80 @@ def sweep(
     _print_summary(settings.out, summary)
 
 
+@app.command("fixed-points")
+def fixed_points(
+    overrides: Optional[list[str]] = typer.Argument(
+        None, help="Hydra overrides, e.g. model=embedded search.theta_deg.values=[-5,0,5]"),
+    no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
+) -> None:
+    """Fixed points of the numerical apex map, their Jacobians and eigenvalues."""
+    from . import config
+    from .fixed_points import run_search, search_from
+    from .progress import default_meter
+
+    try:
+        cfg = config.compose("fixed_points", overrides or [])
+        search, raw = search_from(cfg)
+        n_jobs = int(raw["n_jobs"])
+        if n_jobs < 1:
+            raise ConfigError("n_jobs must be at least 1")
+        out = Path(str(raw["out"]))
+        summary = run_search(search, raw, out, n_jobs, default_meter(not no_progress, "alpha"))
+    except ConfigError as exc:
+        _fail(exc)
+    typer.echo(f"fixed points in {out}: {summary['fixed_points']:,} found in "
+               f"{summary['wall_time_s']:.1f} s; min lambda_max of the (z, xdot) block "
+               f"{summary['min_lambda_max_zx']}, of the full Jacobian {summary['min_lambda_max']}")
+
+
+@app.command()
+def simulate(
+    overrides: Optional[list[str]] = typer.Argument(
+        None, help="Hydra overrides, e.g. x0.theta_deg=10 strides=40"),
+) -> None:
+    """A closed-loop run under the PD + LQR gait controller; apexes and Fig. 3.8."""
+    from . import config
+    from .simulation import run_simulate
+
+    try:
+        res = run_simulate(config.compose("simulate", overrides or []))
+    except ConfigError as exc:
+        _fail(exc)
+    xs = ", ".join(f"{v:.4f}" for v in res["x_star"])
+    typer.echo(f"{res['strides']} strides ({'completed' if res['completed'] else 'FAILED'}) "
+               f"to X* = ({xs}); within 1 % from stride {res['first_within_1pct']}, final "
+               f"error {100 * res['final_error']:.3f} %; wrote {res['out']}")
+
+
+@app.command()
+def basin(
+    overrides: Optional[list[str]] = typer.Argument(
+        None, help="Hydra overrides, e.g. n_jobs=2 z.step=0.05"),
+    no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
+) -> None:
+    """Basins of attraction of the gait controller (Fig. 3.9 a-c)."""
+    from . import config
+    from .basin import basin_from, draw, run_basin
+    from .progress import default_meter
+
+    try:
+        cfg = config.compose("basin", overrides or [])
+        study, gait_cfg, raw = basin_from(cfg)
+        n_jobs = int(raw["n_jobs"])
+        if n_jobs < 1:
+            raise ConfigError("n_jobs must be at least 1")
+        out = Path(str(raw["out"]))
+        summary, gait = run_basin(study, gait_cfg, raw, out, n_jobs,
+                                  default_meter(not no_progress, "chunks"))
+        paths = draw(study, gait, out, int(raw["examples"]))
+    except ConfigError as exc:
+        _fail(exc)
+    for case, n in summary["stable"].items():
+        typer.echo(f"case {case}: {n:,} of {summary['points'] // len(summary['stable']):,} "
+                   f"initial states stable")
+    typer.echo(f"basin in {out} ({summary['wall_time_s']:.1f} s): {', '.join(map(str, paths))}")
+
+
 @app.command()
 def report(
     overrides: Optional[list[str]] = typer.Argument(
@@ -145,7 +219,8 @@ def report(
         cfg = config.compose("report", overrides or [])
         run_dir = Path(str(cfg.run))
         rep = build(run_dir, None if cfg.out is None else Path(str(cfg.out)),
-                    None if cfg.fig6_6_run is None else Path(str(cfg.fig6_6_run)))
+                    None if cfg.fig6_6_run is None else Path(str(cfg.fig6_6_run)),
+                    {k: cfg.runs[k] for k in cfg.runs})
     except ConfigError as exc:
         _fail(exc)
     for title, _, paths in rep.items:

@@ -28,6 +28,43 @@ AXIS_SPEC: dict[str, tuple[str, float, Interval]] = {
 }
 
 
+def parse_values(where: str, spec, interval: Interval, unit: str = "") -> tuple[float, ...]:
+    """Values of a range given as {start, stop, step} or {values: [...]} (or a list)."""
+    if isinstance(spec, Mapping) and set(spec) == {"values"}:
+        spec = spec["values"]
+    if isinstance(spec, Mapping):
+        unknown = set(spec) - {"start", "stop", "step"}
+        if unknown or len(spec) != 3:
+            raise ConfigError(f"{where} needs start, stop and step, or values "
+                              f"(got {', '.join(sorted(map(str, spec)))})")
+        try:
+            start, stop, step = (float(spec[k]) for k in ("start", "stop", "step"))
+        except (TypeError, ValueError):
+            raise ConfigError(f"{where}: start, stop and step must be numbers") from None
+        if not step > 0:
+            raise ConfigError(f"{where}.step must be positive, got {step:g}")
+        if stop < start:
+            raise ConfigError(f"{where} is inverted: stop {stop:g} < start {start:g}")
+        count = math.floor((stop - start) / step + 1e-9) + 1
+        values = [round(start + i * step, 12) for i in range(count)]
+    elif isinstance(spec, (list, tuple)) or hasattr(spec, "__iter__"):
+        try:
+            values = [float(v) for v in spec]
+        except (TypeError, ValueError):
+            raise ConfigError(f"{where}: values must be numbers") from None
+    else:
+        raise ConfigError(f"{where} must be start/stop/step or a list of values")
+    if not values:
+        raise ConfigError(f"{where} is empty")
+    if len(set(values)) != len(values):
+        raise ConfigError(f"{where} repeats a value")
+    for v in values:
+        if not interval.contains(v):
+            raise ConfigError(f"{where} value {v:g} {unit} is outside {interval.describe()}"
+                              .replace("  ", " "))
+    return tuple(values)
+
+
 @dataclass(frozen=True)
 class Axis:
     """One grid axis: its values in config units."""
@@ -38,39 +75,7 @@ class Axis:
     @classmethod
     def from_config(cls, name: str, spec) -> Axis:
         unit, _, interval = AXIS_SPEC[name]
-        where = f"grid.{name}"
-        if isinstance(spec, Mapping) and set(spec) == {"values"}:
-            spec = spec["values"]
-        if isinstance(spec, Mapping):
-            unknown = set(spec) - {"start", "stop", "step"}
-            if unknown or len(spec) != 3:
-                raise ConfigError(f"{where} needs start, stop and step, or values "
-                                  f"(got {', '.join(sorted(map(str, spec)))})")
-            try:
-                start, stop, step = (float(spec[k]) for k in ("start", "stop", "step"))
-            except (TypeError, ValueError):
-                raise ConfigError(f"{where}: start, stop and step must be numbers") from None
-            if not step > 0:
-                raise ConfigError(f"{where}.step must be positive, got {step:g}")
-            if stop < start:
-                raise ConfigError(f"{where} is inverted: stop {stop:g} < start {start:g}")
-            count = math.floor((stop - start) / step + 1e-9) + 1
-            values = [round(start + i * step, 12) for i in range(count)]
-        elif isinstance(spec, (list, tuple)) or hasattr(spec, "__iter__"):
-            try:
-                values = [float(v) for v in spec]
-            except (TypeError, ValueError):
-                raise ConfigError(f"{where}: values must be numbers") from None
-        else:
-            raise ConfigError(f"{where} must be start/stop/step or a list of values")
-        if not values:
-            raise ConfigError(f"{where} is empty")
-        if len(set(values)) != len(values):
-            raise ConfigError(f"{where} repeats a value")
-        for v in values:
-            if not interval.contains(v):
-                raise ConfigError(f"{where} value {v:g} {unit} is outside {interval.describe()}")
-        return cls(name, tuple(values))
+        return cls(name, parse_values(f"grid.{name}", spec, interval, unit))
 
     def si(self) -> np.ndarray:
         return np.asarray(self.values) * AXIS_SPEC[self.name][1]

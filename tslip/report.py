@@ -222,8 +222,82 @@ def _fig6_6(run6: Path | None, rep: Report) -> None:
             figures.fig6_6(frame, thv_n, rep.out / "fig6_6"))
 
 
-def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None) -> Report:
-    """Write the whole report of sweep ``run`` into ``out`` (default ``<run>/report``)."""
+def _gait_figures(rep: Report, runs: dict) -> None:
+    """Figures 3.2-3.9, 6.7 and 6.8 from the fixed-point, simulate and basin runs present."""
+    import shutil
+
+    from . import figures_gait as fg
+    from .fixed_points import load as load_fixed_points
+    from .runs import is_run
+
+    thesis = thesis_numbers()
+    x_star = (thesis["cpp_fixed_point"]["z"], thesis["cpp_fixed_point"]["xd"])
+    cpp, emb = runs["fixed_points_cpp"], runs["fixed_points_embedded"]
+    if is_run(cpp, "fixed-points"):
+        fp = load_fixed_points(cpp)
+        rep.add("Figure 3.2", f"CPP fixed points at α = 109.8° from {cpp}, thesis X* marked",
+                fg.fig3_2(fp, x_star, rep.out / "fig3_2"))
+        extras = Path(cpp) / "extras"
+        if (extras / "plane.parquet").exists():
+            rep.add("Figure 3.3", "||X_k − X_k+1|| over (ẋ, θ) at z = 1.2 m, α = 109.8°",
+                    fg.fig3_3(pd.read_parquet(extras / "plane.parquet"), x_star,
+                              rep.out / "fig3_3"))
+            rep.add("Figure 3.4", "apex states of open-loop strides from X*, θ = 0, ±5°",
+                    fg.fig3_4(pd.read_parquet(extras / "steps.parquet"), rep.out / "fig3_4"))
+        rep.add("Figure 3.5", "CPP fixed points coloured by α",
+                fg.scatter(fp, "alpha_deg", "α [deg]", "Fig. 3.5: CPP fixed points by α",
+                           rep.out / "fig3_5"))
+        rep.add("Figure 3.6", f"{fg.LABEL_ZX} of the CPP fixed points (the full Jacobian adds "
+                "the unit eigenvalues of the conserved pitch)",
+                fg.scatter(fp, "lambda_max_zx", fg.LABEL_ZX, "Fig. 3.6: open-loop stability",
+                           rep.out / "fig3_6",
+                           note=f"min {fp.lambda_max_zx.min():.4f}: one eigenvalue is 1 along "
+                                "the curve; the other is min "
+                                f"{fp.lambda_min_zx.min():.4f}"))
+        if fp.lambda_max_closed.notna().any():
+            rep.add("Figure 3.7", "λ_max of the full closed-loop Jacobian under PD + LQR",
+                    fg.scatter(fp, "lambda_max_closed", "closed-loop λ_max",
+                               "Fig. 3.7: closed-loop stability", rep.out / "fig3_7",
+                               note=f"max {fp.lambda_max_closed.max():.4f} < 1"))
+    else:
+        rep.skipped.append(("Figures 3.2-3.7", f"no fixed-point run at {cpp}; produce it with "
+                                               f"`tslip fixed-points out={cpp}`"))
+    if is_run(emb, "fixed-points"):
+        fp = load_fixed_points(emb)
+        low = thesis["embedded_min_lambda_max"]
+        rep.add("Figure 6.7", f"the embedded fixed-point manifold from {emb}, coloured by α",
+                fg.scatter(fp, "alpha_deg", "α [deg]", "Fig. 6.7: embedded fixed points",
+                           rep.out / "fig6_7", three_d=True))
+        rep.add("Figure 6.8", f"{fg.LABEL_ZX} of the embedded fixed points: min "
+                f"{fp.lambda_max_zx.min():.4f} (thesis ≈ {low})",
+                fg.scatter(fp, "lambda_max_zx", fg.LABEL_ZX, "Fig. 6.8: all unstable",
+                           rep.out / "fig6_8",
+                           note=f"min λ_max {fp.lambda_max_zx.min():.4f}, thesis ≈ {low}"))
+    else:
+        rep.skipped.append(("Figures 6.7-6.8", f"no fixed-point run at {emb}; produce it with "
+                                               f"`tslip fixed-points model=embedded "
+                                               f"search=embedded out={emb}`"))
+    for key, name, fig, how in (("simulate", "Figure 3.8", "fig3_8", "tslip simulate"),
+                                ("basin", "Figure 3.9", "fig3_9", "tslip basin")):
+        src = Path(runs[key])
+        if (src / f"{fig}.png").exists():
+            copies = []
+            for suffix in (".png", ".pdf"):
+                shutil.copyfile(src / f"{fig}{suffix}", rep.out / f"{fig}{suffix}")
+                copies.append(rep.out / f"{fig}{suffix}")
+            rep.add(name, f"drawn by `{how}` from its store in {src}", copies)
+        else:
+            rep.skipped.append((name, f"no {key} run at {src}; produce it with "
+                                      f"`{how} out={src}`"))
+
+
+def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
+          runs: dict | None = None) -> Report:
+    """Write the whole report of sweep ``run`` into ``out`` (default ``<run>/report``).
+
+    ``runs`` names the other run folders (fixed_points_cpp, fixed_points_embedded, simulate,
+    basin); a missing entry means the sibling folder of that name.
+    """
     manifest = open_run(run)
     counts, valid = read_store(Path(run), ["thetadot_a", "alpha_rel", "omega0", *PE_COLUMNS])
     rep = Report(out=Path(out) if out is not None else Path(run) / "report")
@@ -265,6 +339,10 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None) ->
     run6 = fig6_6_run if fig6_6_run is not None else Path(run).parent / "fig6_6"
     _fig6_6(Path(run6), rep)
     _fig5_1(manifest, rep)
+    siblings = {k: Path(run).parent / k for k in
+                ("fixed_points_cpp", "fixed_points_embedded", "simulate", "basin")}
+    _gait_figures(rep, {**siblings, **{k: Path(v) for k, v in (runs or {}).items()
+                                       if v is not None}})
     _write_markdown(rep, manifest, md, counts)
     _write_html(rep, manifest, md, counts)
     return rep

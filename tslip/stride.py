@@ -74,6 +74,11 @@ _F_TB, _F_TS, _F_TA = FIELD["t_bottom"], FIELD["t_stance"], FIELD["t_ascent"]
 _F_CV, _F_C, _F_NRHS = FIELD["compression_v"], FIELD["compression"], FIELD["n_rhs"]
 
 _EV_BOTTOM, _EV_LEG, _EV_LIFTOFF = 0, 1, 2
+#: A leg force at touchdown below -PULL_TOLERANCE m g is a pulling leg; above, round-off
+#: (with d = 0 the cpp leg starts at F_r = -k (r - r0) = 0 up to rounding).
+PULL_TOLERANCE = 1e-9
+#: Steps (accepted or not) after which a stance counts as an integration failure.
+MAX_STEPS = 20_000
 
 
 @jit
@@ -144,7 +149,9 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
     h = 0.2 / np.sqrt((p[dyn.P_KV] if p[dyn.P_MODEL] == dyn.MODEL_EMBEDDED else p[dyn.P_K]) / p[0])
     rejected = False
     status = NO_LIFTOFF
-    while t < t_max:
+    for _ in range(MAX_STEPS):
+        if t >= t_max:
+            break
         h = min(h, t_max - t)
         rk_step(dyn.stance_rhs, t, y, f, h, p, K, y_new, tmp)
         nfev += N_STAGES
@@ -201,6 +208,8 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
             f[i] = K[N_STAGES, i]
         g_old[:] = g_new
         h *= fac
+    else:
+        status = INTEGRATION_FAILED
     out[_F_CV] = (out[_TDV] - rv_min) / out[_TDV]
     out[_F_C] = (r0 - r_min) / r0
     out[_F_NRHS] = nfev
@@ -255,14 +264,15 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     p[dyn.P_R0V] = out[_TDV]  # r0v := r_v at touchdown (NOTES §3)
     fr_td = dyn.stance_forces(y, p)[0]
     out[_F_FRTD] = fr_td
+    pulled = fr_td < -PULL_TOLERANCE * p[dyn.P_M] * g  # not round-off of F_r(td) = 0
     # A pulling leg at touchdown (F_r < 0) is flagged, but the stance is still integrated
     # (the template's motion is defined), so its states stay available, e.g. to alpha_n.
     status = _stance(y, p, x_toe, rtol, atol, t_max, out, ws[:7])
     if status != OK:
-        return PULL_AT_TOUCHDOWN if fr_td < 0.0 else status
+        return PULL_AT_TOUCHDOWN if pulled else status
     zd_lo = out[_LO + 3]
     if zd_lo <= 0.0:
-        return PULL_AT_TOUCHDOWN if fr_td < 0.0 else LIFTOFF_DOWNWARD
+        return PULL_AT_TOUCHDOWN if pulled else LIFTOFF_DOWNWARD
     t_up = zd_lo / g  # eq. 5.29
     out[_F_TA] = t_up
     out[_APEX + 0] = out[_LO + 0] + out[_LO + 2] * t_up
@@ -270,7 +280,7 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     out[_APEX + 2] = out[_LO + 2]
     out[_APEX + 3] = out[_LO + 4] + out[_LO + 5] * t_up
     out[_APEX + 4] = out[_LO + 5]
-    return PULL_AT_TOUCHDOWN if fr_td < 0.0 else OK
+    return PULL_AT_TOUCHDOWN if pulled else OK
 
 
 @jit

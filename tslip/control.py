@@ -1,0 +1,207 @@
+"""The gait controller of thesis 3.3: a stance PD pitch law and an LQR on the apex map.
+
+The PD law (eq. 3.2) acts in stance only; in flight the body rotates freely. The LQR takes
+u = (alpha_td, d) and the (z, xdot) blocks A_S, B_S of the apex map linearized at the fixed
+point (X*, u*) by central differences (eq. 3.3), with no input weight in the cost (eq. 3.4).
+With R = 0 and an invertible B_S the Riccati equation 3.6 gives P = Q and the optimum is
+deadbeat, K = B_S^-1 A_S (NOTES §3); R > 0 uses scipy's ``solve_discrete_are``. At every apex
+u_k = u* - K (X_k - X*)_(z, xdot) (eq. 3.7).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+from scipy.linalg import solve_discrete_are
+from scipy.optimize import brentq
+
+from .model import ConfigError, Model
+from .stride import FIELD, OK, PULL_AT_TOUCHDOWN, Tolerances, apex_map_batch, controls_for
+
+APEX4 = [FIELD["apex_z"], FIELD["apex_xd"], FIELD["apex_theta"], FIELD["apex_thetadot"]]
+
+
+@dataclass(frozen=True)
+class Gait:
+    """A controller designed at one fixed point."""
+
+    model: Model            # carries the PD gains
+    x_star: np.ndarray      # (4,) fixed point (z, xdot, theta, thetadot)
+    u_star: np.ndarray      # (2,) nominal (alpha, d)
+    A: np.ndarray           # (4, 4) dF/dX at (X*, u*)
+    B: np.ndarray           # (4, 2) dF/du at (X*, u*)
+    K: np.ndarray           # (2, 2) LQR gain on (z, xdot)
+
+    def control(self, X: np.ndarray) -> np.ndarray:
+        """u = u* - K (X - X*)_(z, xdot) for rows X (n, 4) (eq. 3.7)."""
+        X = np.atleast_2d(X)
+        return self.u_star - (X[:, :2] - self.x_star[:2]) @ self.K.T
+
+
+def step(model: Model, X: np.ndarray, u: np.ndarray, tol: Tolerances):
+    """One stride for rows X (n, 4) under controls u (n, 2) = (alpha, d).
+
+    Returns (next apex (n, 4), reached (n,), stride time (n,)). A stride whose leg pulls at
+    touchdown (d < 0 does that) still counts: its motion is integrated.
+    """
+    X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+    u = np.atleast_2d(np.asarray(u, dtype=np.float64))
+    ctrl = np.tile(controls_for(model, 0.5 * math.pi), (len(X), 1))
+    ctrl[:, 1] = u[:, 0]
+    ctrl[:, 3] = u[:, 1]
+    bad_alpha = ~((u[:, 0] > 0.0) & (u[:, 0] < math.pi))
+    ctrl[bad_alpha, 1] = 0.5 * math.pi
+    out, status = apex_map_batch(X, ctrl, model.physical(), tol)
+    reached = ((status == OK) | (status == PULL_AT_TOUCHDOWN)) & ~bad_alpha
+    duration = out[:, FIELD["t_descent"]] + out[:, FIELD["t_stance"]] + out[:, FIELD["t_ascent"]]
+    return out[:, APEX4], reached, duration
+
+
+def fixed_speed(model: Model, z: float, alpha: float, tol: Tolerances,
+                bracket=(0.5, 7.5)) -> float:
+    """The speed of the theta = 0 fixed point at height z and angle alpha (z_next = z)."""
+    grid = np.linspace(*bracket, 60)
+    X = np.column_stack([np.full(60, z), grid, np.zeros(60), np.zeros(60)])
+    Y, ok, _ = step(model, X, np.tile([alpha, 0.0], (60, 1)), tol)
+    gap = np.where(ok, Y[:, 0] - z, np.nan)
+    best = None
+    for i in range(59):
+        if np.isfinite(gap[i]) and np.isfinite(gap[i + 1]) and gap[i] * gap[i + 1] < 0:
+            xd = brentq(lambda v: step(model, [[z, v, 0, 0]], [[alpha, 0]], tol)[0][0, 0] - z,
+                        grid[i], grid[i + 1], xtol=1e-13)
+            Y1, ok1, _ = step(model, [[z, xd, 0, 0]], [[alpha, 0]], tol)
+            if ok1[0] and abs(Y1[0, 1] - xd) < 1e-4 and (best is None or xd > best):
+                best = xd
+    if best is None:
+        raise ConfigError(f"no fixed point at z = {z:g} m, alpha = {math.degrees(alpha):g} deg")
+    return best
+
+
+def linearize(model: Model, x_star, u_star, tol: Tolerances, steps) -> tuple:
+    """A = dF/dX (4, 4) and B = dF/du (4, 2) at (X*, u*) by central differences."""
+    x_star = np.asarray(x_star, dtype=np.float64)
+    u_star = np.asarray(u_star, dtype=np.float64)
+    hx, ha, hd = steps
+    X = np.vstack([x_star + e for e in np.vstack([np.eye(4), -np.eye(4)]) * hx]
+                  + [x_star] * 4)
+    du = np.array([[ha, 0], [0, hd], [-ha, 0], [0, -hd]])
+    U = np.vstack([np.tile(u_star, (8, 1)), u_star + du])
+    Y, ok, _ = step(model, X, U, tol)
+    if not ok.all():
+        raise ConfigError("the linearization strides around X* do not all complete")
+    A = (Y[:4] - Y[4:8]).T / (2 * hx)
+    B = np.column_stack([(Y[8] - Y[10]) / (2 * ha), (Y[9] - Y[11]) / (2 * hd)])
+    return A, B
+
+
+def lqr_gain(A_S: np.ndarray, B_S: np.ndarray, Q: np.ndarray, R: float) -> np.ndarray:
+    """The LQR gain of eqs. 3.4-3.6 on the (z, xdot) blocks; R = 0 is the exact deadbeat."""
+    if R == 0.0:
+        if np.linalg.cond(B_S) > 1e12:
+            raise ConfigError("B_S is singular at this fixed point: no R = 0 LQR; set lqr.R > 0")
+        return np.linalg.solve(B_S, A_S)
+    P = solve_discrete_are(A_S, B_S, Q, R * np.eye(B_S.shape[1]))
+    return np.linalg.solve(B_S.T @ P @ B_S + R * np.eye(B_S.shape[1]), B_S.T @ P @ A_S)
+
+
+def design(model: Model, x_star, alpha: float, damping: float, Q, R: float,
+           tol: Tolerances, steps) -> Gait:
+    """The gait controller at fixed point X* with nominal controls (alpha, damping)."""
+    u_star = np.array([alpha, damping])
+    A, B = linearize(model, x_star, u_star, tol, steps)
+    K = lqr_gain(A[:2, :2], B[:2, :], np.diag(Q), R)
+    return Gait(model=model, x_star=np.asarray(x_star, dtype=np.float64), u_star=u_star,
+                A=A, B=B, K=K)
+
+
+def closed_loop_jacobian(gait: Gait, tol: Tolerances, hx: float) -> np.ndarray:
+    """d/dX of X -> F(X, u(X)) at X* (4, 4), by central differences."""
+    E = np.vstack([np.eye(4), -np.eye(4)]) * hx
+    X = gait.x_star + E
+    Y, ok, _ = step(gait.model, X, gait.control(X), tol)
+    if not ok.all():
+        return np.full((4, 4), np.nan)
+    return (Y[:4] - Y[4:]).T / (2 * hx)
+
+
+def simulate(gait: Gait, X0, tol: Tolerances, strides: int | None = None,
+             duration: float | None = None, max_strides: int = 10_000):
+    """Closed-loop runs from rows X0 (n, 4) for ``strides`` strides or ``duration`` seconds.
+
+    Returns (apexes (n, k + 1, 4) with NaN after a failure, times (n, k + 1), alive (n,)),
+    where k is the number of strides taken by the longest run.
+    """
+    X = np.atleast_2d(np.asarray(X0, dtype=np.float64)).copy()
+    n = len(X)
+    alive = np.ones(n, dtype=bool)
+    t = np.zeros(n)
+    hist, times = [X.copy()], [t.copy()]
+    for k in range(max_strides):
+        running = alive & ((t < duration) if duration is not None else (k < strides))
+        if not running.any():
+            break
+        Y, ok, dt = step(gait.model, X[running], gait.control(X[running]), tol)
+        idx = np.where(running)[0]
+        X[idx[ok]] = Y[ok]
+        t[idx[ok]] += dt[ok]
+        alive[idx[~ok]] = False
+        X[idx[~ok]] = np.nan
+        hist.append(np.where(running[:, None], X, np.nan))
+        times.append(np.where(running, t, np.nan))
+        if duration is None and k + 1 >= strides:
+            break
+    return np.stack(hist, axis=1), np.stack(times, axis=1), alive
+
+
+def relative_error(X, x_star) -> np.ndarray:
+    """||X - X*|| / ||X*|| row-wise (the 1 % criterion of section 3.4.2)."""
+    return np.linalg.norm(np.atleast_2d(X) - x_star, axis=1) / np.linalg.norm(x_star)
+
+
+@dataclass(frozen=True)
+class GaitConfig:
+    """The validated ``conf/gait`` settings."""
+
+    kp: float
+    kd: float
+    z: float
+    alpha_deg: float
+    damping: float
+    Q: tuple[float, float]
+    R: float
+    steps: tuple[float, float, float]
+    tol: Tolerances
+
+    def design(self, model: Model) -> Gait:
+        """The controlled model (PD gains on) and its LQR at the configured fixed point."""
+        controlled = replace(model, kp=self.kp, kd=self.kd, damping=self.damping)
+        alpha = math.radians(self.alpha_deg)
+        xd = fixed_speed(controlled, self.z, alpha, self.tol)
+        return design(controlled, [self.z, xd, 0.0, 0.0], alpha, self.damping, self.Q,
+                      self.R, self.tol, self.steps)
+
+
+def gait_from(raw: dict) -> GaitConfig:
+    """Validate the ``gait`` config node (a plain dict)."""
+    try:
+        pd_, fp, lqr, lin = raw["pd"], raw["fixed_point"], raw["lqr"], raw["linearization"]
+        cfg = GaitConfig(
+            kp=float(pd_["kp"]), kd=float(pd_["kd"]), z=float(fp["z"]),
+            alpha_deg=float(fp["alpha_deg"]), damping=float(fp["damping"]),
+            Q=tuple(float(q) for q in lqr["Q"]), R=float(lqr["R"]),
+            steps=(float(lin["step_x"]), float(lin["step_alpha"]), float(lin["step_d"])),
+            tol=Tolerances(rtol=float(lin["rtol"]), atol=float(lin["atol"])))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"gait config is incomplete or not numeric: {exc}") from None
+    if cfg.kp < 0 or cfg.kd < 0:
+        raise ConfigError("gait.pd gains must be non-negative")
+    if not 90.0 < cfg.alpha_deg < 180.0:
+        raise ConfigError(f"gait.fixed_point.alpha_deg must lie in (90, 180), got "
+                          f"{cfg.alpha_deg:g}")
+    if len(cfg.Q) != 2 or min(cfg.Q) <= 0 or cfg.R < 0:
+        raise ConfigError("gait.lqr needs Q = [q_z, q_xd] > 0 and R >= 0")
+    if min(cfg.steps) <= 0:
+        raise ConfigError("gait.linearization steps must be positive")
+    return cfg
