@@ -230,6 +230,46 @@ def report(
     typer.echo(f"report: {rep.out / 'report.md'} and {rep.out / 'report.html'}")
 
 
+@app.command()
+def reproduce(
+    overrides: Optional[list[str]] = typer.Argument(None, help="e.g. preset=ci or preset=full"),
+    expect: Optional[Path] = typer.Option(
+        None, help="Compare the headline numbers with this expected.json; exit 1 on a move."),
+    write_expected: Optional[Path] = typer.Option(
+        None, help="Write the headline numbers as a new expected.json (a reviewed change)."),
+) -> None:
+    """Rebuild the thesis' results: sweep, fixed points, control, basin, then the report."""
+    import json
+
+    from . import config
+    from .reproduce import compare, summary_lines
+    from .reproduce import reproduce as run
+
+    try:
+        if expect is not None and not expect.is_file():
+            raise ConfigError(f"no such expected file: {expect}")
+        root, numbers, _ = run(config.compose("reproduce", overrides or []), typer.echo)
+    except ConfigError as exc:
+        _fail(exc)
+    for line in summary_lines(root, numbers):
+        typer.echo(line)
+    if write_expected is not None:
+        from .reproduce import expected_from
+        from .store import write_json
+
+        old = json.loads(write_expected.read_text()) if write_expected.is_file() else None
+        write_json(expected_from(numbers, old), write_expected)
+        typer.echo(f"wrote {write_expected}")
+    if expect is not None:
+        moved = compare(numbers, json.loads(expect.read_text()))
+        if moved:
+            typer.echo(f"\nheadline numbers moved against {expect}:", err=True)
+            for line in moved:
+                typer.echo(f"  {line}", err=True)
+            raise typer.Exit(code=1)
+        typer.echo(f"headline numbers match {expect}")
+
+
 def _print_summary(out: Path, summary: dict) -> None:
     typer.echo(f"sweep in {out}: {summary['points']:,} points, {summary['valid']:,} valid, "
                f"{summary['computed_points']:,} computed in {summary['wall_time_s']:.1f} s")
