@@ -227,6 +227,7 @@ def reproduce(cfg, echo: Callable[[str], None] = print) -> tuple[Path, dict, lis
     results.append(StageResult("report", time.perf_counter() - t0, False, _peak_mib(), ""))
     numbers = headline(root)
     store.write_json(numbers, root / "headline.json")
+    store.write_json([vars(r) for r in results], root / "stages.json")
     return root, numbers, results
 
 
