@@ -134,6 +134,8 @@ def test_x_star_itself_is_stable(gait):
     ("simulate", ["gait.fixed_point.alpha_deg=200"], "alpha_deg"),
     ("basin", ["xd.start=5", "xd.stop=1"], "inverted"),
     ("simulate", ["x0.z=0.5"], "touchdown height"),
+    ("basin", ["n_jobs=abc"], "n_jobs"),
+    ("fixed-points", ["n_jobs=0"], "n_jobs"),
 ])
 def test_bad_input_exit_2(tmp_path, command, args, needle):
     res = tslip(command, *args, f"out={tmp_path / 'x'}")

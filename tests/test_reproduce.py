@@ -13,7 +13,8 @@ NUMBERS = {"valid": 164, "points": 3150, "mean_pe_pdot_lo": {"none": 12.44, "sar
 
 def test_expected_round_trip_and_readable_diff():
     expected = expected_from(NUMBERS)
-    assert "unwatched" not in expected["numbers"] and "regenerate" in expected["how_to_regenerate"]
+    assert "unwatched" not in expected["numbers"]
+    assert "--write-expected" in expected["how_to_regenerate"]
     assert compare(NUMBERS, expected) == []
     moved = {**NUMBERS, "valid": 150, "mean_pe_pdot_lo": {"none": 12.46, "saranli": 5.23}}
     lines = compare(moved, expected)

@@ -146,10 +146,7 @@ def fixed_points(
     try:
         cfg = config.compose("fixed_points", overrides or [])
         search, raw = search_from(cfg)
-        n_jobs = int(raw["n_jobs"])
-        if n_jobs < 1:
-            raise ConfigError("n_jobs must be at least 1")
-        out = Path(str(raw["out"]))
+        n_jobs, out = config.jobs_and_out(raw)
         summary = run_search(search, raw, out, n_jobs, default_meter(not no_progress, "alpha"))
     except ConfigError as exc:
         _fail(exc)
@@ -191,10 +188,7 @@ def basin(
     try:
         cfg = config.compose("basin", overrides or [])
         study, gait_cfg, raw = basin_from(cfg)
-        n_jobs = int(raw["n_jobs"])
-        if n_jobs < 1:
-            raise ConfigError("n_jobs must be at least 1")
-        out = Path(str(raw["out"]))
+        n_jobs, out = config.jobs_and_out(raw)
         summary, gait = run_basin(study, gait_cfg, raw, out, n_jobs,
                                   default_meter(not no_progress, "chunks"))
         paths = draw(study, gait, out, int(raw["examples"]))

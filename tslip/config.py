@@ -59,3 +59,13 @@ def tolerances_from(cfg: DictConfig) -> Tolerances:
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f"integrator settings must be numbers: {raw}") from None
+
+
+def jobs_and_out(raw: dict) -> tuple[int, Path]:
+    """The ``n_jobs`` (a whole number >= 1) and ``out`` folder of a composed config."""
+    n_jobs = raw.get("n_jobs", 1)
+    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
+        raise ConfigError(f"n_jobs must be a whole number >= 1, got {n_jobs!r}")
+    if not raw.get("out"):
+        raise ConfigError("out must name a folder")
+    return n_jobs, Path(str(raw["out"]))
