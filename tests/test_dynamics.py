@@ -57,7 +57,7 @@ def test_embedded_radial_identity_along_stance(embedded, kp, kd):
 def test_cpp_identities_along_stance(cpp):
     # Q_theta = 0 (pitch rate conserved) and the GRF points along toe -> COM
     ts, ys, p, _ = _stance_samples(cpp, [1.2, 3.7, 0.05, 0.1], np.deg2rad(109.8))
-    for y in ys[1:]:
+    for y in ys[1:-1]:  # the GRF vanishes at liftoff: no direction to test there
         fr, qx, qz, qth = dyn.stance_forces(y, p)
         assert abs(qth) < 1e-12 * abs(fr)
         assert abs(qx * y[1] - qz * y[0]) / (np.hypot(qx, qz) * np.hypot(y[0], y[1])) < 1e-14

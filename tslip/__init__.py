@@ -18,16 +18,20 @@ geometry
     The one module for hip, leg, virtual-leg geometry, Jacobians and coordinate maps.
 """
 
-from . import geometry
-from ._version import __version__
-from .approximation import METHODS, approximate, approximate_batch
-from .control import Gait, gait_from, simulate
-from .grid import Grid
-from .model import ConfigError, Model
-from .neutral import neutral_angles
-from .stride import FIELDS, STATUS, Tolerances, apex_map, apex_map_batch, controls_for
-from .sweep import compute_chunk, run_sweep
-from .sweep import load as load_sweep
+from . import _cache  # noqa: E402
+
+_cache.refresh()  # before any kernel is loaded from numba's cache
+
+from . import geometry  # noqa: E402
+from ._version import __version__  # noqa: E402
+from .approximation import METHODS, approximate, approximate_batch  # noqa: E402
+from .control import Gait, gait_from, simulate  # noqa: E402
+from .grid import Grid  # noqa: E402
+from .model import ConfigError, Model  # noqa: E402
+from .neutral import neutral_angles  # noqa: E402
+from .stride import FIELDS, STATUS, Tolerances, apex_map, apex_map_batch, controls_for  # noqa: E402
+from .sweep import compute_chunk, run_sweep  # noqa: E402
+from .sweep import load as load_sweep  # noqa: E402
 
 __all__ = [
     "FIELDS",

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import hip_height_in_flight, jit, leg_jacobians
+from .geometry import hip_height_in_flight, inline, jit, leg_jacobians
 
 # Parameter vector layout shared by the compiled kernels.
 P_M, P_J, P_G, P_D, P_R0, P_K, P_DAMP, P_KP, P_KD, P_THREF, P_KV, P_R0V, P_MODEL = range(13)
@@ -39,11 +39,13 @@ def param_vector(phys, ctrl, r0v=0.0):
     return p
 
 
-@jit
-def stance_forces(y, p):
-    """Leg force F_r and generalized force (Q_x, Q_z, Q_theta) in stance.
+@inline
+def stance_accelerations(y, p, out, row):
+    """qddot of the stance EOM (eq. 2.2) into ``out[row, 3:]``, ydot into ``out[row]``;
+    returns the leg force F_r.
 
-    (Q_x, Q_z) is also the ground reaction force, since the leg is massless.
+    One function for both the integrator and ``stance_forces``, compiled inline into its
+    callers (a separate call with array arguments costs more than the arithmetic).
     """
     x, z, th, xd, zd, thd = y[0], y[1], y[2], y[3], y[4], y[5]
     r, rx, rz, rth, ax, az, psith = leg_jacobians(x, z, th, p[P_D])
@@ -57,26 +59,41 @@ def stance_forces(y, p):
     else:
         # Radial embedding (NOTES §2): the radial COM force F_v that makes
         # m (rddot_v - r_v thetadot_v^2) = F_v - m g cos(theta_v) with rddot_v = w0^2 (r0v - r_v).
-        rv = np.sqrt(x * x + z * z)
-        ex = x / rv
-        ez = z / rv
+        rv2 = x * x + z * z
+        irv = 1.0 / np.sqrt(rv2)
+        ex = x * irv
+        ez = z * irv
         ang = x * zd - z * xd  # r_v^2 thetadot_v
-        fv = p[P_KV] * (p[P_R0V] - rv) - p[P_M] * ang * ang / (rv * rv * rv) + p[P_M] * p[P_G] * ez
+        fv = p[P_KV] * (p[P_R0V] - rv2 * irv) - p[P_M] * ang * ang * irv * irv * irv \
+            + p[P_M] * p[P_G] * ez
         h = gx * ex + gz * ez  # F_v = F_r h + tau_pd (D alpha . e_r)
         fr = (fv - tau_pd * (ax * ex + az * ez)) / h
-    return fr, fr * gx + tau_pd * ax, fr * gz + tau_pd * az, tau_pd * psith
+    # Q = F_r D_q r + tau D_q psi (eq. A.3); M qddot = Q - (0, m g, 0) (eq. 2.2)
+    inv_m = 1.0 / p[P_M]
+    out[row, 0] = xd
+    out[row, 1] = zd
+    out[row, 2] = thd
+    out[row, 3] = (fr * gx + tau_pd * ax) * inv_m
+    out[row, 4] = (fr * gz + tau_pd * az) * inv_m - p[P_G]
+    out[row, 5] = tau_pd * psith / p[P_J]
+    return fr
+
+
+@inline
+def stance_rhs(t, y, p, out, row):
+    """Right-hand side of the stance EOM (eq. 2.2), written into ``out[row]``."""
+    stance_accelerations(y, p, out, row)
 
 
 @jit
-def stance_rhs(t, y, p, out, row):
-    """Right-hand side of the stance EOM (eq. 2.2), written into ``out[row]``."""
-    _, qx, qz, qth = stance_forces(y, p)
-    out[row, 0] = y[3]
-    out[row, 1] = y[4]
-    out[row, 2] = y[5]
-    out[row, 3] = qx / p[P_M]
-    out[row, 4] = qz / p[P_M] - p[P_G]
-    out[row, 5] = qth / p[P_J]
+def stance_forces(y, p):
+    """Leg force F_r and generalized force (Q_x, Q_z, Q_theta) in stance.
+
+    (Q_x, Q_z) is also the ground reaction force, since the leg is massless.
+    """
+    out = np.empty((1, 6))
+    fr = stance_accelerations(y, p, out, 0)
+    return fr, p[P_M] * out[0, 3], p[P_M] * (out[0, 4] + p[P_G]), p[P_J] * out[0, 5]
 
 
 @jit

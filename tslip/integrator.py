@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 from scipy.integrate._ivp import dop853_coefficients as _coef
 
 from .geometry import FASTMATH
@@ -41,6 +42,49 @@ def workspace(n):
     return np.empty((N_STAGES_EXTENDED, n)), np.empty((INTERPOLATOR_POWER, n)), np.empty(n)
 
 
+def _stages(rhs, t, y, h, p, K, tmp, first, last):
+    """Stages first..last-1 of the extended tableau (compiled inline, see the overload)."""
+
+
+@overload(_stages, inline="always", fastmath=FASTMATH)
+def _stages_impl(rhs, t, y, h, p, K, tmp, first, last):
+    # The right-hand side is bound as a constant, so numba inlines it into the stage loop:
+    # a call through a function argument costs more than the right-hand side itself.
+    fn = rhs.dispatcher
+
+    def impl(rhs, t, y, h, p, K, tmp, first, last):
+        n = y.size
+        for s in range(first, last):
+            for i in range(n):
+                acc = 0.0
+                for j in range(s):
+                    acc += A[s, j] * K[j, i]
+                tmp[i] = y[i] + h * acc
+            fn(t + C[s] * h, tmp, p, K, s)
+
+    return impl
+
+
+def _final(rhs, t, y, h, p, K, y_new):
+    """y_new and its right-hand side into K[12]."""
+
+
+@overload(_final, inline="always", fastmath=FASTMATH)
+def _final_impl(rhs, t, y, h, p, K, y_new):
+    fn = rhs.dispatcher
+
+    def impl(rhs, t, y, h, p, K, y_new):
+        n = y.size
+        for i in range(n):
+            acc = 0.0
+            for j in range(N_STAGES):
+                acc += B[j] * K[j, i]
+            y_new[i] = y[i] + h * acc
+        fn(t + h, y_new, p, K, N_STAGES)
+
+    return impl
+
+
 @jit
 def rk_step(rhs, t, y, f, h, p, K, y_new, tmp):
     """One DOP853 step of size h from (t, y) with f = rhs(t, y); fills K and y_new.
@@ -50,19 +94,8 @@ def rk_step(rhs, t, y, f, h, p, K, y_new, tmp):
     n = y.size
     for i in range(n):
         K[0, i] = f[i]
-    for s in range(1, N_STAGES):
-        for i in range(n):
-            acc = 0.0
-            for j in range(s):
-                acc += A[s, j] * K[j, i]
-            tmp[i] = y[i] + h * acc
-        rhs(t + C[s] * h, tmp, p, K, s)
-    for i in range(n):
-        acc = 0.0
-        for j in range(N_STAGES):
-            acc += B[j] * K[j, i]
-        y_new[i] = y[i] + h * acc
-    rhs(t + h, y_new, p, K, N_STAGES)
+    _stages(rhs, t, y, h, p, K, tmp, 1, N_STAGES)
+    _final(rhs, t, y, h, p, K, y_new)
 
 
 @jit
@@ -103,13 +136,7 @@ def step_factor(err, rejected):
 def dense_build(rhs, t, y, y_new, h, p, K, F, tmp):
     """The 7th-order dense output of the accepted step [t, t + h] into F (3 extra stages)."""
     n = y.size
-    for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
-        for i in range(n):
-            acc = 0.0
-            for j in range(s):
-                acc += A[s, j] * K[j, i]
-            tmp[i] = y[i] + h * acc
-        rhs(t + C[s] * h, tmp, p, K, s)
+    _stages(rhs, t, y, h, p, K, tmp, N_STAGES + 1, N_STAGES_EXTENDED)
     for i in range(n):
         dy = y_new[i] - y[i]
         F[0, i] = dy

@@ -74,6 +74,7 @@ _F_TB, _F_TS, _F_TA = FIELD["t_bottom"], FIELD["t_stance"], FIELD["t_ascent"]
 _F_CV, _F_C, _F_NRHS = FIELD["compression_v"], FIELD["compression"], FIELD["n_rhs"]
 
 _EV_BOTTOM, _EV_LEG, _EV_LIFTOFF = 0, 1, 2
+_SCRATCH = N_STAGES + 1
 #: A leg force at touchdown below -PULL_TOLERANCE m g is a pulling leg; above, round-off
 #: (with d = 0 the cpp leg starts at F_r = -k (r - r0) = 0 up to rounding).
 PULL_TOLERANCE = 1e-9
@@ -82,18 +83,22 @@ MAX_STEPS = 20_000
 
 
 @jit
-def _event_value(kind, y, p):
-    """Bottom: rdot_v (rising). Leg: rdot (rising, for min r). Liftoff: vertical GRF (falling)."""
+def _event_value(kind, y, p, K):
+    """Bottom: rdot_v (rising). Leg: rdot (rising, for min r). Liftoff: vertical GRF (falling).
+
+    K[13] is scratch (the dense-output stages are used up once F is built).
+    """
     if kind == _EV_BOTTOM:
         return (y[0] * y[3] + y[1] * y[4]) / np.sqrt(y[0] * y[0] + y[1] * y[1])
     if kind == _EV_LEG:
         rx, rz, rth = grad_r(y[0], y[1], y[2], p[dyn.P_D])
         return rx * y[3] + rz * y[4] + rth * y[5]
-    return dyn.stance_forces(y, p)[2]
+    dyn.stance_accelerations(y, p, K, _SCRATCH)
+    return p[dyn.P_M] * (K[_SCRATCH, 4] + p[dyn.P_G])
 
 
 @jit
-def _locate(kind, F, y_old, p, g0, g1, ytmp):
+def _locate(kind, F, y_old, p, g0, g1, ytmp, K):
     """Fraction s of the step where the event crosses zero (Illinois on the dense output)."""
     a, b, fa, fb = 0.0, 1.0, g0, g1
     side = 0
@@ -105,7 +110,7 @@ def _locate(kind, F, y_old, p, g0, g1, ytmp):
             break
         s_prev = s
         dense_eval(F, y_old, s, ytmp)
-        fs = _event_value(kind, ytmp, p)
+        fs = _event_value(kind, ytmp, p, K)
         if fs == 0.0:
             break
         a, b, fa, fb, side = illinois_update(a, b, fa, fb, s, fs, side)
@@ -140,7 +145,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
     f[:] = K[0]
     nfev = 1
     for k in range(3):
-        g_old[k] = _event_value(k, y, p)
+        g_old[k] = _event_value(k, y, p, K)
     rv_min = np.sqrt(y[0] * y[0] + y[1] * y[1])
     r0 = p[dyn.P_R0]
     r_min = r0
@@ -168,7 +173,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
         g_new[0] = (y_new[0] * y_new[3] + y_new[1] * y_new[4]) / np.sqrt(
             y_new[0] * y_new[0] + y_new[1] * y_new[1]
         )
-        g_new[1] = _event_value(_EV_LEG, y_new, p)
+        g_new[1] = _event_value(_EV_LEG, y_new, p, K)
         g_new[2] = p[dyn.P_M] * (K[N_STAGES, 4] + p[dyn.P_G])  # vertical GRF from zddot
         hit_b = (not bottom) and g_old[0] < 0.0 <= g_new[0]
         hit_r = g_old[1] < 0.0 <= g_new[1]
@@ -177,19 +182,19 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
             dense_build(dyn.stance_rhs, t, y, y_new, h, p, K, F, tmp)
             nfev += 3
             if hit_b:
-                s = _locate(_EV_BOTTOM, F, y, p, g_old[0], g_new[0], tmp)
+                s = _locate(_EV_BOTTOM, F, y, p, g_old[0], g_new[0], tmp, K)
                 bottom = True
                 out[_F_TB] = t + s * h
                 _store_state(out, _B, tmp, x_toe)
                 rv_min = min(rv_min, np.sqrt(tmp[0] * tmp[0] + tmp[1] * tmp[1]))
             if hit_r:
-                _locate(_EV_LEG, F, y, p, g_old[1], g_new[1], tmp)
+                _locate(_EV_LEG, F, y, p, g_old[1], g_new[1], tmp, K)
                 xh = tmp[0] - p[dyn.P_D] * np.sin(tmp[2])
                 zh = tmp[1] - p[dyn.P_D] * np.cos(tmp[2])
                 r_min = min(r_min, np.sqrt(xh * xh + zh * zh))
             if hit_lo:
-                s = _locate(_EV_LIFTOFF, F, y, p, g_old[2], g_new[2], tmp)
-                if _event_value(_EV_BOTTOM, tmp, p) >= 0.0:
+                s = _locate(_EV_LIFTOFF, F, y, p, g_old[2], g_new[2], tmp, K)
+                if _event_value(_EV_BOTTOM, tmp, p, K) >= 0.0:
                     out[_F_TS] = t + s * h
                     _store_state(out, _LO, tmp, x_toe)
                     _store_virtual(out, _LOV, tmp)
@@ -262,7 +267,7 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     _store_state(out, _TD, y, x_toe)
     _store_virtual(out, _TDV, y)
     p[dyn.P_R0V] = out[_TDV]  # r0v := r_v at touchdown (NOTES §3)
-    fr_td = dyn.stance_forces(y, p)[0]
+    fr_td = dyn.stance_accelerations(y, p, ws[0], _SCRATCH)
     out[_F_FRTD] = fr_td
     pulled = fr_td < -PULL_TOLERANCE * p[dyn.P_M] * g  # not round-off of F_r(td) = 0
     # A pulling leg at touchdown (F_r < 0) is flagged, but the stance is still integrated
