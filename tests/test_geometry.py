@@ -48,14 +48,6 @@ def test_jacobians_against_finite_differences(rng, fn, grad):
         np.testing.assert_allclose(a, b, rtol=0, atol=1e-8)
 
 
-def test_shared_jacobians_equal_the_single_ones(rng):
-    x, z, th, _, _ = _random_states(rng)
-    r, *rest = G.leg_jacobians(x, z, th, D)
-    np.testing.assert_allclose(r, G.leg_length(x, z, th, D), atol=1e-15)
-    np.testing.assert_allclose(rest, [*G.grad_r(x, z, th, D), *G.grad_psi(x, z, th, D)],
-                               atol=1e-15)
-
-
 def test_cpp_gain_equals_r_tan_gamma(rng):
     # eq. 3.1 (tau_m = F_r r tan gamma, B.6-B.7) is the torque that zeroes Q_theta (NOTES §2)
     x, z, th, _, _ = _random_states(rng)

@@ -52,6 +52,12 @@ def _angle(thv_td, w_hat, t, rvd_td, w0, r0v):
 
 
 @jit
+def _radial(t, r0v, rvd_td, w0):
+    """r_v(t) and rdot_v(t) of the embedded template from touchdown (eqs. 5.3, 5.4)."""
+    return r0v + rvd_td / w0 * np.sin(w0 * t), rvd_td * np.cos(w0 * t)
+
+
+@jit
 def corrected_rate(method, r0v, rvd_td, thv_td, thvd_td, w0, t_lo, m, g):
     """The constant virtual angular rate w-hat of a gravity correction (eqs. 5.17-5.23).
 
@@ -63,7 +69,7 @@ def corrected_rate(method, r0v, rvd_td, thv_td, thvd_td, w0, t_lo, m, g):
     else:
         thv_first, _ = _angle(thv_td, thvd_td, t_lo, rvd_td, w0, r0v)
         if method == SARANLI:  # eq. 5.19
-            rv_lo = r0v + rvd_td / w0 * np.sin(w0 * t_lo)
+            rv_lo = _radial(t_lo, r0v, rvd_td, w0)[0]
             p_hat = p_td + m * g * t_lo / 4.0 * (rv_lo * np.sin(thv_first)
                                                  + r0v * np.sin(thv_td))
         else:  # ARSLAN, eqs. 5.21-5.22 with r_av over (0, t_lo)
@@ -78,11 +84,11 @@ def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, phys, out):
     m, g, d_hip, r0 = phys[0], phys[2], phys[3], phys[4]
     out[:] = np.nan
     # Descent, eqs. 5.24 and 5.27 (apex: zdot = 0)
-    drop = z_a - d_hip * np.cos(th_a) - r0 * np.sin(alpha)
+    x_rel, z_td0 = touchdown_com(alpha, th_a, r0, d_hip)
+    drop = z_a - z_td0
     if drop <= 0.0:
         return APPROX_NO_TOUCHDOWN
     t_td = np.sqrt(2.0 * drop / g)
-    x_rel, _ = touchdown_com(alpha, th_a, r0, d_hip)
     z_td = z_a - 0.5 * g * t_td * t_td
     zd_td = -g * t_td
     th_td = th_a + thd_a * t_td
@@ -103,8 +109,7 @@ def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, phys, out):
     t_lo = (np.pi + np.arcsin(arg)) / w0
     out[N_SHARED - 1] = t_lo
     # Stance map, eq. 5.28; the radial part from eqs. 5.3-5.4
-    rv_lo = r0v + rvd_td / w0 * np.sin(w0 * t_lo)
-    rvd_lo = rvd_td * np.cos(w0 * t_lo)
+    rv_lo, rvd_lo = _radial(t_lo, r0v, rvd_td, w0)
     th_lo = th_td + thd_a * t_lo
     for method in range(3):
         w_hat = corrected_rate(method, r0v, rvd_td, thv_td, thvd_td, w0, t_lo, m, g)
@@ -179,7 +184,7 @@ def virtual_trajectory(apex, alpha, kv, phys, t):
     m, g = float(phys[0]), float(phys[2])
     w0 = np.sqrt(kv / m)
     t = np.asarray(t, dtype=np.float64)
-    curves = {"r_v": r0v + rvd / w0 * np.sin(w0 * t), "t_stance": sh["t_stance"]}
+    curves = {"r_v": _radial(t, r0v, rvd, w0)[0], "t_stance": sh["t_stance"]}
     for k, method in enumerate(METHODS):
         w_hat = corrected_rate(k, r0v, rvd, thv, thvd, w0, sh["t_stance"], m, g)
         curves[method] = _angle(thv, w_hat, t, rvd, w0, r0v)[0]

@@ -49,7 +49,7 @@ def stance_accelerations(y, p, out, row):
     """
     x, z, th, xd, zd, thd = y[0], y[1], y[2], y[3], y[4], y[5]
     r, rx, rz, rth, ax, az, psith = leg_jacobians(x, z, th, p[P_D])
-    c = -rth / psith  # CPP torque gain, eq. 3.1 / B.6
+    c = -rth / psith  # CPP torque gain (geometry.cpp_torque_gain), eq. 3.1 / B.6
     tau_pd = p[P_KP] * (p[P_THREF] - th) - p[P_KD] * thd  # eq. 3.2
     gx = rx + c * ax  # COM force per unit F_r
     gz = rz + c * az

@@ -33,9 +33,7 @@ def hip_position(x, z, theta, d_hip):
 @jit
 def leg_length(x, z, theta, d_hip):
     """Physical leg length r = |hip - toe| (eq. A.5)."""
-    xh = x - d_hip * np.sin(theta)
-    zh = z - d_hip * np.cos(theta)
-    return np.sqrt(xh * xh + zh * zh)
+    return leg_jacobians(x, z, theta, d_hip)[0]
 
 
 @jit
@@ -73,10 +71,8 @@ def leg_jacobians(x, z, theta, d_hip):
 @jit
 def grad_r(x, z, theta, d_hip):
     """Jacobian D_q r over q = (x, z, theta) (eq. A.7)."""
-    xh = x - d_hip * np.sin(theta)
-    zh = z - d_hip * np.cos(theta)
-    r = np.sqrt(xh * xh + zh * zh)
-    return xh / r, zh / r, d_hip * (z * np.sin(theta) - x * np.cos(theta)) / r
+    _, rx, rz, rth, _, _, _ = leg_jacobians(x, z, theta, d_hip)
+    return rx, rz, rth
 
 
 @jit
@@ -85,10 +81,8 @@ def grad_psi(x, z, theta, d_hip):
 
     The first two entries are also D_(x,z) alpha, since psi - alpha depends on theta only.
     """
-    xh = x - d_hip * np.sin(theta)
-    zh = z - d_hip * np.cos(theta)
-    r2 = xh * xh + zh * zh
-    return -zh / r2, xh / r2, 1.0 + d_hip * (xh * np.sin(theta) + zh * np.cos(theta)) / r2
+    _, _, _, _, px, pz, pth = leg_jacobians(x, z, theta, d_hip)
+    return px, pz, pth
 
 
 @jit
@@ -98,12 +92,8 @@ def cpp_torque_gain(x, z, theta, d_hip):
     c = -(dr/dtheta) / (dpsi/dtheta), the torque that makes Q_theta vanish, so that the
     ground reaction force passes through the COM.
     """
-    xh = x - d_hip * np.sin(theta)
-    zh = z - d_hip * np.cos(theta)
-    r2 = xh * xh + zh * zh
-    r_theta = d_hip * (z * np.sin(theta) - x * np.cos(theta)) / np.sqrt(r2)
-    psi_theta = 1.0 + d_hip * (xh * np.sin(theta) + zh * np.cos(theta)) / r2
-    return -r_theta / psi_theta
+    _, _, _, rth, _, _, pth = leg_jacobians(x, z, theta, d_hip)
+    return -rth / pth
 
 
 @jit

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from .approximation import APPROX_STATUS, METHODS, approximate_batch, field_index
+from .geometry import touchdown_com
 from .model import MODEL_CODE, MODELS, ConfigError, Model
 from .stride import FIELD, STATUS, Tolerances, apex_map_batch
 
@@ -88,7 +89,7 @@ def check_apex(model: Model, z, xd, theta, thetadot, alpha, where: str = "") -> 
         raise ConfigError(f"{where}alpha must lie in (0, 180) deg, got {math.degrees(alpha):g}")
     if abs(theta) >= math.pi / 2:
         raise ConfigError(f"{where}theta must lie in (-90, 90) deg")
-    z_td = model.r0 * math.sin(alpha) + model.d_hip * math.cos(theta)
+    z_td = float(touchdown_com(alpha, theta, model.r0, model.d_hip)[1])
     if z <= z_td:
         raise ConfigError(
             f"{where}z = {z:g} m is at or below the touchdown height {z_td:.4f} m "

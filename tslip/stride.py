@@ -18,7 +18,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import dynamics as dyn
-from .geometry import cartesian_to_virtual, grad_r, jit, touchdown_com
+from .geometry import (
+    cartesian_to_virtual,
+    grad_r,
+    hip_position,
+    jit,
+    leg_length,
+    touchdown_com,
+)
 from .integrator import (
     N_STAGES,
     dense_build,
@@ -189,9 +196,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
                 rv_min = min(rv_min, np.sqrt(tmp[0] * tmp[0] + tmp[1] * tmp[1]))
             if hit_r:
                 _locate(_EV_LEG, F, y, p, g_old[1], g_new[1], tmp, K)
-                xh = tmp[0] - p[dyn.P_D] * np.sin(tmp[2])
-                zh = tmp[1] - p[dyn.P_D] * np.cos(tmp[2])
-                r_min = min(r_min, np.sqrt(xh * xh + zh * zh))
+                r_min = min(r_min, leg_length(tmp[0], tmp[1], tmp[2], p[dyn.P_D]))
             if hit_lo:
                 s = _locate(_EV_LIFTOFF, F, y, p, g_old[2], g_new[2], tmp, K)
                 if _event_value(_EV_BOTTOM, tmp, p, K) >= 0.0:
@@ -201,9 +206,8 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
                     status = OK
                     break
         rv_min = min(rv_min, np.sqrt(y_new[0] * y_new[0] + y_new[1] * y_new[1]))
-        xh = y_new[0] - p[dyn.P_D] * np.sin(y_new[2])
-        zh = y_new[1] - p[dyn.P_D] * np.cos(y_new[2])
-        r_min = min(r_min, np.sqrt(xh * xh + zh * zh))
+        r_min = min(r_min, leg_length(y_new[0], y_new[1], y_new[2], p[dyn.P_D]))
+        zh = hip_position(y_new[0], y_new[1], y_new[2], p[dyn.P_D])[1]
         if y_new[1] <= 0.0 or zh <= 0.0:
             status = FALLS
             break
