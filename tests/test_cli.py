@@ -77,6 +77,8 @@ def test_stride_batch_csv(tmp_path, embedded, cpp):
     (["--z", "1.2", "--xd", "3", "--alpha-deg", "110", "model.nope=1"], "nope"),
     (["--z", "1.2", "--xd", "3", "--alpha-deg", "200"], "alpha"),
     (["--z", "1.2", "--xd", "3"], "alpha-deg"),
+    (["--model", "cpp", "--z", "1.2", "--xd", "3", "--alpha-deg", "110", "--kv", "9000"],
+     "--kv"),
 ])
 def test_bad_single_input_is_one_line_exit_2(args, needle):
     res = tslip("stride", *args)

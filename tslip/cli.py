@@ -81,6 +81,9 @@ def stride(
                 raise ConfigError("a single stride needs --z, --xd and --alpha-deg")
             from dataclasses import replace
 
+            if kv is not None and base.name == "cpp":
+                raise ConfigError("--kv is the embedded model's virtual stiffness; the cpp "
+                                  "model takes --damping, --kp and --kd")
             given = {"kv": kv, "damping": damping, "kp": kp, "kd": kd}
             base = replace(base, **{k: v for k, v in given.items() if v is not None})
             alpha = math.radians(alpha_deg)
