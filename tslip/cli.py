@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import math
 import sys
+from contextlib import contextmanager
 from enum import Enum
 from pathlib import Path
 from typing import Optional
@@ -29,6 +30,15 @@ class ModelName(str, Enum):
 def _fail(exc: Exception) -> None:
     typer.echo(f"error: {exc}", err=True)
     raise typer.Exit(code=2)
+
+
+@contextmanager
+def _bad_input_exits_2():
+    """Bad input (a ``ConfigError``) becomes one line on stderr and exit code 2."""
+    try:
+        yield
+    except ConfigError as exc:
+        _fail(exc)
 
 
 @app.callback()
@@ -58,7 +68,7 @@ def stride(
     from . import points as pts
     from .store import provenance, read_table, write_table
 
-    try:
+    with _bad_input_exits_2():
         cfg = config.compose("stride", [f"model={model.value}", *(overrides or [])])
         base = config.model_from(cfg)
         tol = config.tolerances_from(cfg)
@@ -92,8 +102,6 @@ def stride(
             from .stride import controls_for
 
             ctrl = controls_for(base, alpha)[None, :]
-    except ConfigError as exc:
-        _fail(exc)
 
     import numpy as np
 
@@ -127,11 +135,9 @@ def sweep(
     from .progress import default_meter
     from .sweep import run_sweep, settings_from
 
-    try:
+    with _bad_input_exits_2():
         settings = settings_from(config.compose("sweep", overrides or []))
         summary = run_sweep(settings, default_meter(not no_progress, "sweep"))
-    except ConfigError as exc:
-        _fail(exc)
     _print_summary(settings.out, summary)
 
 
@@ -146,13 +152,11 @@ def fixed_points(
     from .fixed_points import run_search, search_from
     from .progress import default_meter
 
-    try:
+    with _bad_input_exits_2():
         cfg = config.compose("fixed_points", overrides or [])
         search, raw = search_from(cfg)
         n_jobs, out = config.jobs_and_out(raw)
         summary = run_search(search, raw, out, n_jobs, default_meter(not no_progress, "alpha"))
-    except ConfigError as exc:
-        _fail(exc)
     typer.echo(f"fixed points in {out}: {summary['fixed_points']:,} found in "
                f"{summary['wall_time_s']:.1f} s; min lambda_max of the (z, xdot) block "
                f"{summary['min_lambda_max_zx']}, of the full Jacobian {summary['min_lambda_max']}")
@@ -167,10 +171,8 @@ def simulate(
     from . import config
     from .simulation import run_simulate
 
-    try:
+    with _bad_input_exits_2():
         res = run_simulate(config.compose("simulate", overrides or []))
-    except ConfigError as exc:
-        _fail(exc)
     xs = ", ".join(f"{v:.4f}" for v in res["x_star"])
     typer.echo(f"{res['strides']} strides ({'completed' if res['completed'] else 'FAILED'}) "
                f"to X* = ({xs}); within 1 % from stride {res['first_within_1pct']}, final "
@@ -188,15 +190,13 @@ def basin(
     from .basin import basin_from, draw, run_basin
     from .progress import default_meter
 
-    try:
+    with _bad_input_exits_2():
         cfg = config.compose("basin", overrides or [])
         study, gait_cfg, raw = basin_from(cfg)
         n_jobs, out = config.jobs_and_out(raw)
         summary, gait = run_basin(study, gait_cfg, raw, out, n_jobs,
                                   default_meter(not no_progress, "chunks"))
         paths = draw(study, gait, out, int(raw["examples"]))
-    except ConfigError as exc:
-        _fail(exc)
     for case, n in summary["stable"].items():
         typer.echo(f"case {case}: {n:,} of {summary['points'] // len(summary['stable']):,} "
                    f"initial states stable")
@@ -212,14 +212,12 @@ def report(
     from . import config
     from .report import build
 
-    try:
+    with _bad_input_exits_2():
         cfg = config.compose("report", overrides or [])
         run_dir = Path(str(cfg.run))
         rep = build(run_dir, None if cfg.out is None else Path(str(cfg.out)),
                     None if cfg.fig6_6_run is None else Path(str(cfg.fig6_6_run)),
                     {k: cfg.runs[k] for k in cfg.runs})
-    except ConfigError as exc:
-        _fail(exc)
     for title, _, paths in rep.items:
         typer.echo(f"{title:<11} {', '.join(p.name for p in paths)}")
     for title, why in rep.skipped:
@@ -242,12 +240,10 @@ def reproduce(
     from .reproduce import compare, summary_lines
     from .reproduce import reproduce as run
 
-    try:
+    with _bad_input_exits_2():
         if expect is not None and not expect.is_file():
             raise ConfigError(f"no such expected file: {expect}")
         root, numbers, _ = run(config.compose("reproduce", overrides or []), typer.echo)
-    except ConfigError as exc:
-        _fail(exc)
     for line in summary_lines(root, numbers):
         typer.echo(line)
     if write_expected is not None:

@@ -15,7 +15,6 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.linalg import solve_discrete_are
-from scipy.optimize import brentq
 
 from .model import ConfigError, Model
 from .stride import FIELD, OK, PULL_AT_TOUCHDOWN, Tolerances, apex_map_batch, controls_for
@@ -61,22 +60,18 @@ def step(model: Model, X: np.ndarray, u: np.ndarray, tol: Tolerances):
 
 def fixed_speed(model: Model, z: float, alpha: float, tol: Tolerances,
                 bracket=(0.5, 7.5)) -> float:
-    """The speed of the theta = 0 fixed point at height z and angle alpha (z_next = z)."""
-    grid = np.linspace(*bracket, 60)
-    X = np.column_stack([np.full(60, z), grid, np.zeros(60), np.zeros(60)])
-    Y, ok, _ = step(model, X, np.tile([alpha, 0.0], (60, 1)), tol)
-    gap = np.where(ok, Y[:, 0] - z, np.nan)
-    best = None
-    for i in range(59):
-        if np.isfinite(gap[i]) and np.isfinite(gap[i + 1]) and gap[i] * gap[i + 1] < 0:
-            xd = brentq(lambda v: step(model, [[z, v, 0, 0]], [[alpha, 0]], tol)[0][0, 0] - z,
-                        grid[i], grid[i + 1], xtol=1e-13)
-            Y1, ok1, _ = step(model, [[z, xd, 0, 0]], [[alpha, 0]], tol)
-            if ok1[0] and abs(Y1[0, 1] - xd) < 1e-4 and (best is None or xd > best):
-                best = xd
-    if best is None:
+    """The speed of the theta = 0 fixed point at height z and angle alpha (the fastest root of
+    z_next = z whose speed also returns)."""
+    from .fixed_points import line_roots
+
+    found = []
+    for xd in line_roots(model, tol, z, 0.0, alpha, np.linspace(*bracket, 60)):
+        Y, ok, _ = step(model, [[z, xd, 0.0, 0.0]], [[alpha, model.damping]], tol)
+        if ok[0] and abs(Y[0, 1] - xd) < 1e-4:
+            found.append(xd)
+    if not found:
         raise ConfigError(f"no fixed point at z = {z:g} m, alpha = {math.degrees(alpha):g} deg")
-    return best
+    return max(found)
 
 
 def linearize(model: Model, x_star, u_star, tol: Tolerances, steps) -> tuple:

@@ -122,7 +122,7 @@ def search_from(cfg) -> tuple[Search, dict]:
     return search, raw
 
 
-def _line_roots(model, tol, z, theta, alpha, xd_grid) -> list[float]:
+def line_roots(model, tol, z, theta, alpha, xd_grid) -> list[float]:
     """Roots of z_next(xdot) - z on brackets of the scan where both ends succeed."""
     n = len(xd_grid)
     X = np.column_stack([np.full(n, z), xd_grid, np.full(n, theta), np.zeros(n)])
@@ -156,7 +156,7 @@ def _candidates(model, tol, theta, alpha, search) -> list[tuple[float, float]]:
     ctrl = controls_for(model, alpha)[None, :]
     found = []
     for z in search.z:
-        for xd in _line_roots(model, tol, z, theta, alpha, np.asarray(search.xd)):
+        for xd in line_roots(model, tol, z, theta, alpha, np.asarray(search.xd)):
             Y, ok = next_apex(model, np.array([[z, xd, theta, 0.0]]), ctrl, tol)
             if ok[0] and np.linalg.norm(Y[0] - [z, xd, theta, 0.0]) < search.threshold:
                 found.append((z, xd))

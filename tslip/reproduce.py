@@ -46,56 +46,76 @@ def _complete(path: Path, digest: str) -> bool:
     return bool(manifest and manifest.get("complete") and manifest.get("config_hash") == digest)
 
 
-def _sweep(overrides, out: Path, n_jobs: int) -> tuple[bool, str]:
+# Each stage composes and validates its config when planned, and returns the run itself, so
+# that every stage is checked before any work starts. A run returns (skipped, detail).
+Plan = Callable[[], tuple[bool, str]]
+
+
+def _sweep(overrides, out: Path, n_jobs: int) -> Plan:
     from .sweep import run_sweep, settings_from
 
     settings = settings_from(config.compose("sweep", [*overrides, f"out={out}",
                                                       f"n_jobs={n_jobs}"]))
-    if _complete(out, settings.science.digest()):
-        return True, "complete"
-    s = run_sweep(settings)
-    return False, f"{s['points']:,} points, {s['valid']:,} valid"
+
+    def run():
+        if _complete(out, settings.science.digest()):
+            return True, "complete"
+        s = run_sweep(settings)
+        return False, f"{s['points']:,} points, {s['valid']:,} valid"
+
+    return run
 
 
-def _fixed_points(overrides, out: Path, n_jobs: int) -> tuple[bool, str]:
+def _fixed_points(overrides, out: Path, n_jobs: int) -> Plan:
     from .fixed_points import run_search, search_from
 
     search, raw = search_from(config.compose("fixed_points", [*overrides, f"out={out}"]))
-    if _complete(out, search.digest()):
-        return True, "complete"
-    s = run_search(search, raw, out, n_jobs)
-    return False, f"{s['fixed_points']:,} fixed points"
+
+    def run():
+        if _complete(out, search.digest()):
+            return True, "complete"
+        s = run_search(search, raw, out, n_jobs)
+        return False, f"{s['fixed_points']:,} fixed points"
+
+    return run
 
 
-def _simulate(overrides, out: Path, n_jobs: int) -> tuple[bool, str]:
+def _simulate(overrides, out: Path, n_jobs: int) -> Plan:
     from omegaconf import OmegaConf
 
     from .simulation import run_simulate
 
     cfg = config.compose("simulate", [*overrides, f"out={out}"])
-    done = out / "simulate.json"
-    if done.exists() and json.loads(done.read_text()).get("config") == \
-            OmegaConf.to_container(cfg, resolve=True):
-        return True, "complete"
-    res = run_simulate(cfg)
-    return False, f"within 1 % from stride {res['first_within_1pct']}"
+
+    def run():
+        done = out / "simulate.json"
+        if done.exists() and json.loads(done.read_text()).get("config") == \
+                OmegaConf.to_container(cfg, resolve=True):
+            return True, "complete"
+        res = run_simulate(cfg)
+        return False, f"within 1 % from stride {res['first_within_1pct']}"
+
+    return run
 
 
-def _basin(overrides, out: Path, n_jobs: int) -> tuple[bool, str]:
+def _basin(overrides, out: Path, n_jobs: int) -> Plan:
     from .basin import basin_from, draw, run_basin
 
     basin, gait_cfg, raw = basin_from(config.compose("basin", [*overrides, f"out={out}"]))
-    if _complete(out, basin.digest()) and (out / "fig3_9.png").exists():
-        return True, "complete"
-    summary, gait = run_basin(basin, gait_cfg, raw, out, n_jobs)
-    draw(basin, gait, out, int(raw["examples"]))
-    return False, f"{summary['points']:,} runs"
+
+    def run():
+        if _complete(out, basin.digest()) and (out / "fig3_9.png").exists():
+            return True, "complete"
+        summary, gait = run_basin(basin, gait_cfg, raw, out, n_jobs)
+        draw(basin, gait, out, int(raw["examples"]))
+        return False, f"{summary['points']:,} runs"
+
+    return run
 
 
-RUNNERS: dict[str, Callable] = {"sweep": _sweep, "fig6_6": _sweep,
-                                "fixed_points_cpp": _fixed_points,
-                                "fixed_points_embedded": _fixed_points,
-                                "simulate": _simulate, "basin": _basin}
+PLANNERS: dict[str, Callable[..., Plan]] = {
+    "sweep": _sweep, "fig6_6": _sweep, "fixed_points_cpp": _fixed_points,
+    "fixed_points_embedded": _fixed_points, "simulate": _simulate, "basin": _basin}
 
 
 def headline(root: Path) -> dict:
@@ -196,26 +216,14 @@ def reproduce(cfg, echo: Callable[[str], None] = print) -> tuple[Path, dict, lis
         raise ConfigError(f"unknown stage(s) in preset: {', '.join(unknown)}")
     root = Path(str(raw["out"] or f"results/{preset['name']}"))
     n_jobs = int(preset["n_jobs"])
-    # validate every stage's config before any work
-    from .basin import basin_from
-    from .fixed_points import search_from
-    from .sweep import settings_from
-
-    checks = {"sweep": lambda o: settings_from(config.compose("sweep", o)),
-              "fig6_6": lambda o: settings_from(config.compose("sweep", o)),
-              "fixed_points_cpp": lambda o: search_from(config.compose("fixed_points", o)),
-              "fixed_points_embedded": lambda o: search_from(config.compose("fixed_points", o)),
-              "simulate": lambda o: config.compose("simulate", o),
-              "basin": lambda o: basin_from(config.compose("basin", o))}
-    for name in STAGES:
-        checks[name](list(preset["stages"].get(name, [])))
+    plans = {name: PLANNERS[name](list(preset["stages"].get(name, [])), root / name, n_jobs)
+             for name in STAGES}  # every stage's config is valid before any work
 
     results = []
     for i, name in enumerate(STAGES, start=1):
         echo(f"[{i}/{len(STAGES) + 1}] {name} -> {root / name}")
         t0 = time.perf_counter()
-        skipped, detail = RUNNERS[name](list(preset["stages"].get(name, [])), root / name,
-                                        n_jobs)
+        skipped, detail = plans[name]()
         res = StageResult(name, time.perf_counter() - t0, skipped, _peak_mib(), detail)
         results.append(res)
         echo(f"      {'skipped (already complete)' if skipped else detail} in "

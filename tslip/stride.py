@@ -22,6 +22,7 @@ from .geometry import (
     cartesian_to_virtual,
     grad_r,
     hip_position,
+    inline,
     jit,
     leg_length,
     touchdown_com,
@@ -89,7 +90,7 @@ PULL_TOLERANCE = 1e-9
 MAX_STEPS = 20_000
 
 
-@jit
+@inline
 def _event_value(kind, y, p, K):
     """Bottom: rdot_v (rising). Leg: rdot (rising, for min r). Liftoff: vertical GRF (falling).
 
@@ -177,9 +178,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
                 break
             continue
         rejected = False
-        g_new[0] = (y_new[0] * y_new[3] + y_new[1] * y_new[4]) / np.sqrt(
-            y_new[0] * y_new[0] + y_new[1] * y_new[1]
-        )
+        g_new[0] = _event_value(_EV_BOTTOM, y_new, p, K)
         g_new[1] = _event_value(_EV_LEG, y_new, p, K)
         g_new[2] = p[dyn.P_M] * (K[N_STAGES, 4] + p[dyn.P_G])  # vertical GRF from zddot
         hit_b = (not bottom) and g_old[0] < 0.0 <= g_new[0]

@@ -103,7 +103,7 @@ def settings_from(cfg) -> Settings:
                           "use model=embedded")
     tol = tolerances_from(cfg)
     raw = OmegaConf.to_container(cfg, resolve=True)
-    grid = Grid.from_config(raw["grid"])
+    Grid.from_config(raw["grid"])  # rejects a bad grid before any work
     neutral = raw["neutral"]
     if set(neutral) != {"definition", "fixed_deg"}:
         raise ConfigError("neutral takes definition and fixed_deg")
@@ -129,7 +129,6 @@ def settings_from(cfg) -> Settings:
     science = Science(model=asdict(model), integrator=asdict(tol), grid=raw["grid"],
                       neutral=neutral, validity=validity,
                       chunk_size=_number("chunk_size", raw["chunk_size"], integer=True))
-    _ = grid.size
     return Settings(science=science, n_jobs=_number("n_jobs", raw["n_jobs"], integer=True),
                     out=Path(str(raw["out"])), backend=backend, scheduler=scheduler,
                     resolved=raw)
