@@ -137,15 +137,16 @@ def bench_approximation(us_numerical: float, n: int = 1_000_000, repeats: int = 
     """Throughput of the batched approximate map (all three corrections) on one core."""
     from tslip import Model
     from tslip.approximation import approximate_batch
+    from tslip.dynamics import C_ALPHA, C_KV
     from tslip.reference import random_points
 
     apex, ctrl = random_points(n, 1, seed=99)
     phys = Model().physical()
-    approximate_batch(apex[:10], ctrl[:10, 1], ctrl[:10, 2], phys)
+    approximate_batch(apex[:10], ctrl[:10, C_ALPHA], ctrl[:10, C_KV], phys)
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        approximate_batch(apex, ctrl[:, 1], ctrl[:, 2], phys)
+        approximate_batch(apex, ctrl[:, C_ALPHA], ctrl[:, C_KV], phys)
         times.append(time.perf_counter() - t0)
     rate = n / float(np.median(times))
     print(f"\n[approximation] {n:,} points, the three corrections per point")

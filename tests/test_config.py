@@ -1,14 +1,10 @@
 """Configs: every config composes; every declared constraint is enforced (one common test)."""
 
-import math
-from dataclasses import asdict
 
 import pytest
 
-from tslip import ConfigError, Model, Tolerances
+from tslip import ConfigError, Model
 from tslip import config as C
-from tslip.model import PARAMETER_CONSTRAINTS, validate
-from tslip.stride import TOLERANCE_CONSTRAINTS
 
 
 def _group_options(group):
@@ -41,37 +37,10 @@ def test_model_configs_hold_table_2_2():
         assert (m.m, m.J, m.g, m.d_hip, m.r0, m.k) == (80.0, 5.0, 9.8, 0.1, 1.0, 20000.0)
 
 
-def _outside(interval):
-    bad = [math.nan, math.inf]
-    if math.isfinite(interval.low):
-        bad.append(interval.low - 1.0 if interval.closed_low else interval.low)
-    if math.isfinite(interval.high):
-        bad.append(interval.high + 1.0 if interval.closed_high else interval.high)
-    return bad
-
-
-@pytest.mark.parametrize("key", sorted(PARAMETER_CONSTRAINTS))
-def test_every_model_constraint_is_enforced(key):
-    interval, _ = PARAMETER_CONSTRAINTS[key]
-    defaults = asdict(Model())
-    validate(defaults)
-    for bad in _outside(interval):
-        with pytest.raises(ConfigError, match=key):
-            validate({**defaults, key: bad})
-
-
-@pytest.mark.parametrize("key", sorted(TOLERANCE_CONSTRAINTS))
-def test_every_integrator_constraint_is_enforced(key):
-    interval, _ = TOLERANCE_CONSTRAINTS[key]
-    for bad in _outside(interval):
-        with pytest.raises(ConfigError, match=key):
-            Tolerances(**{key: bad})
-
-
 def test_cross_constraint_and_unknown_keys():
     with pytest.raises(ConfigError, match="r0"):
         Model(r0=0.1, d_hip=0.2)
-    with pytest.raises(ConfigError, match="unknown model parameter"):
+    with pytest.raises(ConfigError, match="unknown setting"):
         Model.from_mapping({"m": 80.0, "mass": 3})
     with pytest.raises(ConfigError, match="Could not override"):
         C.compose("stride", ["model.mass=3"])

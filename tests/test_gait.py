@@ -12,7 +12,8 @@ import pytest
 from tslip import Model, Tolerances
 from tslip import config as C
 from tslip.control import closed_loop_jacobian, gait_from, lqr_gain, relative_error, simulate
-from tslip.fixed_points import load, search_from, spectral_radius
+from tslip.fixed_points import load, search_from
+from tslip.return_map import spectral_radius
 
 TOL = Tolerances()
 
@@ -64,11 +65,10 @@ def test_embedded_fixed_points_are_all_unstable(tmp_path):
 
 def test_embedded_thesis_fixed_point_is_a_fixed_point(embedded):
     # X* = (1.2301, 4.1611, 0, 0) at alpha ~ 113 deg, k_v = 20 kN/m (Fig. 6.6)
-    from tslip.fixed_points import next_apex
-    from tslip.stride import controls_for
+    from tslip.return_map import next_apex
 
     X = np.array([[1.2301, 4.1611, 0.0, 0.0]])
-    Y, ok = next_apex(embedded, X, controls_for(embedded, math.radians(113.0))[None], TOL)
+    Y, ok = next_apex(embedded, X, TOL, math.radians(113.0))
     assert ok[0] and np.max(np.abs(Y - X)) < 1e-3
 
 

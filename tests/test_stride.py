@@ -84,3 +84,30 @@ def test_batch_equals_single_points(embedded):
         o1, s1 = apex_map_batch(apex[i:i + 1], ctrl[i:i + 1], embedded.physical())
         assert s1[0] == status[i]
         np.testing.assert_array_equal(o1[0], out[i])
+
+
+def test_stiffness_switch_at_the_bottom_agrees_with_solve_ivp(embedded):
+    # k_v,c in compression, k_v,d after the bottom event (issue 11's energy input): the compiled
+    # map restarts at the located bottom; solve_ivp integrates the two legs separately.
+    from tslip.dynamics import C_KV, C_KV_D
+
+    apex, ctrl = random_points(80, 1, seed=11)
+    rng = np.random.default_rng(3)
+    ctrl[:, C_KV_D] = ctrl[:, C_KV] * rng.uniform(0.7, 1.4, len(ctrl))
+    out, status = apex_map_batch(apex, ctrl, embedded.physical())
+    ok = np.where(status == 0)[0][:20]
+    assert ok.size >= 15
+    worst = 0.0
+    for i in ok:
+        ref = apex_map_scipy(apex[i], ctrl[i], embedded.physical())
+        worst = max(worst, relative_error(out[i, LO], ref["lo"]),
+                    relative_error(out[i, APEX], ref["apex"]),
+                    relative_error(out[i, FIELD["t_stance"]], ref["t_stance"]))
+    assert worst < 1e-8
+    # the radial template: r_v(t) = r0v - A cos(w_d (t - t_b)) after the bottom, so the
+    # liftoff length and speed follow from the compression amplitude A = |rdot_td| / w_c
+    same = apex_map_batch(apex[ok], np.where(np.arange(ctrl.shape[1]) == C_KV_D,
+                                             ctrl[ok][:, [C_KV]], ctrl[ok]),
+                          embedded.physical())[0]
+    assert np.all(same[:, FIELD["t_bottom"]] == out[ok, FIELD["t_bottom"]])  # compression alike
+    assert np.any(np.abs(same[:, FIELD["lo_xd"]] - out[ok, FIELD["lo_xd"]]) > 1e-3)

@@ -19,9 +19,8 @@ import pandas as pd
 from . import store
 from .control import Gait, GaitConfig, gait_from, relative_error, simulate
 from .grid import parse_values
-from .model import ConfigError, Interval, Model
+from .model import ConfigError, Interval, Model, Tolerances
 from .runs import RunFolder, config_digest
-from .stride import Tolerances
 
 KIND = "basin"
 ROWS_PER_CHUNK = 10

@@ -11,8 +11,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from .model import ConfigError, Model
-from .stride import Tolerances
+from .model import ConfigError, Model, Tolerances
 
 
 def config_dir() -> Path:
@@ -49,16 +48,7 @@ def model_from(cfg: DictConfig) -> Model:
 
 def tolerances_from(cfg: DictConfig) -> Tolerances:
     """The validated integrator ``Tolerances`` of a composed config."""
-    raw = OmegaConf.to_container(cfg.integrator, resolve=True)
-    unknown = sorted(set(raw) - {"rtol", "atol", "t_max"})
-    if unknown:
-        raise ConfigError(f"unknown integrator setting(s): {', '.join(unknown)}")
-    try:
-        return Tolerances(**{k: float(v) for k, v in raw.items()})
-    except (TypeError, ValueError) as exc:
-        if isinstance(exc, ConfigError):
-            raise
-        raise ConfigError(f"integrator settings must be numbers: {raw}") from None
+    return Tolerances.from_mapping(OmegaConf.to_container(cfg.integrator, resolve=True))
 
 
 def jobs_and_out(raw: dict) -> tuple[int, Path]:

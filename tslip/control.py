@@ -16,10 +16,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy.linalg import solve_discrete_are
 
-from .model import ConfigError, Model
-from .stride import FIELD, OK, PULL_AT_TOUCHDOWN, Tolerances, apex_map_batch, controls_for
-
-APEX4 = [FIELD["apex_z"], FIELD["apex_xd"], FIELD["apex_theta"], FIELD["apex_thetadot"]]
+from .model import ConfigError, Model, Tolerances
+from .return_map import central_jacobian, fixed_speed, step
 
 
 @dataclass(frozen=True)
@@ -32,6 +30,7 @@ class Gait:
     A: np.ndarray           # (4, 4) dF/dX at (X*, u*)
     B: np.ndarray           # (4, 2) dF/du at (X*, u*)
     K: np.ndarray           # (2, 2) LQR gain on (z, xdot)
+    inputs: tuple[str, ...] = ("alpha", "damping")  # the columns of u (tslip.dynamics)
 
     def control(self, X: np.ndarray) -> np.ndarray:
         """u = u* - K (X - X*)_(z, xdot) for rows X (n, 4) (eq. 3.7)."""
@@ -39,66 +38,44 @@ class Gait:
         return self.u_star - (X[:, :2] - self.x_star[:2]) @ self.K.T
 
 
-def step(model: Model, X: np.ndarray, u: np.ndarray, tol: Tolerances):
-    """One stride for rows X (n, 4) under controls u (n, 2) = (alpha, d).
+def linearize(model: Model, x_star, u_star, tol: Tolerances, steps,
+              inputs=("alpha", "damping")) -> tuple:
+    """A = dF/dX (4, 4) and B = dF/du (4, len(u)) at (X*, u*) by central differences.
 
-    Returns (next apex (n, 4), reached (n,), stride time (n,)). A stride whose leg pulls at
-    touchdown (d < 0 does that) still counts: its motion is integrated.
+    ``steps`` is (h_x, h_u...): one step for the state, one per input.
     """
-    X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-    u = np.atleast_2d(np.asarray(u, dtype=np.float64))
-    ctrl = np.tile(controls_for(model, 0.5 * math.pi), (len(X), 1))
-    ctrl[:, 1] = u[:, 0]
-    ctrl[:, 3] = u[:, 1]
-    bad_alpha = ~((u[:, 0] > 0.0) & (u[:, 0] < math.pi))
-    ctrl[bad_alpha, 1] = 0.5 * math.pi
-    out, status = apex_map_batch(X, ctrl, model.physical(), tol)
-    reached = ((status == OK) | (status == PULL_AT_TOUCHDOWN)) & ~bad_alpha
-    duration = out[:, FIELD["t_descent"]] + out[:, FIELD["t_stance"]] + out[:, FIELD["t_ascent"]]
-    return out[:, APEX4], reached, duration
-
-
-def fixed_speed(model: Model, z: float, alpha: float, tol: Tolerances,
-                bracket=(0.5, 7.5)) -> float:
-    """The speed of the theta = 0 fixed point at height z and angle alpha (the fastest root of
-    z_next = z whose speed also returns)."""
-    from .fixed_points import line_roots
-
-    found = []
-    for xd in line_roots(model, tol, z, 0.0, alpha, np.linspace(*bracket, 60)):
-        Y, ok, _ = step(model, [[z, xd, 0.0, 0.0]], [[alpha, model.damping]], tol)
-        if ok[0] and abs(Y[0, 1] - xd) < 1e-4:
-            found.append(xd)
-    if not found:
-        raise ConfigError(f"no fixed point at z = {z:g} m, alpha = {math.degrees(alpha):g} deg")
-    return max(found)
-
-
-def linearize(model: Model, x_star, u_star, tol: Tolerances, steps) -> tuple:
-    """A = dF/dX (4, 4) and B = dF/du (4, 2) at (X*, u*) by central differences."""
     x_star = np.asarray(x_star, dtype=np.float64)
     u_star = np.asarray(u_star, dtype=np.float64)
-    hx, ha, hd = steps
-    X = np.vstack([x_star + e for e in np.vstack([np.eye(4), -np.eye(4)]) * hx]
-                  + [x_star] * 4)
-    du = np.array([[ha, 0], [0, hd], [-ha, 0], [0, -hd]])
-    U = np.vstack([np.tile(u_star, (8, 1)), u_star + du])
-    Y, ok, _ = step(model, X, U, tol)
-    if not ok.all():
+    hx, hu = steps[0], np.asarray(steps[1:], dtype=np.float64)
+
+    def of_x(X):
+        Y, ok, _ = step(model, X, u_star, tol, inputs)
+        return Y, ok
+
+    def of_u(U):
+        Y, ok, _ = step(model, np.tile(x_star, (len(U), 1)), U, tol, inputs)
+        return Y, ok
+
+    A = central_jacobian(of_x, x_star, hx)
+    B = central_jacobian(of_u, u_star, hu)
+    if not (np.isfinite(A).all() and np.isfinite(B).all()):
         raise ConfigError("the linearization strides around X* do not all complete")
-    A = (Y[:4] - Y[4:8]).T / (2 * hx)
-    B = np.column_stack([(Y[8] - Y[10]) / (2 * ha), (Y[9] - Y[11]) / (2 * hd)])
     return A, B
 
 
 def lqr_gain(A_S: np.ndarray, B_S: np.ndarray, Q: np.ndarray, R: float) -> np.ndarray:
-    """The LQR gain of eqs. 3.4-3.6 on the (z, xdot) blocks; R = 0 is the exact deadbeat."""
+    """The LQR gain of eqs. 3.4-3.6 on the (z, xdot) blocks.
+
+    R = 0 is the exact deadbeat A_S - B_S K = 0: K = B_S^-1 A_S for a square B_S, and the
+    least-norm K = B_S^+ A_S when there are more inputs than targets.
+    """
+    m = B_S.shape[1]
     if R == 0.0:
         if np.linalg.cond(B_S) > 1e12:
             raise ConfigError("B_S is singular at this fixed point: no R = 0 LQR; set lqr.R > 0")
-        return np.linalg.solve(B_S, A_S)
-    P = solve_discrete_are(A_S, B_S, Q, R * np.eye(B_S.shape[1]))
-    return np.linalg.solve(B_S.T @ P @ B_S + R * np.eye(B_S.shape[1]), B_S.T @ P @ A_S)
+        return np.linalg.solve(B_S, A_S) if m == B_S.shape[0] else np.linalg.pinv(B_S) @ A_S
+    P = solve_discrete_are(A_S, B_S, Q, R * np.eye(m))
+    return np.linalg.solve(B_S.T @ P @ B_S + R * np.eye(m), B_S.T @ P @ A_S)
 
 
 def design(model: Model, x_star, alpha: float, damping: float, Q, R: float,
@@ -113,12 +90,11 @@ def design(model: Model, x_star, alpha: float, damping: float, Q, R: float,
 
 def closed_loop_jacobian(gait: Gait, tol: Tolerances, hx: float) -> np.ndarray:
     """d/dX of X -> F(X, u(X)) at X* (4, 4), by central differences."""
-    E = np.vstack([np.eye(4), -np.eye(4)]) * hx
-    X = gait.x_star + E
-    Y, ok, _ = step(gait.model, X, gait.control(X), tol)
-    if not ok.all():
-        return np.full((4, 4), np.nan)
-    return (Y[:4] - Y[4:]).T / (2 * hx)
+    def closed(X):
+        Y, ok, _ = step(gait.model, X, gait.control(X), tol, gait.inputs)
+        return Y, ok
+
+    return central_jacobian(closed, gait.x_star, hx)
 
 
 def simulate(gait: Gait, X0, tol: Tolerances, strides: int | None = None,
@@ -137,7 +113,8 @@ def simulate(gait: Gait, X0, tol: Tolerances, strides: int | None = None,
         running = alive & ((t < duration) if duration is not None else (k < strides))
         if not running.any():
             break
-        Y, ok, dt = step(gait.model, X[running], gait.control(X[running]), tol)
+        Y, ok, dt = step(gait.model, X[running], gait.control(X[running]), tol,
+                         gait.inputs)
         idx = np.where(running)[0]
         X[idx[ok]] = Y[ok]
         t[idx[ok]] += dt[ok]

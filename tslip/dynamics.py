@@ -19,22 +19,42 @@ import numpy as np
 
 from .geometry import hip_height_in_flight, inline, jit, leg_jacobians
 
-# Parameter vector layout shared by the compiled kernels.
-P_M, P_J, P_G, P_D, P_R0, P_K, P_DAMP, P_KP, P_KD, P_THREF, P_KV, P_R0V, P_MODEL = range(13)
-N_PARAMS = 13
+#: Columns of a controls row, the inputs of one stride, shared by every kernel and caller.
+#: ``kv`` is the template stiffness k_v (eq. 4.4); ``kv_d`` is the stiffness after the bottom
+#: event (decompression), NaN or equal to ``kv`` for the thesis' single stiffness.
+CONTROLS = ("model", "alpha", "kv", "kv_d", "damping", "kp", "kd", "theta_ref")
+C_MODEL, C_ALPHA, C_KV, C_KV_D, C_DAMPING, C_KP, C_KD, C_THETA_REF = range(len(CONTROLS))
+N_CONTROLS = len(CONTROLS)
 MODEL_CPP = 0
 MODEL_EMBEDDED = 1
 
+# Parameter vector layout shared by the compiled kernels: (m, J, g, d_hip, r0, k), then the
+# stance controls, then r0v (set at touchdown).
+P_M, P_J, P_G, P_D, P_R0, P_K = range(6)
+P_DAMP, P_KP, P_KD, P_THREF, P_KV, P_KV_D, P_R0V, P_MODEL = range(6, 14)
+N_PARAMS = 14
+
+
+@inline
+def load_params(p, phys, ctrl):
+    """Fill the kernels' parameter vector from (m, J, g, d_hip, r0, k) and a controls row."""
+    for i in range(6):
+        p[i] = phys[i]
+    p[P_MODEL] = ctrl[C_MODEL]
+    p[P_KV] = ctrl[C_KV]
+    kv_d = ctrl[C_KV_D]
+    p[P_KV_D] = kv_d if kv_d > 0.0 else ctrl[C_KV]  # NaN: no stiffness switch
+    p[P_DAMP] = ctrl[C_DAMPING]
+    p[P_KP] = ctrl[C_KP]
+    p[P_KD] = ctrl[C_KD]
+    p[P_THREF] = ctrl[C_THETA_REF]
+    p[P_R0V] = 0.0
+
 
 def param_vector(phys, ctrl, r0v=0.0):
-    """The kernels' parameter vector from (m, J, g, d_hip, r0, k) and a controls row.
-
-    ``ctrl`` is (model code, alpha, kv, damping, kp, kd, theta_ref), see ``tslip.stride``.
-    """
+    """The kernels' parameter vector from (m, J, g, d_hip, r0, k) and a controls row."""
     p = np.zeros(N_PARAMS)
-    p[:6] = phys
-    p[P_MODEL], p[P_KV], p[P_DAMP] = ctrl[0], ctrl[2], ctrl[3]
-    p[P_KP], p[P_KD], p[P_THREF] = ctrl[4], ctrl[5], ctrl[6]
+    load_params(p, np.asarray(phys, dtype=np.float64), np.asarray(ctrl, dtype=np.float64))
     p[P_R0V] = r0v
     return p
 

@@ -16,16 +16,15 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import brentq
 
 from . import store
 from .grid import parse_values
-from .model import ConfigError, Interval, Model
+from .model import ConfigError, Interval, Model, Tolerances
+from .return_map import line_roots, next_apex, spectral_radius, state_jacobian
 from .runs import RunFolder, config_digest
-from .stride import FIELD, OK, PULL_AT_TOUCHDOWN, Tolerances, apex_map_batch, controls_for
+from .stride import PULL_AT_TOUCHDOWN, apex_map_batch, controls_for
 
 KIND = "fixed-points"
-APEX4 = [FIELD["apex_z"], FIELD["apex_xd"], FIELD["apex_theta"], FIELD["apex_thetadot"]]
 #: Search ranges and their constraints (section 3.4.1), declared as data.
 RANGE_CONSTRAINTS = {
     "z": Interval(0.0, math.inf, closed_low=False),
@@ -41,33 +40,6 @@ COLUMNS = (["idx", "model", "alpha", "alpha_deg", "z", "xd", "theta", "theta_deg
            + [f"eig{i}_{p}" for i in range(4) for p in ("re", "im")]
            + [f"eig_zx{i}_{p}" for i in range(2) for p in ("re", "im")]
            + [f"J{i}{j}" for i in range(4) for j in range(4)] + ["lambda_max_closed"])
-
-
-def next_apex(model: Model, X: np.ndarray, ctrl: np.ndarray, tol: Tolerances):
-    """F(X) for rows X (n, 4) with controls (n, 7): (next apex (n, 4), reached (n,)).
-
-    Strides whose template leg pulls at touchdown count: the embedded fixed points lie on
-    that boundary (the thesis' X* among them), and their motion is defined.
-    """
-    out, status = apex_map_batch(X, ctrl, model.physical(), tol)
-    return out[:, APEX4], (status == OK) | (status == PULL_AT_TOUCHDOWN)
-
-
-def jacobian(model: Model, X, ctrl, tol: Tolerances, step: float) -> np.ndarray:
-    """dF/dX (4, 4) at X by central differences (8 strides in one batch); NaN if one fails."""
-    X = np.asarray(X, dtype=np.float64)
-    E = np.vstack([np.eye(4), -np.eye(4)]) * step
-    Y, ok = next_apex(model, X + E, np.tile(ctrl, (8, 1)), tol)
-    if not ok.all():
-        return np.full((4, 4), np.nan)
-    return (Y[:4] - Y[4:]).T / (2.0 * step)
-
-
-def spectral_radius(J: np.ndarray) -> float:
-    """max |eigenvalue|, NaN for a matrix with NaN."""
-    if not np.all(np.isfinite(J)):
-        return math.nan
-    return float(np.max(np.abs(np.linalg.eigvals(J))))
 
 
 @dataclass(frozen=True)
@@ -122,29 +94,6 @@ def search_from(cfg) -> tuple[Search, dict]:
     return search, raw
 
 
-def line_roots(model, tol, z, theta, alpha, xd_grid) -> list[float]:
-    """Roots of z_next(xdot) - z on brackets of the scan where both ends succeed."""
-    n = len(xd_grid)
-    X = np.column_stack([np.full(n, z), xd_grid, np.full(n, theta), np.zeros(n)])
-    ctrl = np.tile(controls_for(model, alpha), (n, 1))
-    Y, ok = next_apex(model, X, ctrl, tol)
-    gap = np.where(ok, Y[:, 0] - z, np.nan)
-    roots = []
-
-    def g(xd):
-        y, good = next_apex(model, np.array([[z, xd, theta, 0.0]]), ctrl[:1], tol)
-        return y[0, 0] - z if good[0] else math.nan
-
-    for i in range(n - 1):
-        a, b = gap[i], gap[i + 1]
-        if np.isfinite(a) and np.isfinite(b) and a * b < 0:
-            try:
-                roots.append(brentq(g, xd_grid[i], xd_grid[i + 1], xtol=1e-13, rtol=1e-14))
-            except ValueError:  # a failed stride inside the bracket
-                continue
-    return roots
-
-
 def _candidates(model, tol, theta, alpha, search) -> list[tuple[float, float]]:
     """(z, xdot) at one (alpha, theta) with z_next = z and ||X - F(X)|| < M (eq. 3.8).
 
@@ -153,11 +102,10 @@ def _candidates(model, tol, theta, alpha, search) -> list[tuple[float, float]]:
     xdot_next - xdot touches zero at its symmetric fixed points, so the set S_X* of eq. 3.8
     is a thin band whose width M sets.
     """
-    ctrl = controls_for(model, alpha)[None, :]
     found = []
     for z in search.z:
         for xd in line_roots(model, tol, z, theta, alpha, np.asarray(search.xd)):
-            Y, ok = next_apex(model, np.array([[z, xd, theta, 0.0]]), ctrl, tol)
+            Y, ok = next_apex(model, [[z, xd, theta, 0.0]], tol, alpha)
             if ok[0] and np.linalg.norm(Y[0] - [z, xd, theta, 0.0]) < search.threshold:
                 found.append((z, xd))
     return found
@@ -193,13 +141,13 @@ def search_alpha(search: Search, alpha_deg: float) -> pd.DataFrame:
     for theta in np.deg2rad(search.theta_deg):
         for z, xd in _candidates(model, tol, theta, alpha, search):
             X = np.array([z, xd, theta, 0.0])
-            Y, ok = next_apex(model, X[None, :], ctrl[None, :], tol)
+            Y, ok = next_apex(model, X[None, :], tol, alpha)
             residual = float(np.linalg.norm(Y[0] - X)) if ok[0] else math.inf
             if not residual < search.threshold:
                 continue
             pull = apex_map_batch(X[None, :], ctrl[None, :], model.physical(), tol)[1][0] \
                 == PULL_AT_TOUCHDOWN
-            J = jacobian(model, X, ctrl, tight, search.jacobian["step"])
+            J = state_jacobian(model, X, alpha, tight, search.jacobian["step"])
             good = bool(np.all(np.isfinite(J)))
             eig = np.linalg.eigvals(J) if good else np.full(4, np.nan)
             eig_zx = np.linalg.eigvals(J[:2, :2]) if good else np.full(2, np.nan)
@@ -274,7 +222,7 @@ def write_extras(search: Search, out: Path, meta: dict) -> None:
     ``plane``: ||X - F(X)|| over (xdot, theta) at z = 1.2 (Fig. 3.3); ``steps``: the apex
     states of a few open-loop strides from X* leaning theta = 0, +-5 deg (Fig. 3.4).
     """
-    from .control import fixed_speed, step
+    from .return_map import fixed_speed, step
 
     path = out / "extras"
     if (path / "plane.parquet").exists() and (path / "steps.parquet").exists():

@@ -14,14 +14,21 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import _cache
+
+_cache.refresh()  # before any tslip kernel is loaded from numba's cache
+
 #: Floating-point relaxations for the compiled kernels: FMA contraction and reciprocals only,
 #: so NaN and infinity keep their IEEE meaning (the kernels use NaN for "not reached").
 FASTMATH = {"contract", "arcp"}
+#: Division by zero gives inf or NaN as in numpy, never a ZeroDivisionError inside a kernel:
+#: a point that fails numerically ends with a status, and no division is checked at run time.
+JIT_OPTIONS = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
 
-jit = njit(cache=True, fastmath=FASTMATH)
+jit = njit(**JIT_OPTIONS)
 #: Small formulas called from the compiled kernels are inlined into them (numba IR inlining):
 #: the stance right-hand side runs ~2.5x faster than with separate calls.
-inline = njit(cache=True, fastmath=FASTMATH, inline="always")
+inline = njit(**JIT_OPTIONS, inline="always")
 
 
 @jit
@@ -130,6 +137,22 @@ def virtual_touchdown_angle(alpha, theta, r0, d_hip):
     x = r0 * np.cos(alpha) + d_hip * np.sin(theta)
     z = r0 * np.sin(alpha) + d_hip * np.cos(theta)
     return np.arctan2(-x, z)
+
+
+@inline
+def natural_frequency(kv, m):
+    """omega_0 = sqrt(k_v / m) of the embedded spring-mass template (eq. 4.4)."""
+    return np.sqrt(kv / m)
+
+
+@inline
+def ascent(x, z, xd, zd, theta, thetadot, g):
+    """Ballistic ascent from liftoff to the next apex (eq. 5.29, t_a+1 - t_lo = zdot_lo / g).
+
+    Returns (t_up, x_a, z_a, xdot_a, theta_a, thetadot_a).
+    """
+    t_up = zd / g
+    return t_up, x + xd * t_up, z + 0.5 * zd * zd / g, xd, theta + thetadot * t_up, thetadot
 
 
 @jit

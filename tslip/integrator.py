@@ -15,9 +15,9 @@ from numba import njit
 from numba.extending import overload
 from scipy.integrate._ivp import dop853_coefficients as _coef
 
-from .geometry import FASTMATH
+from .geometry import FASTMATH, JIT_OPTIONS
 
-jit = njit(cache=True, fastmath=FASTMATH)
+jit = njit(**JIT_OPTIONS)
 
 N_STAGES = 12
 ORDER = 8

@@ -1,70 +1,70 @@
 """The TSLIP model: physical parameters (Table 2.2), stance controls and their constraints.
 
-Constraints are declared as data (``PARAMETER_CONSTRAINTS``) and checked by one function,
-``validate``; one common test walks every declared constraint.
+Constraints are declared as data (``MODEL_SETTINGS``, ``TOLERANCE_SETTINGS``, see
+``tslip.settings``) and checked by one function; one common test walks every declared table.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass
 
 import numpy as np
+
+from .settings import ConfigError, Interval, check, choice, positive, real, register
+
+__all__ = ["MODELS", "MODEL_CODE", "ConfigError", "Interval", "Model", "Tolerances",
+           "MODEL_SETTINGS", "TOLERANCE_SETTINGS", "validate"]
 
 MODELS = ("cpp", "embedded")
 MODEL_CODE = {"cpp": 0, "embedded": 1}
 
+#: Every model parameter with its unit and the range it can be integrated in (Table 2.2,
+#: chapters 3-4). The upper bounds are physical, far beyond a runner, so that no finite input
+#: reaches a kernel that cannot integrate it.
+MODEL_SETTINGS = register("model", {
+    "name": choice(*MODELS, help="cpp: chapter 3; embedded: chapter 4"),
+    "m": positive("kg", high=1e4, help="body mass"),
+    "J": positive("kg m^2", high=1e4, help="pitch inertia"),
+    "g": positive("m/s^2", high=100.0, help="gravity"),
+    "d_hip": real(0.0, 10.0, "m", help="hip-COM distance"),
+    "r0": positive("m", high=10.0, help="leg rest length"),
+    "k": positive("N/m", high=1e8, help="leg stiffness"),
+    "damping": real(-1e5, 1e5, "N s/m", help="leg damping d (eq. 2.3)"),
+    "kp": real(0.0, 1e7, "N m/rad", help="PD pitch gain (eq. 3.2)"),
+    "kd": real(0.0, 1e6, "N m s/rad", help="PD pitch damping (eq. 3.2)"),
+    "theta_ref": real(-math.pi / 2, math.pi / 2, "rad", help="PD pitch reference"),
+    "kv": positive("N/m", high=1e8, help="virtual stiffness k_v (eq. 4.4)"),
+}, config="stride", node="model", cross=(
+    lambda p: None if p["r0"] > p["d_hip"] else "model.r0 must be larger than model.d_hip",))
 
-class ConfigError(ValueError):
-    """A configuration or input value that cannot be used; reported as one line, exit code 2."""
+#: Integrator settings of the ground truth (``conf/integrator``).
+TOLERANCE_SETTINGS = register("integrator", {
+    "rtol": real(1e-14, 1e-3, help="relative tolerance of the compiled DOP853"),
+    "atol": real(0.0, 1e-3, closed_low=False, help="absolute tolerance"),
+    "t_max": real(0.0, 100.0, "s", closed_low=False, help="longest stance before no_liftoff"),
+}, config="stride", node="integrator")
 
 
 @dataclass(frozen=True)
-class Interval:
-    """A real interval constraint on one parameter."""
+class Tolerances:
+    """Integrator settings of the ground truth (``conf/integrator``).
 
-    low: float = -math.inf
-    high: float = math.inf
-    closed_low: bool = True
-    closed_high: bool = True
+    The defaults keep the next apex, liftoff state and stance time within about 2e-9
+    (relative) of solve_ivp DOP853 at rtol 1e-11 (``experiments/bench_stride.py``).
+    """
 
-    def contains(self, v: float) -> bool:
-        if not math.isfinite(v):
-            return False
-        lo_ok = v >= self.low if self.closed_low else v > self.low
-        hi_ok = v <= self.high if self.closed_high else v < self.high
-        return lo_ok and hi_ok
+    rtol: float = 3e-10
+    atol: float = 1e-12
+    t_max: float = 5.0
 
-    def describe(self) -> str:
-        lo = "[" if self.closed_low else "("
-        hi = "]" if self.closed_high and math.isfinite(self.high) else ")"
-        return f"{lo}{self.low:g}, {self.high:g}{hi}"
+    def __post_init__(self) -> None:
+        check(asdict(self), TOLERANCE_SETTINGS, "integrator")
 
-
-POSITIVE = Interval(0.0, math.inf, closed_low=False)
-NON_NEGATIVE = Interval(0.0, math.inf)
-REAL = Interval()
-
-#: Every model parameter with its unit and constraint (Table 2.2, chapters 3-4).
-PARAMETER_CONSTRAINTS: dict[str, tuple[Interval, str]] = {
-    "m": (POSITIVE, "kg"),
-    "J": (POSITIVE, "kg m^2"),
-    "g": (POSITIVE, "m/s^2"),
-    "d_hip": (NON_NEGATIVE, "m"),
-    "r0": (POSITIVE, "m"),
-    "k": (POSITIVE, "N/m"),
-    "damping": (REAL, "N s/m"),
-    "kp": (NON_NEGATIVE, "N m/rad"),
-    "kd": (NON_NEGATIVE, "N m s/rad"),
-    "theta_ref": (Interval(-math.pi / 2, math.pi / 2), "rad"),
-    "kv": (POSITIVE, "N/m"),
-}
-
-#: Constraints that tie two parameters together: (predicate, message).
-CROSS_CONSTRAINTS = (
-    (("r0", "d_hip"), lambda p: p["r0"] > p["d_hip"], "model.r0 must be larger than model.d_hip"),
-)
+    @classmethod
+    def from_mapping(cls, cfg: Mapping) -> Tolerances:
+        return cls(**check(cfg, TOLERANCE_SETTINGS, "integrator"))
 
 
 @dataclass(frozen=True)
@@ -112,38 +112,12 @@ class Model:
 
     @classmethod
     def from_mapping(cls, cfg: Mapping) -> Model:
-        """Build from a config mapping; an unknown key is a ``ConfigError``."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(cfg) - known)
-        if unknown:
-            raise ConfigError(f"unknown model parameter(s): {', '.join(unknown)}")
-        values = {}
-        for key, value in cfg.items():
-            if key == "name":
-                values[key] = str(value)
-                continue
-            try:
-                values[key] = float(value)
-            except (TypeError, ValueError):
-                raise ConfigError(f"model.{key} must be a number, got {value!r}") from None
-        return cls(**values)
+        """Build from a config mapping; an unknown key or a bad value is a ``ConfigError``."""
+        return cls(**check(cfg, MODEL_SETTINGS, "model"))
 
 
 def validate(params: Mapping) -> None:
     """Check every declared constraint; raise ``ConfigError`` with a one-line message."""
-    name = params.get("name", "embedded")
-    if name not in MODELS:
-        raise ConfigError(f"model name must be one of {', '.join(MODELS)}, got {name!r}")
-    for key, (interval, unit) in PARAMETER_CONSTRAINTS.items():
-        if key not in params:
-            continue
-        v = params[key]
-        if not isinstance(v, (int, float)) or isinstance(v, bool):
-            raise ConfigError(f"model.{key} must be a number, got {v!r}")
-        if not interval.contains(float(v)):
-            raise ConfigError(
-                f"model.{key} = {v:g} {unit} is outside its allowed range {interval.describe()}"
-            )
-    for keys, predicate, message in CROSS_CONSTRAINTS:
-        if all(k in params for k in keys) and not predicate(params):
-            raise ConfigError(message)
+    from .settings import check_table
+
+    check_table("model", params)

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import jit
+from .dynamics import C_ALPHA, C_KV, P_M, P_R0
+from .geometry import jit, natural_frequency
 from .integrator import illinois_update
 from .stride import (
     FIELD,
@@ -38,7 +39,7 @@ ALPHA_MAX = np.deg2rad(170.0)
 
 @jit
 def _asymmetry(alpha, apex, ctrl, phys, rtol, atol, t_max, out, ws):
-    ctrl[1] = alpha
+    ctrl[C_ALPHA] = alpha
     status = apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws)
     if status != OK and status != LIFTOFF_DOWNWARD and status != PULL_AT_TOUCHDOWN:
         return np.nan
@@ -52,8 +53,8 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     The seed is the SLIP estimate theta_v,td ~ xd pi / (2 w0 r0); the bracket grows in steps
     of STEP rad downhill in |asymmetry|, then the Illinois method refines it (XTOL, FTOL).
     """
-    w0 = np.sqrt(ctrl[2] / phys[0])
-    a0 = 0.5 * np.pi + apex[1] * np.pi / (2.0 * w0 * phys[4])
+    w0 = natural_frequency(ctrl[C_KV], phys[P_M])
+    a0 = 0.5 * np.pi + apex[1] * np.pi / (2.0 * w0 * phys[P_R0])
     a0 = min(max(a0, ALPHA_MIN), ALPHA_MAX)
     f0 = _asymmetry(a0, apex, ctrl, phys, rtol, atol, t_max, out, ws)
     if np.isnan(f0):  # try a little to either side before giving up

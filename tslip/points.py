@@ -13,9 +13,10 @@ import numpy as np
 import pandas as pd
 
 from .approximation import APPROX_STATUS, METHODS, approximate_batch, field_index
+from .dynamics import C_ALPHA, C_KV, C_MODEL, N_CONTROLS
 from .geometry import touchdown_com
-from .model import MODEL_CODE, MODELS, ConfigError, Model
-from .stride import FIELD, STATUS, Tolerances, apex_map_batch
+from .model import MODEL_CODE, MODELS, ConfigError, Model, Tolerances
+from .stride import FIELD, STATUS, apex_map_batch, controls_for
 
 INPUT_COLUMNS = ("model", "z", "xd", "theta_deg", "thetadot_deg", "alpha_deg", "kv", "damping",
                  "kp", "kd")
@@ -59,7 +60,7 @@ def prepare(frame: pd.DataFrame, models: dict[str, Model]) -> tuple[np.ndarray, 
     if len(frame) == 0:
         raise ConfigError("points table has no rows")
     apex = np.empty((len(frame), 4))
-    ctrl = np.empty((len(frame), 7))
+    ctrl = np.empty((len(frame), N_CONTROLS))
     for i, rec in enumerate(frame.to_dict("records")):
         row = i + 1
         name = str(rec["model"]).strip()
@@ -74,8 +75,7 @@ def prepare(frame: pd.DataFrame, models: dict[str, Model]) -> tuple[np.ndarray, 
         apex[i] = check_apex(model, vals["z"], vals["xd"], math.radians(vals["theta_deg"]),
                              math.radians(vals["thetadot_deg"]), math.radians(vals["alpha_deg"]),
                              where=f"row {row}: ")
-        ctrl[i] = [MODEL_CODE[name], math.radians(vals["alpha_deg"]), model.kv, model.damping,
-                   model.kp, model.kd, model.theta_ref]
+        ctrl[i] = controls_for(model, math.radians(vals["alpha_deg"]))
     return apex, ctrl
 
 
@@ -170,8 +170,9 @@ def flat(out: np.ndarray, status: np.ndarray, approx=None) -> pd.DataFrame:
 
 def approximate_points(apex: np.ndarray, controls: np.ndarray, model: Model):
     """The three approximations for the embedded rows of prepared points (status -1 for cpp)."""
-    out, status = approximate_batch(apex, controls[:, 1], controls[:, 2], model.physical())
-    cpp = controls[:, 0] != MODEL_CODE["embedded"]
+    out, status = approximate_batch(apex, controls[:, C_ALPHA], controls[:, C_KV],
+                                    model.physical())
+    cpp = controls[:, C_MODEL] != MODEL_CODE["embedded"]
     out[cpp] = np.nan
     status = status.astype(np.int16)
     status[cpp] = -1

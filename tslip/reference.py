@@ -22,7 +22,7 @@ def apex_map_scipy(apex, ctrl, phys, rtol=1e-11, atol=1e-13, method="DOP853", t_
     (x, z, xd, theta, thetadot).
     """
     z_a, xd_a, th_a, thd_a = (float(v) for v in apex)
-    alpha = float(ctrl[1])
+    alpha = float(ctrl[dyn.C_ALPHA])
     m, _, g, d_hip, r0, _ = (float(v) for v in phys)
     target = r0 * np.sin(alpha)
 
@@ -56,6 +56,8 @@ def apex_map_scipy(apex, ctrl, phys, rtol=1e-11, atol=1e-13, method="DOP853", t_
     if s1.status != 1:
         return None
     t_b, y_b = s1.t_events[0][0], s1.y_events[0][0]
+    if p[dyn.P_KV_D] != p[dyn.P_KV]:  # k_v,c -> k_v,d at the bottom event
+        p[dyn.P_KV] = p[dyn.P_KV_D]
     s2 = solve_ivp(rhs, (t_b, t_max), y_b, method=method, rtol=rtol, atol=atol, events=liftoff)
     if s2.status != 1:
         return None
@@ -74,7 +76,7 @@ def random_points(n, model_code, seed=0):
 
     alpha is drawn within +-0.4 rad of a typical running angle (113 deg, section 6.2.1);
     k_v in [8, 32] kN/m. The cpp model gets leg damping and PD gains, half of the embedded
-    points get PD gains too. Returns (apex (n, 4), controls (n, 7)).
+    points get PD gains too. Returns (apex (n, 4), controls (n, N_CONTROLS)).
     """
     rng = np.random.default_rng(seed)
     apex = np.column_stack([
@@ -89,8 +91,11 @@ def random_points(n, model_code, seed=0):
     damping = rng.uniform(0.0, 300.0, n) if model_code == dyn.MODEL_CPP else np.zeros(n)
     kp = np.where(pd, rng.uniform(0.0, 2000.0, n), 0.0)
     kd = np.where(pd, rng.uniform(0.0, 100.0, n), 0.0)
-    controls = np.column_stack([np.full(n, float(model_code)), alpha, kv, damping, kp, kd,
-                                np.zeros(n)])
+    controls = np.empty((n, dyn.N_CONTROLS))
+    for name, column in (("model", float(model_code)), ("alpha", alpha), ("kv", kv),
+                         ("kv_d", kv), ("damping", damping), ("kp", kp), ("kd", kd),
+                         ("theta_ref", 0.0)):
+        controls[:, dyn.CONTROLS.index(name)] = column
     return apex, controls
 
 

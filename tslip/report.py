@@ -22,7 +22,7 @@ import pandas as pd
 
 from . import figures
 from .approximation import METHODS
-from .model import ConfigError, Model
+from .model import ConfigError, Model, Tolerances
 from .prediction import LABELS, QUANTITIES, SWEEP_STATUS
 from .runs import MANIFEST
 from .store import write_json, write_table, write_text
@@ -183,7 +183,7 @@ class Report:
 def _fig5_1(manifest: dict, rep: Report) -> None:
     from .approximation import virtual_trajectory
     from .neutral import neutral_angles
-    from .stride import Tolerances, controls_for, stance_samples
+    from .stride import controls_for, stance_samples
 
     model = Model(**{**manifest["config"]["model"], "kv": 20000.0})
     tol = Tolerances(**{k: float(v) for k, v in manifest["config"]["integrator"].items()})

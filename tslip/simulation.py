@@ -48,8 +48,9 @@ def run_simulate(cfg) -> dict:
     h, t = h[keep], t[keep]
     u = gait.control(h)
     frame = pd.DataFrame({"stride": np.arange(len(h)), "t": t, "z": h[:, 0], "xd": h[:, 1],
-                          "theta": h[:, 2], "thetadot": h[:, 3], "alpha": u[:, 0],
-                          "damping": u[:, 1], "error": relative_error(h, gait.x_star)})
+                          "theta": h[:, 2], "thetadot": h[:, 3],
+                          **{name: u[:, i] for i, name in enumerate(gait.inputs)},
+                          "error": relative_error(h, gait.x_star)})
     out = Path(str(raw["out"]))
     meta = {**store.provenance(raw), "x_star": gait.x_star.tolist(), "K": gait.K.tolist(),
             "u_star": gait.u_star.tolist(), "completed": bool(alive[0])}

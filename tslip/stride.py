@@ -13,18 +13,19 @@ bottom event (rdot_v >= 0) (NOTES §3). x is in the world frame, with the starti
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from . import dynamics as dyn
+from .dynamics import CONTROLS, N_CONTROLS
 from .geometry import (
+    ascent,
     cartesian_to_virtual,
     grad_r,
     hip_position,
     inline,
     jit,
     leg_length,
+    natural_frequency,
     touchdown_com,
 )
 from .integrator import (
@@ -37,7 +38,7 @@ from .integrator import (
     step_factor,
     workspace,
 )
-from .model import ConfigError, Interval
+from .model import Tolerances
 
 #: Point statuses of the numerical map.
 STATUS = (
@@ -66,9 +67,6 @@ FIELDS = (
 )
 FIELD = {name: i for i, name in enumerate(FIELDS)}
 N_FIELDS = len(FIELDS)
-
-#: Columns of the controls array: model code, alpha, kv, damping, kp, kd, theta_ref.
-CONTROLS = ("model", "alpha", "kv", "damping", "kp", "kd", "theta_ref")
 
 # Field offsets, as compile-time constants for the kernel.
 _TD = FIELD["td_x"]
@@ -159,7 +157,9 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
     r_min = r0
     bottom = False
     t = 0.0
-    h = 0.2 / np.sqrt((p[dyn.P_KV] if p[dyn.P_MODEL] == dyn.MODEL_EMBEDDED else p[dyn.P_K]) / p[0])
+    embedded = p[dyn.P_MODEL] == dyn.MODEL_EMBEDDED
+    h = 0.2 / natural_frequency(p[dyn.P_KV] if embedded else p[dyn.P_K], p[dyn.P_M])
+    switch = embedded and p[dyn.P_KV_D] != p[dyn.P_KV]
     rejected = False
     status = NO_LIFTOFF
     for _ in range(MAX_STEPS):
@@ -193,6 +193,24 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
                 out[_F_TB] = t + s * h
                 _store_state(out, _B, tmp, x_toe)
                 rv_min = min(rv_min, np.sqrt(tmp[0] * tmp[0] + tmp[1] * tmp[1]))
+                if switch:
+                    # k_v,c -> k_v,d at the bottom: the right-hand side jumps, so the step is
+                    # cut there and the integration restarts from the bottom state.
+                    y_new[:] = tmp
+                    r_min = min(r_min, leg_length(tmp[0], tmp[1], tmp[2], p[dyn.P_D]))
+                    if hit_r and _locate(_EV_LEG, F, y, p, g_old[1], g_new[1], tmp, K) < s:
+                        r_min = min(r_min, leg_length(tmp[0], tmp[1], tmp[2], p[dyn.P_D]))
+                    p[dyn.P_KV] = p[dyn.P_KV_D]
+                    switch = False
+                    t = out[_F_TB]
+                    y[:] = y_new
+                    dyn.stance_rhs(t, y, p, K, 0)
+                    f[:] = K[0]
+                    nfev += 1
+                    for k in range(3):
+                        g_old[k] = _event_value(k, y, p, K)
+                    g_old[0] = 0.0  # at the bottom event itself
+                    continue
             if hit_r:
                 _locate(_EV_LEG, F, y, p, g_old[1], g_new[1], tmp, K)
                 r_min = min(r_min, leg_length(tmp[0], tmp[1], tmp[2], p[dyn.P_D]))
@@ -243,14 +261,8 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     out[:] = np.nan
     z_a, xd_a, th_a, thd_a = apex[0], apex[1], apex[2], apex[3]
     y, p = ws[7], ws[8]
-    p[:6] = phys
-    p[dyn.P_MODEL] = ctrl[0]
-    alpha = ctrl[1]
-    p[dyn.P_KV] = ctrl[2]
-    p[dyn.P_DAMP] = ctrl[3]
-    p[dyn.P_KP] = ctrl[4]
-    p[dyn.P_KD] = ctrl[5]
-    p[dyn.P_THREF] = ctrl[6]
+    dyn.load_params(p, phys, ctrl)
+    alpha = ctrl[dyn.C_ALPHA]
     g, d_hip, r0 = p[dyn.P_G], p[dyn.P_D], p[dyn.P_R0]
 
     t_td = dyn.touchdown_time(z_a, 0.0, th_a, thd_a, alpha, g, r0, d_hip)
@@ -281,13 +293,14 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     zd_lo = out[_LO + 3]
     if zd_lo <= 0.0:
         return PULL_AT_TOUCHDOWN if pulled else LIFTOFF_DOWNWARD
-    t_up = zd_lo / g  # eq. 5.29
+    t_up, x_a, z_a, xd_a, th_a, thd_a = ascent(out[_LO + 0], out[_LO + 1], out[_LO + 2], zd_lo,
+                                               out[_LO + 4], out[_LO + 5], g)  # eq. 5.29
     out[_F_TA] = t_up
-    out[_APEX + 0] = out[_LO + 0] + out[_LO + 2] * t_up
-    out[_APEX + 1] = out[_LO + 1] + 0.5 * zd_lo * zd_lo / g
-    out[_APEX + 2] = out[_LO + 2]
-    out[_APEX + 3] = out[_LO + 4] + out[_LO + 5] * t_up
-    out[_APEX + 4] = out[_LO + 5]
+    out[_APEX + 0] = x_a
+    out[_APEX + 1] = z_a
+    out[_APEX + 2] = xd_a
+    out[_APEX + 3] = th_a
+    out[_APEX + 4] = thd_a
     return PULL_AT_TOUCHDOWN if pulled else OK
 
 
@@ -298,36 +311,6 @@ def _batch(apex, ctrl, phys, rtol, atol, t_max, out, status):
         status[i] = apex_map_point(apex[i], ctrl[i], phys, rtol, atol, t_max, out[i], ws)
 
 
-@dataclass(frozen=True)
-class Tolerances:
-    """Integrator settings of the ground truth (``conf/integrator``).
-
-    The defaults keep the next apex, liftoff state and stance time within about 2e-9
-    (relative) of solve_ivp DOP853 at rtol 1e-11 (``experiments/bench_stride.py``).
-    """
-
-    rtol: float = 3e-10
-    atol: float = 1e-12
-    t_max: float = 5.0
-
-    def __post_init__(self) -> None:
-        for key, (interval, unit) in TOLERANCE_CONSTRAINTS.items():
-            v = getattr(self, key)
-            if not interval.contains(v):
-                raise ConfigError(
-                    f"integrator.{key} = {v:g} {unit} is outside its allowed range "
-                    f"{interval.describe()}"
-                )
-
-
-#: Allowed integrator settings, declared as data like the model's.
-TOLERANCE_CONSTRAINTS = {
-    "rtol": (Interval(1e-14, 1e-3), ""),
-    "atol": (Interval(0.0, 1e-3, closed_low=False), ""),
-    "t_max": (Interval(0.0, 100.0, closed_low=False), "s"),
-}
-
-
 def apex_map_batch(apex, controls, phys, tol: Tolerances = Tolerances()):
     """The numerical apex map over arrays of points.
 
@@ -335,9 +318,9 @@ def apex_map_batch(apex, controls, phys, tol: Tolerances = Tolerances()):
     ----------
     apex : array (n, 4)
         Apex states (z, xdot, theta, thetadot), SI units and radians, x = 0.
-    controls : array (n, 7)
-        Columns ``CONTROLS``: model code (0 cpp, 1 embedded), alpha, kv, damping, kp, kd,
-        theta_ref.
+    controls : array (n, N_CONTROLS)
+        Columns ``CONTROLS``: model code (0 cpp, 1 embedded), alpha, kv, kv_d, damping, kp,
+        kd, theta_ref.
     phys : array (6,)
         (m, J, g, d_hip, r0, k), e.g. ``Model.physical()``.
     tol : Tolerances
@@ -361,20 +344,37 @@ def apex_map_batch(apex, controls, phys, tol: Tolerances = Tolerances()):
     return out, status
 
 
-def controls_for(model, alpha, kv=None, damping=None, kp=None, kd=None, theta_ref=None):
-    """A controls row for ``model`` (a ``tslip.Model``); None means the model's default."""
-    return np.array(
-        [
-            model.code,
-            alpha,
-            model.kv if kv is None else kv,
-            model.damping if damping is None else damping,
-            model.kp if kp is None else kp,
-            model.kd if kd is None else kd,
-            model.theta_ref if theta_ref is None else theta_ref,
-        ],
-        dtype=np.float64,
-    )
+def controls_for(model, alpha, **given) -> np.ndarray:
+    """A controls row (``CONTROLS``) for ``model`` (a ``tslip.Model``) at leg angle ``alpha``.
+
+    Keyword arguments set other columns (kv, kv_d, damping, kp, kd, theta_ref); a missing or
+    None one takes the model's value, and kv_d defaults to kv (no stiffness switch).
+    """
+    unknown = sorted(set(given) - set(CONTROLS[2:]))
+    if unknown:
+        raise TypeError(f"unknown control(s): {', '.join(unknown)}")
+    row = np.empty(N_CONTROLS)
+    row[dyn.C_MODEL] = model.code
+    row[dyn.C_ALPHA] = alpha
+    for name in CONTROLS[2:]:
+        value = given.get(name)
+        if value is None:
+            value = given.get("kv") if name == "kv_d" else None
+        if value is None:
+            value = getattr(model, "kv" if name == "kv_d" else name)
+        row[CONTROLS.index(name)] = value
+    return row
+
+
+def control_rows(model, n: int, **columns) -> np.ndarray:
+    """n controls rows for ``model``; each keyword is a column of ``CONTROLS`` set to an array
+    (or a scalar), the rest take the model's values (kv_d follows kv unless given)."""
+    rows = np.tile(controls_for(model, 0.5 * np.pi), (n, 1))
+    for name, value in columns.items():
+        rows[:, CONTROLS.index(name)] = value
+    if "kv" in columns and "kv_d" not in columns:
+        rows[:, dyn.C_KV_D] = rows[:, dyn.C_KV]
+    return rows
 
 
 def apex_map(model, apex, alpha, tol: Tolerances = Tolerances(), **controls):
@@ -397,16 +397,28 @@ def stance_samples(model, apex, alpha, n=200, tol: Tolerances = Tolerances(), **
     Returns ``(status, t, Y, fields)``: n times from touchdown, the stance states Y (n, 6) in the
     toe frame (x, z, theta, xdot, zdot, thetadot), and the stride's ``apex_map`` fields.
     """
-    from .dynamics import param_vector, stance_rhs
+    from .dynamics import C_KV_D, P_KV, param_vector, stance_rhs
     from .integrator import solve
 
     status, f = apex_map(model, apex, alpha, tol, **controls)
     if not np.isfinite(f["t_stance"]):
         return status, None, None, f
-    y0 = np.array([f["td_x"] - f["x_toe"], f["td_z"], f["td_theta"], f["td_xd"], f["td_zd"],
-                   f["td_thetadot"]])
-    p = param_vector(model.physical(), controls_for(model, alpha, **controls), r0v=f["td_rv"])
+    ctrl = controls_for(model, alpha, **controls)
+    x_toe = f["x_toe"]
+
+    def toe_frame(prefix):
+        return np.array([f[f"{prefix}x"] - x_toe, f[f"{prefix}z"], f[f"{prefix}theta"],
+                         f[f"{prefix}xd"], f[f"{prefix}zd"], f[f"{prefix}thetadot"]])
+
+    p = param_vector(model.physical(), ctrl, r0v=f["td_rv"])
+    starts = [(0.0, toe_frame("td_"), p)]
+    if model.name == "embedded" and ctrl[C_KV_D] != p[P_KV]:  # stiffness switch at the bottom
+        p_d = p.copy()
+        p_d[P_KV] = ctrl[C_KV_D]
+        starts.append((f["t_bottom"], toe_frame("b_"), p_d))
     t = np.linspace(0.0, f["t_stance"], n)
-    Y = np.array([y0] + [solve(stance_rhs, 0.0, y0, ti, p, tol.rtol, tol.atol, 0.01)[0]
-                         for ti in t[1:]])
+    Y = np.empty((n, 6))
+    for i, ti in enumerate(t):
+        t0, y0, pk = [s for s in starts if s[0] <= ti][-1]
+        Y[i] = y0 if ti == t0 else solve(stance_rhs, t0, y0, ti, pk, tol.rtol, tol.atol, 0.01)[0]
     return status, t, Y, f

@@ -18,13 +18,15 @@ import pandas as pd
 
 from . import store
 from .approximation import APPROX_STATUS, METHODS, approximate_batch, field_index
+from .dynamics import C_ALPHA
+from .geometry import natural_frequency
 from .grid import Grid
-from .model import ConfigError, Interval, Model
+from .model import ConfigError, Interval, Model, Tolerances
 from .neutral import neutral_angles
 from .prediction import QUANTITIES, SWEEP_STATUS, prediction_errors, sweep_status
 from .progress import NoProgress, ProgressMeter
 from .runs import DATA, RunFolder, config_digest
-from .stride import FIELD, STATUS, Tolerances, apex_map_batch, controls_for
+from .stride import FIELD, STATUS, apex_map_batch, control_rows
 
 BACKENDS = ("loky", "dask")
 NEUTRAL = ("symmetric", "fixed")
@@ -143,8 +145,7 @@ def compute_chunk(science: Science, start: int, stop: int) -> pd.DataFrame:
     cols = grid.points(start, stop)
     n = stop - start
     apex = np.column_stack([cols["z"], cols["xd"], cols["theta"], cols["thetadot"]])
-    ctrl = np.tile(controls_for(model, 0.0), (n, 1))
-    ctrl[:, 2] = cols["kv"]
+    ctrl = control_rows(model, n, kv=cols["kv"])
 
     # alpha_n once per alpha_rel block (its points share z, xd, theta, thetadot, kv)
     if science.neutral["definition"] == "symmetric":
@@ -153,10 +154,10 @@ def compute_chunk(science: Science, start: int, stop: int) -> pd.DataFrame:
     else:
         alpha_n = np.full(n, math.radians(science.neutral["fixed_deg"]))
     alpha = alpha_n + cols["alpha_rel"]
-    ctrl[:, 1] = np.where(np.isfinite(alpha), alpha, 0.5 * np.pi)
+    ctrl[:, C_ALPHA] = np.where(np.isfinite(alpha), alpha, 0.5 * np.pi)
 
     num, num_st = apex_map_batch(apex, ctrl, phys, tol)
-    app, app_st = approximate_batch(apex, ctrl[:, 1], cols["kv"], phys)
+    app, app_st = approximate_batch(apex, ctrl[:, C_ALPHA], cols["kv"], phys)
     num_status = np.asarray(STATUS, dtype=object)[num_st]
     app_status = np.asarray(APPROX_STATUS, dtype=object)[app_st]
 
@@ -164,7 +165,7 @@ def compute_chunk(science: Science, start: int, stop: int) -> pd.DataFrame:
         "idx": cols["idx"], "z_a": cols["z"], "xd_a": cols["xd"], "theta_a": cols["theta"],
         "thetadot_a": cols["thetadot"], "theta_a_deg": np.rad2deg(cols["theta"]),
         "thetadot_a_deg": np.rad2deg(cols["thetadot"]), "alpha_rel": cols["alpha_rel"],
-        "kv": cols["kv"], "omega0": np.sqrt(cols["kv"] / model.m), "alpha_n": alpha_n,
+        "kv": cols["kv"], "omega0": natural_frequency(cols["kv"], model.m), "alpha_n": alpha_n,
         "alpha": alpha,
     }
     frame["status"] = sweep_status(alpha_n, num_status, num[:, FIELD["apex_z"]],

@@ -1,0 +1,323 @@
+"""Settings declared as data: one ``Spec`` per setting, one ``check`` for every table.
+
+Every settings object of tslip (model, integrator, grid, sweep, fixed-point search, gait,
+basin, simulate, report, reproduce) declares a table ``{key: Spec}``. ``check`` walks a plain
+mapping (a composed Hydra config node) against it and returns the converted values, or
+raises ``ConfigError`` with a one-line message naming the key: an unknown or missing key, a
+wrong type, NaN or infinity, a value outside its interval, an unknown choice, an empty list.
+``TABLES`` registers every table so that one common test walks them all
+(``tests/test_settings.py``), as scikit-learn's parameter constraints do.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+
+class ConfigError(ValueError):
+    """A configuration or input value that cannot be used; reported as one line, exit code 2."""
+
+
+@dataclass(frozen=True)
+class Interval:
+    """A real interval constraint on one parameter."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    closed_low: bool = True
+    closed_high: bool = True
+
+    def contains(self, v: float) -> bool:
+        if not math.isfinite(v):
+            return False
+        lo_ok = v >= self.low if self.closed_low else v > self.low
+        hi_ok = v <= self.high if self.closed_high else v < self.high
+        return lo_ok and hi_ok
+
+    def describe(self) -> str:
+        lo = "[" if self.closed_low else "("
+        hi = "]" if self.closed_high and math.isfinite(self.high) else ")"
+        return f"{lo}{self.low:g}, {self.high:g}{hi}"
+
+
+POSITIVE = Interval(0.0, math.inf, closed_low=False)
+NON_NEGATIVE = Interval(0.0, math.inf)
+REAL = Interval(-1e300, 1e300)
+
+KINDS = ("real", "whole", "flag", "choice", "text", "out", "file", "dir", "vector", "axis",
+         "group", "overrides")
+
+
+@dataclass(frozen=True)
+class Spec:
+    """One setting: its kind, its allowed values, unit and meaning.
+
+    kind: real (a number in ``interval``), whole (an integer in ``interval``), flag (true or
+    false), choice (one of ``choices``), text (a non-empty string), out (a folder that can be
+    written), file / dir (an existing, readable file or folder), vector (``length`` numbers in
+    ``interval``), axis (a grid axis: start/stop/step or values, at most ``max_count`` of
+    them, in ``interval``), group (a nested ``table``), overrides (a list of Hydra overrides).
+    """
+
+    kind: str
+    interval: Interval = REAL
+    unit: str = ""
+    choices: tuple = ()
+    optional: bool = False  # None (YAML null) is allowed and kept
+    table: Mapping | None = None
+    length: int | None = None
+    max_count: int = 10_000_000
+    help: str = ""
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f"unknown setting kind {self.kind!r}")
+
+
+def real(low=-1e300, high=1e300, unit="", closed_low=True, closed_high=True, **kw) -> Spec:
+    return Spec("real", Interval(low, high, closed_low, closed_high), unit, **kw)
+
+
+def positive(unit="", high=1e300, **kw) -> Spec:
+    return Spec("real", Interval(0.0, high, closed_low=False), unit, **kw)
+
+
+def whole(low=0, high=2**62, unit="", **kw) -> Spec:
+    return Spec("whole", Interval(low, high), unit, **kw)
+
+
+def flag(**kw) -> Spec:
+    return Spec("flag", **kw)
+
+
+def choice(*choices, **kw) -> Spec:
+    return Spec("choice", choices=tuple(choices), **kw)
+
+
+def group(table: Mapping, **kw) -> Spec:
+    return Spec("group", table=table, **kw)
+
+
+def vector(length: int, interval: Interval = REAL, unit="", **kw) -> Spec:
+    return Spec("vector", interval, unit, length=length, **kw)
+
+
+def axis(interval: Interval, unit="", max_count=10_000_000, **kw) -> Spec:
+    return Spec("axis", interval, unit, max_count=max_count, **kw)
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _number(where: str, v, spec: Spec) -> float:
+    if not _is_number(v):
+        raise ConfigError(f"{where} must be a number, got {v!r}")
+    v = float(v)
+    if not spec.interval.contains(v):
+        unit = f" {spec.unit}" if spec.unit else ""
+        raise ConfigError(f"{where} = {v:g}{unit} is outside its allowed range "
+                          f"{spec.interval.describe()}")
+    return v
+
+
+def axis_values(where: str, spec, interval: Interval, unit: str = "",
+                max_count: int = 10_000_000) -> tuple[float, ...]:
+    """Values of a range given as {start, stop, step} or {values: [...]} (or a list).
+
+    The count of a start/stop/step range is computed before any value is made, so a range of
+    a billion values is refused, not built.
+    """
+    if isinstance(spec, Mapping) and set(spec) == {"values"}:
+        spec = spec["values"]
+    if isinstance(spec, Mapping):
+        unknown = set(spec) - {"start", "stop", "step"}
+        if unknown or len(spec) != 3:
+            raise ConfigError(f"{where} needs start, stop and step, or values "
+                              f"(got {', '.join(sorted(map(str, spec)))})")
+        start, stop, step = (spec[k] for k in ("start", "stop", "step"))
+        if not all(_is_number(v) and math.isfinite(v) for v in (start, stop, step)):
+            raise ConfigError(f"{where}: start, stop and step must be finite numbers")
+        if not step > 0:
+            raise ConfigError(f"{where}.step must be positive, got {step:g}")
+        if stop < start:
+            raise ConfigError(f"{where} is inverted: stop {stop:g} < start {start:g}")
+        count = math.floor((stop - start) / step + 1e-9) + 1
+        if count > max_count:
+            raise ConfigError(f"{where} has {count:,} values, more than the {max_count:,} "
+                              f"allowed: use a larger step")
+        values = [round(start + i * step, 12) for i in range(count)]
+    elif isinstance(spec, (list, tuple)):
+        if not all(_is_number(v) for v in spec):
+            raise ConfigError(f"{where}: values must be numbers, got {list(spec)!r}")
+        values = [float(v) for v in spec]
+        if len(values) > max_count:
+            raise ConfigError(f"{where} has {len(values):,} values, more than {max_count:,}")
+    else:
+        raise ConfigError(f"{where} must be start/stop/step or a list of values")
+    if not values:
+        raise ConfigError(f"{where} is empty")
+    if len(set(values)) != len(values):
+        raise ConfigError(f"{where} repeats a value")
+    for v in values:
+        if not interval.contains(v):
+            u = f" {unit}" if unit else ""
+            raise ConfigError(f"{where} value {v:g}{u} is outside {interval.describe()}")
+    return tuple(values)
+
+
+def axis_count(spec) -> int:
+    """The number of values of an axis spec (already checked), without making them."""
+    if isinstance(spec, Mapping) and set(spec) == {"values"}:
+        spec = spec["values"]
+    if isinstance(spec, Mapping):
+        return math.floor((spec["stop"] - spec["start"]) / spec["step"] + 1e-9) + 1
+    return len(spec)
+
+
+def writable_folder(where: str, value) -> Path:
+    """An output folder that exists as a folder, or that can be created; checked before work."""
+    if not isinstance(value, str) or not value.strip() or value.strip().lower() in ("null",
+                                                                                     "none"):
+        raise ConfigError(f"{where} must name a folder, got {value!r}")
+    path = Path(value)
+    if path.exists() and not path.is_dir():
+        raise ConfigError(f"{where}: {path} exists and is not a folder")
+    probe = path
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and not probe.is_dir():
+        raise ConfigError(f"{where}: {path} cannot be made, {probe} is a file")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise ConfigError(f"{where}: {probe} is not writable")
+    return path
+
+
+def _existing(where: str, value, kind: str) -> Path:
+    if not isinstance(value, str) or not value.strip():
+        raise ConfigError(f"{where} must name a {kind}, got {value!r}")
+    path = Path(value)
+    ok = path.is_file() if kind == "file" else path.is_dir()
+    if not ok:
+        raise ConfigError(f"{where}: no such {kind}: {path}")
+    if not os.access(path, os.R_OK | (os.X_OK if kind == "dir" else 0)):
+        raise ConfigError(f"{where}: {path} is not readable")
+    return path
+
+
+def check_value(where: str, value, spec: Spec):
+    """One value against its spec; returns it converted (floats, ints, tuples, dicts)."""
+    if value is None:
+        if spec.optional:
+            return None
+        raise ConfigError(f"{where} must be set (got null)")
+    kind = spec.kind
+    if kind == "real":
+        return _number(where, value, spec)
+    if kind == "whole":
+        if not _is_number(value) or (isinstance(value, float) and not value.is_integer()):
+            raise ConfigError(f"{where} must be a whole number, got {value!r}")
+        return int(_number(where, value, spec))
+    if kind == "flag":
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} must be true or false, got {value!r}")
+        return value
+    if kind == "choice":
+        if value not in spec.choices:
+            raise ConfigError(f"{where} must be one of {', '.join(map(str, spec.choices))}, "
+                              f"got {value!r}")
+        return value
+    if kind == "text":
+        if not isinstance(value, str) or not value.strip():
+            raise ConfigError(f"{where} must be a non-empty text, got {value!r}")
+        return value
+    if kind == "out":
+        return writable_folder(where, value)
+    if kind in ("file", "dir"):
+        return _existing(where, value, kind)
+    if kind == "vector":
+        if not isinstance(value, (list, tuple)) or len(value) != spec.length:
+            raise ConfigError(f"{where} must be a list of {spec.length} numbers, got {value!r}")
+        return tuple(_number(f"{where}[{i}]", v, spec) for i, v in enumerate(value))
+    if kind == "axis":
+        return axis_values(where, value, spec.interval, spec.unit, spec.max_count)
+    if kind == "group":
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"{where} must be a group of settings, got {value!r}")
+        return check(value, spec.table, where)
+    if kind == "overrides":
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{where} must be a list of overrides like key=value")
+        return tuple(value)
+    raise AssertionError(kind)
+
+
+def check(node: Mapping, table: Mapping, where: str = "") -> dict:
+    """Check a mapping against a table; returns the converted values in table order."""
+    if not isinstance(node, Mapping):
+        raise ConfigError(f"{where or 'config'} must be a group of settings")
+    prefix = f"{where}." if where else ""
+    unknown = sorted(str(k) for k in node if k not in table)
+    if unknown:
+        raise ConfigError(f"unknown setting(s) {', '.join(prefix + k for k in unknown)} "
+                          f"(known: {', '.join(table)})")
+    missing = [k for k, spec in table.items() if k not in node and not spec.optional]
+    if missing:
+        raise ConfigError(f"missing setting(s) {', '.join(prefix + k for k in missing)}")
+    return {k: check_value(prefix + k, node.get(k), spec) for k, spec in table.items()}
+
+
+@dataclass(frozen=True)
+class Table:
+    """A registered table: its specs, and the config node that holds its defaults."""
+
+    name: str
+    specs: Mapping
+    config: str | None = None  # primary config whose node holds a valid example
+    node: str = ""             # dotted path of that node inside the composed config
+    cross: tuple[Callable[[dict], str | None], ...] = field(default=())
+
+
+#: Every settings table of tslip, for the common test (filled by the modules declaring them).
+TABLES: dict[str, Table] = {}
+
+
+def register(name: str, specs: Mapping, config: str | None = None, node: str = "",
+             cross=()) -> Mapping:
+    """Register ``specs`` as table ``name``; returns it unchanged.
+
+    ``cross`` holds rules over the checked values, each returning an error message or None.
+    """
+    TABLES[name] = Table(name, specs, config, node, tuple(cross))
+    return specs
+
+
+def check_table(name: str, node: Mapping, where: str | None = None) -> dict:
+    """``check`` against registered table ``name``, then its cross rules."""
+    table = TABLES[name]
+    values = check(node, table.specs, name if where is None else where)
+    for rule in table.cross:
+        message = rule(values)
+        if message:
+            raise ConfigError(message)
+    return values
+
+
+#: The modules that declare tables (imported by ``all_tables`` for the common test).
+DECLARING = ("tslip.model", "tslip.grid", "tslip.sweep", "tslip.fixed_points", "tslip.control",
+             "tslip.basin", "tslip.simulation", "tslip.report", "tslip.reproduce")
+
+
+def all_tables() -> dict[str, Table]:
+    """Every registered table, after importing every module that declares one."""
+    import importlib
+
+    for module in DECLARING:
+        importlib.import_module(module)
+    return dict(TABLES)
