@@ -4,16 +4,15 @@ defaults:
   - model: embedded
   - integrator: default
   - grid: ci
+  - validity: thesis     # or physical (conf/validity/)
+  - approximation: default
 
 neutral:
   definition: symmetric  # symmetric: theta_v,lo = -theta_v,td (NOTES §3); fixed: fixed_deg
   fixed_deg: 113.0
-validity:                # exclusion rules of section 6.1
-  min_apex_z: 1.0        # m
-  max_compression: 0.25  # of r0v
-  allow_pull_at_touchdown: false  # true: keep strides whose template leg pulls at touchdown
 n_jobs: 1
 chunk_size: 20000        # points per Parquet file, rounded up to whole alpha_rel blocks
+max_points: 50000000      # refuse a larger grid (its count is known before it is made)
 out: results/sweep
 backend: loky            # loky (this machine) or dask
 scheduler: local         # with backend=dask: local (a LocalCluster) or tcp://HOST:PORT

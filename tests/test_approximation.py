@@ -17,10 +17,12 @@ from tslip.approximation import (
 X_STAR = [1.2301, 4.1611, 0.0, 0.0]
 
 
-def scalar_map(z, xd, th, thd, alpha, kv, m=80.0, g=9.8, d=0.1, r0=1.0, method="none"):
-    """A straightforward transcription of eqs. 5.24-5.29 (with NOTES §2 repairs), in math."""
+def scalar_map(z, xd, th, thd, alpha, kv, m=80.0, g=9.8, d=0.1, r0=1.0, method="none",
+               pitch="touchdown"):
+    """A straightforward transcription of eqs. 5.24-5.29 (with NOTES §2-3), in math."""
     t_td = math.sqrt(2 * (z - d * math.cos(th) - r0 * math.sin(alpha)) / g)  # 5.27
-    x_rel = r0 * math.cos(alpha) + d * math.sin(th)
+    th_td = th + thd * t_td  # 5.24
+    x_rel = r0 * math.cos(alpha) + d * math.sin(th_td if pitch == "touchdown" else th)
     z_td, zd_td = z - g * t_td**2 / 2, -g * t_td  # 5.24
     x_toe = xd * t_td - x_rel
     rv = math.hypot(x_rel, z_td)  # B.11
@@ -67,19 +69,22 @@ def test_symmetric_fixed_point_is_predicted_within_a_few_percent(embedded, metho
     assert abs(res["shared"]["t_stance"] - num["t_stance"]) / num["t_stance"] < 0.01
 
 
-def test_vectorized_equals_scalar_transcription(embedded, rng):
+@pytest.mark.parametrize("pitch", ["touchdown", "apex"])
+def test_vectorized_equals_scalar_transcription(embedded, rng, pitch):
+    # also the closed form of the stiffness-switch extension at k_v,d = k_v,c (kv_d given)
     n = 300
     apex = np.column_stack([rng.uniform(1.15, 3, n), rng.uniform(0, 8, n),
                             np.deg2rad(rng.uniform(-10, 10, n)), np.deg2rad(rng.uniform(0, 15, n))])
     alpha = np.deg2rad(rng.uniform(95, 125, n))
     kv = rng.uniform(8e3, 32e3, n)
-    out, status = approximate_batch(apex, alpha, kv, embedded.physical())
+    out, status = approximate_batch(apex, alpha, kv, embedded.physical(), kv_d=kv.copy(),
+                                    touchdown_pitch=pitch)
     checked = 0
     for i in range(n):
         if APPROX_STATUS[status[i]] != "ok":
             continue
         for method in METHODS:
-            t_lo, lo, ap = scalar_map(*apex[i], alpha[i], kv[i], method=method)
+            t_lo, lo, ap = scalar_map(*apex[i], alpha[i], kv[i], method=method, pitch=pitch)
             assert out[i, field_index("t_stance")] == pytest.approx(t_lo, rel=1e-12)
             got_lo = [out[i, field_index(k, method)] for k in ("lo_x", "lo_z", "lo_xd", "lo_zd")]
             np.testing.assert_allclose(got_lo, lo, rtol=1e-11, atol=1e-12)
@@ -105,3 +110,68 @@ def test_no_liftoff_and_no_touchdown_statuses(embedded):
     assert status == "approx_no_liftoff"
     status, _ = approximate([1.0, 3.0, 0.0, 0.0], np.deg2rad(113.0), 20000.0, phys)
     assert status == "no_touchdown"
+
+
+def test_touchdown_state_is_eq_5_24(embedded, rng):
+    # theta_td = theta_a + thetadot_a t_td with t_td from 5.27; the toe on the ground at
+    # x_toe = x_td - d_hip sin(theta_td) - r0 cos(alpha); the virtual leg from toe to COM
+    n = 200
+    apex = np.column_stack([rng.uniform(1.2, 4, n), rng.uniform(0, 8, n),
+                            np.deg2rad(rng.uniform(-10, 10, n)), np.deg2rad(rng.uniform(5, 15, n))])
+    alpha = np.deg2rad(rng.uniform(100, 125, n))
+    out, status = approximate_batch(apex, alpha, 20000.0, embedded.physical())
+    ok = status == 0
+    z, xd, th, thd = apex[ok].T
+    a = alpha[ok]
+    col = {k: out[ok, field_index(k)] for k in ("t_descent", "td_theta", "td_x", "td_z",
+                                                 "x_toe", "td_rv", "td_thv")}
+    t_td = np.sqrt(2 * (z - 0.1 * np.cos(th) - np.sin(a)) / 9.8)
+    np.testing.assert_allclose(col["t_descent"], t_td, rtol=1e-14)
+    np.testing.assert_allclose(col["td_theta"], th + thd * t_td, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(col["td_x"], xd * t_td, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(col["td_z"], z - 4.9 * t_td**2, rtol=1e-14)
+    x_toe = xd * t_td - 0.1 * np.sin(th + thd * t_td) - np.cos(a)
+    np.testing.assert_allclose(col["x_toe"], x_toe, rtol=1e-13, atol=1e-14)
+    np.testing.assert_allclose(col["td_rv"], np.hypot(col["td_x"] - x_toe, col["td_z"]),
+                               rtol=1e-14)
+    np.testing.assert_allclose(col["td_thv"], np.arctan2(-(col["td_x"] - x_toe), col["td_z"]),
+                               rtol=1e-13, atol=1e-15)
+    # the earlier reading differs only through the pitch that places the toe
+    old, _ = approximate_batch(apex[ok], a, 20000.0, embedded.physical(), touchdown_pitch="apex")
+    np.testing.assert_allclose(old[:, field_index("x_toe")],
+                               xd * t_td - 0.1 * np.sin(th) - np.cos(a), rtol=1e-13, atol=1e-14)
+
+
+def test_the_two_touchdown_readings_agree_without_pitch_rate(embedded, rng):
+    n = 300
+    apex = np.column_stack([rng.uniform(1.2, 4, n), rng.uniform(0, 8, n),
+                            np.deg2rad(rng.uniform(-10, 10, n)), np.zeros(n)])
+    alpha = np.deg2rad(rng.uniform(100, 125, n))
+    kv = rng.uniform(8e3, 32e3, n)
+    a, sa = approximate_batch(apex, alpha, kv, embedded.physical(), touchdown_pitch="touchdown")
+    b, sb = approximate_batch(apex, alpha, kv, embedded.physical(), touchdown_pitch="apex")
+    assert (sa == sb).all() and (sa == 0).sum() > 200
+    np.testing.assert_array_equal(a, b)
+
+
+def test_switched_template_matches_the_numerical_radial_motion(embedded):
+    # with k_v,c != k_v,d the embedded stance follows the piecewise sinusoid exactly, so the
+    # closed-form r_v(t) of the extension equals the integrated one along the whole stance
+    from tslip.approximation import virtual_trajectory
+    from tslip.stride import stance_samples
+
+    apex, alpha = [1.2301, 4.1611, 0.0, 0.0], np.deg2rad(114.0)
+    for kv_c, kv_d in ((20000.0, 26000.0), (24000.0, 15000.0)):
+        status, t, Y, f = stance_samples(embedded, apex, alpha, n=60, kv=kv_c, kv_d=kv_d)
+        assert status in ("ok", "pull_at_touchdown")
+        curves = virtual_trajectory(apex, alpha, kv_c, embedded.physical(), t, kv_d=kv_d)
+        np.testing.assert_allclose(np.hypot(Y[:, 0], Y[:, 1]), curves["r_v"], atol=2e-9)
+        w_c = np.sqrt(kv_c / 80.0)
+        assert f["t_bottom"] == pytest.approx(np.pi / (2 * w_c), rel=1e-9)
+        # the liftoff speed scales with w_d / w_c (the energy input)
+        _, res = approximate(apex, alpha, kv_c, embedded.physical(), kv_d=kv_d)
+        ratio = res["none"]["lo_rvd"] / -res["shared"]["td_rvd"]
+        t_lo = res["shared"]["t_stance"]
+        w_d = np.sqrt(kv_d / 80.0)
+        assert ratio == pytest.approx(w_d / w_c * np.sin(w_d * (t_lo - np.pi / (2 * w_c))),
+                                      rel=1e-12)

@@ -156,6 +156,6 @@ def test_simulate_writes_apexes_and_figure(tmp_path):
 
 
 def test_search_config_validation():
-    search, _ = search_from(C.compose("fixed_points"))
+    search, _, _ = search_from(C.compose("fixed_points"))
     assert 109.8 in search.alpha_deg and search.theta_deg == (0.0,)
     assert replace(search, threshold=1.0).digest() != search.digest()

@@ -58,7 +58,7 @@ def test_ci_grid_spans_every_table6_1_range():
 @pytest.mark.parametrize("override,needle", [
     ("grid.kv.step=0", "step must be positive"),
     ("grid.z.stop=0.5", "inverted"),
-    ("+grid.mass=1", "unknown grid axis"),
+    ("+grid.mass=1", "unknown setting"),
     ("grid.kv.start=-8", "outside"),
     ("grid.thetadot.values=[]", "empty"),
 ])

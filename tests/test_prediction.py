@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from tslip.prediction import apex_energy, percentage_error, prediction_errors, sweep_status
+from tslip.prediction import (
+    Validity,
+    apex_energy,
+    percentage_error,
+    prediction_errors,
+    sweep_status,
+)
 
 
 def test_percentage_error_is_the_normalized_2_norm():
@@ -32,15 +38,25 @@ def test_prediction_errors_of_each_quantity():
 
 
 def test_status_rules_in_order():
-    alpha_n = np.array([1.9, np.nan, 1.9, 1.9, 1.9, 1.9, 1.9, 1.9])
-    num_status = np.array(["ok", "ok", "falls", "liftoff_downward", "ok", "ok", "ok",
-                           "pull_at_touchdown"])
-    apex_z = np.array([1.2, 1.2, np.nan, np.nan, 0.9, 1.2, 1.2, 1.2])
-    comp = np.array([0.1, 0.1, 0.9, 0.1, 0.1, 0.3, 0.1, 0.1])
-    approx = np.array(["ok"] * 6 + ["approx_no_liftoff", "ok"])
-    got = sweep_status(alpha_n, num_status, apex_z, comp, approx)
-    assert list(got) == ["valid", "no_neutral_angle", "falls", "excluded_zd_lo",
-                         "excluded_apex_low", "excluded_compression", "approx_no_liftoff",
-                         "pull_at_touchdown"]
-    kept = sweep_status(alpha_n, num_status, apex_z, comp, approx, allow_pull_at_touchdown=True)
-    assert kept[-1] == "valid"
+    cols = {
+        "alpha_n": np.array([1.9, np.nan, 1.9, 1.9, 1.9, 1.9, 1.9, 1.9, 1.9]),
+        "num_outcome": np.array(["ok", "ok", "falls", "liftoff_downward", "ok", "ok", "ok",
+                                 "ok", "falls"]),
+        "num_pull_at_touchdown": np.array([False] * 7 + [True, True]),
+        "num_apex_z": np.array([1.2, 1.2, np.nan, np.nan, 0.9, 1.2, 1.2, 1.2, np.nan]),
+        "num_compression_v": np.array([0.1, 0.1, 0.9, 0.1, 0.1, 0.3, 0.1, 0.1, 0.1]),
+        "num_compression": np.array([0.05, 0.05, 0.5, 0.05, 0.05, 0.05, 0.05, 0.3, 0.05]),
+        "approx_status": np.array(["ok"] * 6 + ["approx_no_liftoff", "ok", "ok"]),
+    }
+    thesis = Validity()
+    assert list(sweep_status(cols, thesis)) == [
+        "valid", "no_neutral_angle", "falls", "excluded_zd_lo", "excluded_apex_low",
+        "excluded_compression", "approx_no_liftoff", "valid", "falls"]
+    physical = thesis.variant("physical", exclude_pull_at_touchdown=True)
+    got = sweep_status(cols, physical)
+    assert list(got[-2:]) == ["pull_at_touchdown", "pull_at_touchdown"]
+    leg = thesis.variant("physical_leg", compression="physical")
+    assert list(sweep_status(cols, leg))[5:8] == ["valid", "approx_no_liftoff",
+                                                  "excluded_compression"]
+    free = thesis.variant("no_compression", max_compression=None)
+    assert sweep_status(cols, free)[5] == "valid"

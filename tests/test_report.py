@@ -32,9 +32,11 @@ def _hand_made_store(path):
     for k, q in enumerate(QUANTITIES):
         for j, m in enumerate(METHODS):
             frame[f"pe_{q}_{m}"] = np.array([1.0, 2.0, 6.0, 3.0, 5.0, 1000.0]) * (1 + k + 10 * j)
-    (path / "data").mkdir(parents=True)
-    store.write_table(frame, path / "data" / "chunk-000000.parquet")
-    store.write_json({"config_hash": "x", "points": 6, "config": {}}, path / "manifest.json")
+    record = store.write_table(frame, path / "data" / "chunk-000000.parquet")
+    store.write_json({"kind": "sweep", "config_hash": "x", "points": 6, "config": {},
+                      "complete": True,
+                      "chunks": [{"file": "data/chunk-000000.parquet", "start": 0, "stop": 6,
+                                  **record}]}, path / "manifest.json")
     return frame
 
 

@@ -15,14 +15,20 @@ from tslip.settings import ConfigError, Spec, all_tables, check_table
 TABLES = all_tables()
 
 
-def example(name):
-    """The table's node of its own composed config (a valid example)."""
+def example(name, tmp_path):
+    """The table's node of its own composed config (a valid example); settings that must name
+    an existing file or folder get one."""
     from omegaconf import OmegaConf
 
     table = TABLES[name]
     cfg = OmegaConf.to_container(C.compose(table.config), resolve=True)
     for part in filter(None, table.node.split(".")):
         cfg = cfg[part]
+    for key, spec in table.specs.items():
+        if spec.kind == "dir" and cfg.get(key) is not None:
+            cfg[key] = str(tmp_path)
+        if spec.kind == "out" and cfg.get(key) is not None:
+            cfg[key] = str(tmp_path / "out")
     return cfg
 
 
@@ -56,7 +62,7 @@ def bad_values(spec: Spec, tmp_file) -> list:
         return bad + ["abc", {"values": []}, {"start": 1.0, "stop": 0.0, "step": 0.1},
                       {"start": 0.0, "stop": 1.0, "step": 0.0}, {"values": ["a"]},
                       {"start": 0.0, "stop": 1e9, "step": 1e-9}]
-    if spec.kind == "group":
+    if spec.kind in ("group", "mapping"):
         return bad + [3, "abc"]
     if spec.kind == "overrides":
         return bad + ["x=1", [3]]
@@ -73,7 +79,7 @@ def test_tables_are_registered():
 
 @pytest.mark.parametrize("name", sorted(TABLES))
 def test_every_setting_refuses_every_bad_value(name, tmp_path):
-    node = example(name)
+    node = example(name, tmp_path)
     check_table(name, node)
     tmp_file = tmp_path / "a-file"
     tmp_file.write_text("")

@@ -85,7 +85,7 @@ def test_a_changed_config_never_mixes_into_an_old_run(tmp_path):
     out = tmp_path / "s"
     assert tslip("sweep", "grid=smoke", f"out={out}", "--no-progress").returncode == 0
     files = sorted(p.name for p in out.iterdir())
-    res = tslip("sweep", "grid=smoke", "model.kv=15000", f"out={out}", "--no-progress")
+    res = tslip("sweep", "grid=smoke", "model.m=70", f"out={out}", "--no-progress")
     assert res.returncode == 2 and "another config" in res.stderr
     assert sorted(p.name for p in out.iterdir()) == files
 

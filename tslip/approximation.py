@@ -1,24 +1,39 @@
 """The analytic approximate apex return map F = F_a o T_v->c o F_s o T_c->v o F_d (chapter 5).
 
-Batched over arrays of points and compiled, with three gravity corrections of the virtual
-angular momentum: ``none``, ``saranli`` (eqs. 5.17-5.19) and ``arslan`` (eqs. 5.20-5.22).
-Repairs from NOTES §2: 5.15 reads t_lo = (pi + arcsin(rddot_lo / (w0 rdot_v,td))) / w0, 5.19
-uses the virtual angular rate, 5.28's third row has w-hat, and 5.29 has
-t_a+1 - t_lo = zdot_lo / g. The corrections use the uncorrected first-pass liftoff estimate and
-t_lo is not iterated again (NOTES §3), so t_s is the same for all three methods.
+Batched over arrays of points and compiled, with the gravity corrections of the virtual
+angular momentum declared in ``tslip.methods``: ``none``, ``saranli`` (eqs. 5.17-5.19) and
+``arslan`` (eqs. 5.20-5.22). Repairs from NOTES §2: 5.15 reads
+t_lo = (pi + arcsin(rddot_lo / (w0 rdot_v,td))) / w0, 5.19 uses the virtual angular rate,
+5.28's third row has w-hat, and 5.29 has t_a+1 - t_lo = zdot_lo / g. The corrections use the
+uncorrected first-pass liftoff estimate and t_lo is not iterated again (NOTES §3), so t_s is
+the same for every method.
 
-Descent uses the quasi-analytic touchdown time 5.27, which ignores the pitch rate (the thesis'
-choice); the toe is placed from the leg geometry at the pitch theta_a that 5.27 assumes.
+Descent (NOTES §3): t_td from the quasi-analytic 5.27, which ignores the pitch rate in that
+equation only (the thesis' choice). The touchdown state is then 5.24 itself, with
+theta_td = theta_a + thetadot_a t_td, and T_c->v builds the virtual leg from it: the toe is on
+the ground at x_toe = x_td - d_hip sin(theta_td) - r0 cos(alpha), and the virtual leg runs
+from (x_toe, 0) to the COM (x_td, z_td). ``touchdown_pitch="apex"`` keeps the earlier reading,
+which places the toe with the apex pitch theta_a; the two agree when thetadot_a = 0.
+
+Stiffness switch (an energy input beyond the thesis, ``kv_d``): the template has k_v,c in
+compression and k_v,d after the bottom event, both with the rest length r0v = r_v,td. Both
+halves stay closed form: compression r_v = r0v - A sin(w_c t) with A = |rdot_v,td| / w_c and
+the bottom at t_b = pi / (2 w_c) (eqs. 5.3, 5.9); decompression r_v = r0v - A cos(w_d tau),
+tau = t - t_b. The angle terms of 5.7-5.8 follow piecewise from the same 1/r^2 expansion
+(eq. 5.6), and so do the first-pass liftoff (5.13-5.15) and the corrections' r_v terms. With
+k_v,d = k_v,c every formula is the thesis' own.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .geometry import cartesian_to_virtual, jit, touchdown_com, virtual_to_cartesian
+from .geometry import cartesian_to_virtual, jit, natural_frequency, virtual_to_cartesian
+from .methods import METHODS, SPECS
 
-METHODS = ("none", "saranli", "arslan")
-NONE, SARANLI, ARSLAN = range(3)
+N_METHODS = len(METHODS)
+#: Readings of the touchdown pitch (module docstring).
+TOUCHDOWN_PITCH = ("touchdown", "apex")
 #: Approximation statuses (t_lo is shared by the methods, so one status per point).
 APPROX_STATUS = ("ok", "no_touchdown", "approx_no_liftoff")
 APPROX_OK, APPROX_NO_TOUCHDOWN, APPROX_NO_LIFTOFF = range(3)
@@ -31,7 +46,8 @@ METHOD_FIELDS = ("lo_x", "lo_z", "lo_xd", "lo_zd", "lo_theta", "lo_thetadot", "l
                  "apex_thetadot")
 N_SHARED = len(SHARED_FIELDS)
 N_METHOD = len(METHOD_FIELDS)
-N_FIELDS = N_SHARED + len(METHODS) * N_METHOD
+N_FIELDS = N_SHARED + N_METHODS * N_METHOD
+_T_STANCE = SHARED_FIELDS.index("t_stance")
 
 
 def field_index(name: str, method: str | None = None) -> int:
@@ -42,98 +58,137 @@ def field_index(name: str, method: str | None = None) -> int:
 
 
 @jit
-def _angle(thv_td, w_hat, t, rvd_td, w0, r0v):
-    """theta_v(t) and thetadot_v(t) of eqs. 5.7-5.8 with constant angular rate w_hat."""
-    c = np.cos(w0 * t)
-    s = np.sin(w0 * t)
-    thv = thv_td + w_hat * t + 2.0 * w_hat / (w0 * w0 * r0v) * rvd_td * (c - 1.0)  # eq. 5.8
-    thvd = w_hat - 2.0 * w_hat / (w0 * r0v) * rvd_td * s  # eq. 5.7
-    return thv, thvd
+def _radial(t, r0v, amp, w_c, w_d):
+    """r_v(t) and rdot_v(t) of the template from touchdown: compression with w_c until the
+    bottom t_b = pi / (2 w_c) (eqs. 5.3, 5.4, 5.9), decompression with w_d after it."""
+    t_b = 0.5 * np.pi / w_c
+    if t <= t_b:
+        return r0v - amp * np.sin(w_c * t), -amp * w_c * np.cos(w_c * t)
+    tau = t - t_b
+    return r0v - amp * np.cos(w_d * tau), amp * w_d * np.sin(w_d * tau)
 
 
 @jit
-def _radial(t, r0v, rvd_td, w0):
-    """r_v(t) and rdot_v(t) of the embedded template from touchdown (eqs. 5.3, 5.4)."""
-    return r0v + rvd_td / w0 * np.sin(w0 * t), rvd_td * np.cos(w0 * t)
+def _angle(thv_td, w_hat, t, r0v, amp, w_c, w_d):
+    """theta_v(t) and thetadot_v(t) with constant angular rate w_hat (eqs. 5.7-5.8).
+
+    thetadot_v = w_hat (1 - 2 (r_v - r0v) / r0v) from the 1/r^2 expansion (eq. 5.6), with
+    r_v of ``_radial``; integrated piecewise over compression and decompression.
+    """
+    k = 2.0 * w_hat * amp / r0v
+    t_b = 0.5 * np.pi / w_c
+    if t <= t_b:
+        # eq. 5.8 with rdot_v,td = -amp w_c
+        return (thv_td + w_hat * t - k / w_c * (np.cos(w_c * t) - 1.0),
+                w_hat + k * np.sin(w_c * t))  # eq. 5.7
+    tau = t - t_b
+    return (thv_td + w_hat * t + k / w_c + k / w_d * np.sin(w_d * tau),
+            w_hat + k * np.cos(w_d * tau))
 
 
 @jit
-def corrected_rate(method, r0v, rvd_td, thv_td, thvd_td, w0, t_lo, m, g):
+def _mean_radius(t, r0v, amp, w_c, w_d):
+    """r_av over (0, t) of the template (eq. 5.21), piecewise like ``_radial``."""
+    t_b = 0.5 * np.pi / w_c
+    if t <= t_b:
+        return r0v - amp / (w_c * t) * (1.0 - np.cos(w_c * t))
+    return r0v - amp * (1.0 / w_c + np.sin(w_d * (t - t_b)) / w_d) / t
+
+
+@jit
+def corrected_rate(method, r0v, amp, thv_td, thvd_td, w_c, w_d, t_lo, m, g):
     """The constant virtual angular rate w-hat of a gravity correction (eqs. 5.17-5.23).
 
     The corrections use the liftoff estimate of the uncorrected first pass (NOTES §3).
+    ``method`` is a ``tslip.methods`` code.
     """
     p_td = m * r0v * r0v * thvd_td  # p_theta_v at touchdown, eq. 5.19 (NOTES §2)
-    if method == NONE:
+    if method == 0:
         p_hat = p_td
     else:
-        thv_first, _ = _angle(thv_td, thvd_td, t_lo, rvd_td, w0, r0v)
-        if method == SARANLI:  # eq. 5.19
-            rv_lo = _radial(t_lo, r0v, rvd_td, w0)[0]
+        thv_first = _angle(thv_td, thvd_td, t_lo, r0v, amp, w_c, w_d)[0]
+        if method == 1:  # Saranli, eq. 5.19
+            rv_lo = _radial(t_lo, r0v, amp, w_c, w_d)[0]
             p_hat = p_td + m * g * t_lo / 4.0 * (rv_lo * np.sin(thv_first)
                                                  + r0v * np.sin(thv_td))
-        else:  # ARSLAN, eqs. 5.21-5.22 with r_av over (0, t_lo)
-            r_av = r0v + rvd_td / (w0 * w0 * t_lo) * (1.0 - np.cos(w0 * t_lo))
+        else:  # Arslan, eqs. 5.21-5.22 with r_av over (0, t_lo)
+            r_av = _mean_radius(t_lo, r0v, amp, w_c, w_d)
             p_hat = p_td + m * g * t_lo / 2.0 * r_av * (np.sin(thv_first) + np.sin(thv_td))
     return p_hat / (m * r0v * r0v)  # eq. 5.23
 
 
 @jit
-def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, phys, out):
-    """The approximate map of one point for all three corrections; fills ``out``, returns status."""
+def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, kv_d, apex_pitch, phys, out):
+    """The approximate map of one point for every method; fills ``out``, returns the status.
+
+    ``apex_pitch``: place the toe with theta_a instead of theta_td (the earlier reading).
+    """
     m, g, d_hip, r0 = phys[0], phys[2], phys[3], phys[4]
     out[:] = np.nan
-    # Descent, eqs. 5.24 and 5.27 (apex: zdot = 0)
-    x_rel, z_td0 = touchdown_com(alpha, th_a, r0, d_hip)
-    drop = z_a - z_td0
+    # Descent: t_td from eq. 5.27 (apex zdot = 0, pitch rate ignored there)
+    z_hip_td = r0 * np.sin(alpha)
+    drop = z_a - d_hip * np.cos(th_a) - z_hip_td
     if drop <= 0.0:
         return APPROX_NO_TOUCHDOWN
     t_td = np.sqrt(2.0 * drop / g)
+    # the touchdown state of eq. 5.24
+    x_td = xd_a * t_td
     z_td = z_a - 0.5 * g * t_td * t_td
     zd_td = -g * t_td
     th_td = th_a + thd_a * t_td
-    x_toe = xd_a * t_td - x_rel
-    # T_c->v (B.11); r0v := r_v,td and w0 = sqrt(kv / m) (eq. 4.4)
+    th_toe = th_a if apex_pitch else th_td
+    x_rel = d_hip * np.sin(th_toe) + r0 * np.cos(alpha)  # COM - toe (NOTES §3)
+    x_toe = x_td - x_rel
+    # T_c->v (B.11); r0v := r_v,td, w0 = sqrt(kv / m) (eq. 4.4)
     r0v, rvd_td, thv_td, thvd_td = cartesian_to_virtual(x_rel, z_td, xd_a, zd_td)
-    w0 = np.sqrt(kv / m)
-    shared = (t_td, x_toe, xd_a * t_td, z_td, xd_a, zd_td, th_td, thd_a, r0v, rvd_td, thv_td,
-              thvd_td, 0.5 * np.pi / w0)  # t_bottom, eq. 5.9
+    w_c = natural_frequency(kv, m)
+    w_d = natural_frequency(kv_d if kv_d > 0.0 else kv, m)
+    amp = -rvd_td / w_c  # Delta r_max = |rdot_v,td| / w_c (NOTES §2)
+    t_b = 0.5 * np.pi / w_c  # eq. 5.9
+    shared = (t_td, x_toe, x_td, z_td, xd_a, zd_td, th_td, thd_a, r0v, rvd_td, thv_td,
+              thvd_td, t_b)
     for i in range(len(shared)):
         out[i] = shared[i]
-    # Liftoff time, eqs. 5.13-5.15
-    rdd_lo = -g * np.cos(thv_td + thvd_td / w0 * (np.pi - 4.0 * rvd_td / (r0v * w0))) \
-        + r0v * thvd_td * thvd_td
-    arg = rdd_lo / (w0 * rvd_td)
+    # Liftoff time, eqs. 5.13-5.15: first pass at the symmetric return to r0v
+    t_first = t_b + 0.5 * np.pi / w_d
+    rdd_lo = -g * np.cos(_angle(thv_td, thvd_td, t_first, r0v, amp, w_c, w_d)[0]) \
+        + r0v * thvd_td * thvd_td  # eq. 5.14
+    # eq. 5.15: rddot_v(t) = amp w_d^2 cos(w_d (t - t_b)) equals rddot_lo after the bottom
+    arg = -rdd_lo / (amp * w_d * w_d)
     if not abs(arg) <= 1.0:
         return APPROX_NO_LIFTOFF
-    t_lo = (np.pi + np.arcsin(arg)) / w0
-    out[N_SHARED - 1] = t_lo
+    t_lo = t_b + (0.5 * np.pi + np.arcsin(arg)) / w_d
+    out[_T_STANCE] = t_lo
     # Stance map, eq. 5.28; the radial part from eqs. 5.3-5.4
-    rv_lo, rvd_lo = _radial(t_lo, r0v, rvd_td, w0)
+    rv_lo, rvd_lo = _radial(t_lo, r0v, amp, w_c, w_d)
     th_lo = th_td + thd_a * t_lo
-    for method in range(3):
-        w_hat = corrected_rate(method, r0v, rvd_td, thv_td, thvd_td, w0, t_lo, m, g)
-        thv_lo, thvd_lo = _angle(thv_td, w_hat, t_lo, rvd_td, w0, r0v)
+    for k in range(N_METHODS):
+        w_hat = corrected_rate(k, r0v, amp, thv_td, thvd_td, w_c, w_d, t_lo, m, g)
+        thv_lo, thvd_lo = _angle(thv_td, w_hat, t_lo, r0v, amp, w_c, w_d)
         x_lo, z_lo, xd_lo, zd_lo = virtual_to_cartesian(rv_lo, rvd_lo, thv_lo, thvd_lo)
         x_lo += x_toe
         t_up = zd_lo / g  # ascent, eq. 5.29
         vals = (x_lo, z_lo, xd_lo, zd_lo, th_lo, thd_a, rv_lo, rvd_lo, thv_lo, thvd_lo,
                 x_lo + xd_lo * t_up, z_lo + 0.5 * zd_lo * zd_lo / g, xd_lo, th_lo + thd_a * t_up,
                 thd_a)
-        at = N_SHARED + method * N_METHOD
+        at = N_SHARED + k * N_METHOD
         for i in range(N_METHOD):
             out[at + i] = vals[i]
     return APPROX_OK
 
 
 @jit
-def _batch(apex, alpha, kv, phys, out, status):
+def _batch(apex, alpha, kv, kv_d, apex_pitch, phys, out, status):
     for i in range(apex.shape[0]):
         status[i] = approximate_point(apex[i, 0], apex[i, 1], apex[i, 2], apex[i, 3], alpha[i],
-                                      kv[i], phys, out[i])
+                                      kv[i], kv_d[i], apex_pitch, phys, out[i])
 
 
-def approximate_batch(apex, alpha, kv, phys):
+def _column(v, n):
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=np.float64), (n,)))
+
+
+def approximate_batch(apex, alpha, kv, phys, kv_d=None, touchdown_pitch: str = "touchdown"):
     """Predict one stride of the embedded model for arrays of points.
 
     Parameters
@@ -141,9 +196,13 @@ def approximate_batch(apex, alpha, kv, phys):
     apex : array (n, 4)
         (z, xdot, theta, thetadot) at the apex, x = 0.
     alpha, kv : arrays (n,) or scalars
-        Touchdown leg angle [rad] and virtual stiffness [N/m].
+        Touchdown leg angle [rad] and virtual stiffness [N/m] (k_v,c with a switch).
     phys : array (6,)
         (m, J, g, d_hip, r0, k).
+    kv_d : arrays (n,) or scalar, optional
+        Stiffness after the bottom event; None or NaN: kv (the thesis' template).
+    touchdown_pitch : {"touchdown", "apex"}
+        The pitch that places the toe (module docstring); "touchdown" is eq. 5.24.
 
     Returns
     -------
@@ -152,19 +211,23 @@ def approximate_batch(apex, alpha, kv, phys):
     status : array (n,) of int8
         Index into ``APPROX_STATUS``.
     """
+    if touchdown_pitch not in TOUCHDOWN_PITCH:
+        raise ValueError(f"touchdown_pitch must be one of {TOUCHDOWN_PITCH}")
     apex = np.ascontiguousarray(np.atleast_2d(apex), dtype=np.float64)
     n = apex.shape[0]
-    alpha = np.ascontiguousarray(np.broadcast_to(np.asarray(alpha, dtype=np.float64), (n,)))
-    kv = np.ascontiguousarray(np.broadcast_to(np.asarray(kv, dtype=np.float64), (n,)))
+    alpha, kv = _column(alpha, n), _column(kv, n)
+    kv_d = kv if kv_d is None else _column(kv_d, n)
     out = np.empty((n, N_FIELDS))
     status = np.empty(n, dtype=np.int8)
-    _batch(apex, alpha, kv, np.asarray(phys, dtype=np.float64), out, status)
+    _batch(apex, alpha, kv, kv_d, touchdown_pitch == "apex", np.asarray(phys, dtype=np.float64),
+           out, status)
     return out, status
 
 
-def approximate(apex, alpha, kv, phys) -> tuple[str, dict]:
+def approximate(apex, alpha, kv, phys, kv_d=None, touchdown_pitch="touchdown"):
     """One point: ``(status, {method: {field: value}, "shared": {field: value}})``."""
-    out, status = approximate_batch(np.asarray(apex, dtype=float)[None, :], alpha, kv, phys)
+    out, status = approximate_batch(np.asarray(apex, dtype=float)[None, :], alpha, kv, phys,
+                                    kv_d, touchdown_pitch)
     row = out[0].tolist()
     res = {"shared": dict(zip(SHARED_FIELDS, row[:N_SHARED]))}
     for k, method in enumerate(METHODS):
@@ -173,19 +236,23 @@ def approximate(apex, alpha, kv, phys) -> tuple[str, dict]:
     return APPROX_STATUS[int(status[0])], res
 
 
-def virtual_trajectory(apex, alpha, kv, phys, t):
+def virtual_trajectory(apex, alpha, kv, phys, t, kv_d=None, touchdown_pitch="touchdown"):
     """Approximate stance curves at times t (from touchdown): r_v(t) (eq. 5.3) and, per method,
     theta_v(t) (eq. 5.8 with w-hat). Returns ``{"r_v": ..., "none": ..., ...}`` or None."""
-    status, res = approximate(apex, alpha, kv, phys)
+    status, res = approximate(apex, alpha, kv, phys, kv_d, touchdown_pitch)
     if status != "ok":
         return None
     sh = res["shared"]
     r0v, rvd, thv, thvd = sh["td_rv"], sh["td_rvd"], sh["td_thv"], sh["td_thvd"]
     m, g = float(phys[0]), float(phys[2])
-    w0 = np.sqrt(kv / m)
+    w_c = float(natural_frequency(kv, m))
+    w_d = float(natural_frequency(kv if kv_d is None or not kv_d > 0 else kv_d, m))
+    amp = -rvd / w_c
     t = np.asarray(t, dtype=np.float64)
-    curves = {"r_v": _radial(t, r0v, rvd, w0)[0], "t_stance": sh["t_stance"]}
-    for k, method in enumerate(METHODS):
-        w_hat = corrected_rate(k, r0v, rvd, thv, thvd, w0, sh["t_stance"], m, g)
-        curves[method] = _angle(thv, w_hat, t, rvd, w0, r0v)[0]
+    curves = {"r_v": np.array([_radial(ti, r0v, amp, w_c, w_d)[0] for ti in t]),
+              "t_stance": sh["t_stance"], "amplitude": amp, "r0v": r0v}
+    for spec in SPECS:
+        w_hat = corrected_rate(spec.code, r0v, amp, thv, thvd, w_c, w_d, sh["t_stance"], m, g)
+        curves[spec.name] = np.array([_angle(thv, w_hat, ti, r0v, amp, w_c, w_d)[0]
+                                      for ti in t])
     return curves

@@ -9,21 +9,50 @@ resumes like a sweep's.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from . import store
-from .control import Gait, GaitConfig, gait_from, relative_error, simulate
-from .grid import parse_values
-from .model import ConfigError, Interval, Model, Tolerances
-from .runs import RunFolder, config_digest
+from .control import GAIT_SETTINGS, Gait, GaitConfig, gait_from, relative_error, simulate
+from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, Model, Tolerances
+from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
+from .settings import (
+    Interval,
+    Spec,
+    axis,
+    check_table,
+    group,
+    real,
+    register,
+    vector,
+    whole,
+)
 
 KIND = "basin"
 ROWS_PER_CHUNK = 10
+CASE = vector(2, Interval(-3600.0, 3600.0), "deg, deg/s", optional=True,
+              help="(theta_deg, thetadot_deg) of one panel; null drops it")
+BASIN_SETTINGS = register("basin", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+    "gait": group(GAIT_SETTINGS),
+    "z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
+    "xd": axis(Interval(-20.0, 20.0), "m/s", max_count=10_000),
+    "cases": group({"a": CASE, "b": CASE, "c": CASE}),
+    "duration": real(0.0, 3600.0, "s", closed_low=False, help="running time per start"),
+    "tolerance": real(0.0, 1.0, closed_low=False, closed_high=False),
+    "examples": whole(0, 100, help="example apex paths per panel"),
+    "n_jobs": whole(1, 512),
+    "out": Spec("out"),
+}, config="basin", cross=(
+    lambda v: None if any(c is not None for c in v["cases"].values()) else "cases is empty",
+    lambda v: None if all(abs(c[0]) < 89.0 for c in v["cases"].values() if c is not None)
+    else "cases: theta_deg must lie in (-89, 89)",
+))
 
 
 @dataclass(frozen=True)
@@ -48,37 +77,22 @@ class Basin:
                 for r in range(0, len(self.z), ROWS_PER_CHUNK)]
 
 
-def basin_from(cfg) -> tuple[Basin, GaitConfig, dict]:
-    """Validate a composed ``basin`` config."""
+def basin_from(cfg) -> tuple[Basin, GaitConfig, dict, dict]:
+    """Validate a composed ``basin`` config: (basin, gait, raw config, checked values)."""
     from omegaconf import OmegaConf
 
-    from .config import model_from, tolerances_from
-
-    model = model_from(cfg)
-    tol = tolerances_from(cfg)
     raw = OmegaConf.to_container(cfg, resolve=True)
+    v = check_table("basin", raw)
     gait = gait_from(raw["gait"])
-    z = parse_values("z", raw["z"], Interval(0.0, math.inf, closed_low=False), "m")
-    xd = parse_values("xd", raw["xd"], Interval(-20.0, 20.0), "m/s")
-    cases = {}
-    for name, pair in raw["cases"].items():
-        if pair is None:  # cases.b=null drops a panel
-            continue
-        if not isinstance(pair, list) or len(pair) != 2:
-            raise ConfigError(f"cases.{name} must be [theta_deg, thetadot_deg]")
-        cases[str(name)] = [float(pair[0]), float(pair[1])]
-    if not cases:
-        raise ConfigError("cases is empty")
-    duration, tolerance = float(raw["duration"]), float(raw["tolerance"])
-    if not duration > 0 or not 0 < tolerance < 1:
-        raise ConfigError("duration must be positive and tolerance in (0, 1)")
-    basin = Basin(model=asdict(model), integrator=asdict(tol), gait=raw["gait"], z=z, xd=xd,
-                  cases=cases, duration=duration, tolerance=tolerance)
-    return basin, gait, raw
+    cases = {name: list(pair) for name, pair in v["cases"].items() if pair is not None}
+    basin = Basin(model=v["model"], integrator=v["integrator"], gait=raw["gait"], z=v["z"],
+                  xd=v["xd"], cases=cases, duration=v["duration"], tolerance=v["tolerance"])
+    check_target(RunFolder(v["out"], KIND), basin.digest())
+    return basin, gait, raw, v
 
 
-def run_chunk(basin: Basin, gait: Gait, k: int, out: str, meta: dict) -> int:
-    """Closed-loop runs of one chunk; writes its rows."""
+def compute_chunk(basin: Basin, gait: Gait, k: int) -> pd.DataFrame:
+    """Closed-loop runs of one chunk."""
     case, r0, r1 = basin.chunks()[k]
     theta, thetadot = (math.radians(v) for v in basin.cases[case])
     zz, vv = np.meshgrid(np.asarray(basin.z[r0:r1]), np.asarray(basin.xd), indexing="ij")
@@ -89,7 +103,7 @@ def run_chunk(basin: Basin, gait: Gait, k: int, out: str, meta: dict) -> int:
     last = np.array([h[np.isfinite(h[:, 0])][-1] for h in hist])
     err = np.where(alive, relative_error(last, gait.x_star), np.inf)
     strides = np.isfinite(times).sum(axis=1) - 1
-    frame = pd.DataFrame({
+    return pd.DataFrame({
         "idx": k * 1_000_000 + np.arange(len(X0), dtype=np.int64),
         "case": pd.array([case] * len(X0), dtype="string"),
         "z0": X0[:, 0], "xd0": X0[:, 1], "theta0": X0[:, 2], "thetadot0": X0[:, 3],
@@ -98,39 +112,30 @@ def run_chunk(basin: Basin, gait: Gait, k: int, out: str, meta: dict) -> int:
         "z_last": last[:, 0], "xd_last": last[:, 1], "theta_last": last[:, 2],
         "thetadot_last": last[:, 3],
     })
-    store.write_table(frame, RunFolder(out, KIND).chunk(k), meta)
-    return len(frame)
+
+
+def _work(basin: Basin, gait: Gait, chunk: Chunk) -> pd.DataFrame:
+    return compute_chunk(basin, gait, chunk.key)
+
+
+def summarize(folder: RunFolder) -> dict:
+    frame = folder.read(["case", "stable", "failed"], partial=True)
+    return {"points": len(frame),
+            "stable": {c: int(g.stable.sum()) for c, g in frame.groupby("case")},
+            "failed": {c: int(g.failed.sum()) for c, g in frame.groupby("case")}}
 
 
 def run_basin(basin: Basin, gait_cfg: GaitConfig, resolved: dict, out, n_jobs: int = 1,
-              progress=None) -> dict:
+              progress=None) -> tuple[dict, Gait]:
     """Run (or resume) the basin study into run folder ``out``."""
-    import joblib
-
-    from .progress import NoProgress
-
-    progress = progress or NoProgress()
     gait = gait_cfg.design(Model(**basin.model))
-    folder = RunFolder(out, KIND)
-    meta = {**store.provenance(resolved), "config_hash": basin.digest()}
-    manifest = folder.open(basin.digest(), meta, x_star=gait.x_star.tolist(),
-                           u_star=gait.u_star.tolist(), K=gait.K.tolist(),
-                           points=len(basin.z) * len(basin.xd) * len(basin.cases))
-    chunks = basin.chunks()
-    todo = folder.todo(len(chunks))
-    t0 = time.perf_counter()
-    progress.start(len(chunks), len(chunks) - len(todo))
-    try:
-        jobs = (joblib.delayed(run_chunk)(basin, gait, k, str(out), meta) for k in todo)
-        for _ in joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(jobs):
-            progress.advance(1)
-    finally:
-        progress.close()
-    frame = folder.read(["case", "stable", "failed"])
-    summary = {"points": len(frame), "wall_time_s": time.perf_counter() - t0,
-               "stable": {c: int(g.stable.sum()) for c, g in frame.groupby("case")},
-               "failed": {c: int(g.failed.sum()) for c, g in frame.groupby("case")}}
-    folder.complete(manifest, summary)
+    meta = {"config_hash": basin.digest(), **store.provenance(resolved)}
+    summary = run_chunks(
+        RunFolder(out, KIND), basin.digest(), meta,
+        [Chunk(k) for k in range(len(basin.chunks()))], partial(_work, basin, gait),
+        summarize, Backend(n_jobs), progress,
+        extra={"x_star": gait.x_star.tolist(), "u_star": gait.u_star.tolist(),
+               "K": gait.K.tolist(), "points": len(basin.z) * len(basin.xd) * len(basin.cases)})
     return summary, gait
 
 
@@ -157,3 +162,26 @@ def examples(frame: pd.DataFrame, gait: Gait, basin: Basin, n: int) -> dict:
         hist, _, _ = simulate(gait, X0, tol, duration=basin.duration)
         paths[case] = [h[np.isfinite(h[:, 0])] for h in hist]
     return paths
+
+
+def plan(cfg):
+    """`tslip basin` as a task (``tslip.tasks``): the runs, then Fig. 3.9."""
+    from .runs import is_complete
+    from .tasks import Plan
+
+    basin, gait_cfg, raw, v = basin_from(cfg)
+    out = v["out"]
+
+    def run(progress=None):
+        summary, gait = run_basin(basin, gait_cfg, raw, out, v["n_jobs"], progress)
+        return {**summary, "figures": draw(basin, gait, out, v["examples"])}
+
+    def lines(s):
+        per_case = s["points"] // max(len(s["stable"]), 1)
+        return [f"case {case}: {n:,} of {per_case:,} initial states stable"
+                for case, n in s["stable"].items()] + [
+            f"basin in {out} ({s['wall_time_s']:.1f} s): {', '.join(map(str, s['figures']))}"]
+
+    return Plan("basin", out, run,
+                lambda: is_complete(out, KIND, basin.digest()) and (out / "fig3_9.png").exists(),
+                lines, resolved=raw)

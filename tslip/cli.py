@@ -1,6 +1,9 @@
-"""The ``tslip`` command line. Thin: it parses, composes configs and hands over.
+"""The ``tslip`` command line. Thin: it parses, hands a command's overrides to its task
+(``tslip.tasks``), and prints what the task returns.
 
-Every bad input is a ``ConfigError``, printed as one line with exit code 2 before any work.
+Every bad input is a ``ConfigError``: one line on stderr, exit code 2, before anything is
+written. A failure to write during the work (a full disk) is one line naming the path and the
+reason, exit code 1. A usage error of the command line itself is one line, exit code 2.
 """
 
 from __future__ import annotations
@@ -14,11 +17,11 @@ from pathlib import Path
 from typing import Optional
 
 import typer
-from omegaconf import OmegaConf
 
-from .model import ConfigError
+from .settings import ConfigError
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  rich_markup_mode=None,
                   help="Trunk-SLIP running model: strides, sweeps and the thesis' results.")
 
 
@@ -27,18 +30,33 @@ class ModelName(str, Enum):
     embedded = "embedded"
 
 
-def _fail(exc: Exception) -> None:
-    typer.echo(f"error: {exc}", err=True)
-    raise typer.Exit(code=2)
+def _fail(message: str, code: int) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code=code)
 
 
 @contextmanager
 def _bad_input_exits_2():
-    """Bad input (a ``ConfigError``) becomes one line on stderr and exit code 2."""
+    """Bad input (a ``ConfigError``) is one line and exit 2; a failed write is exit 1."""
     try:
         yield
     except ConfigError as exc:
-        _fail(exc)
+        _fail(str(exc), 2)
+    except OSError as exc:
+        where = exc.filename or "output"
+        _fail(f"cannot write {where}: {exc.strerror or exc}", 1)
+
+
+def _task(command: str, overrides, no_progress: bool = True) -> None:
+    """Plan ``command`` (every setting checked), run it, print its lines."""
+    from . import tasks
+    from .progress import default_meter
+
+    with _bad_input_exits_2():
+        plan = tasks.plan(command, overrides or [])
+        result = plan.run(default_meter(not no_progress, plan.meter))
+    for line in plan.lines(result):
+        typer.echo(line)
 
 
 @app.callback()
@@ -110,6 +128,8 @@ def stride(
     approx = pts.approximate_points(apex, ctrl, base)
     if points is not None:
         table = frame.reset_index(drop=True).join(pts.flat(res, status, approx))
+        from omegaconf import OmegaConf
+
         meta = provenance(OmegaConf.to_container(cfg, resolve=True))
         write_table(table, out, meta)
         typer.echo(f"wrote {len(table)} strides to {out}")
@@ -124,42 +144,27 @@ def stride(
     _print_stride(record)
 
 
+NO_PROGRESS = typer.Option(False, "--no-progress", help="No progress bar.")
+
+
 @app.command()
 def sweep(
     overrides: Optional[list[str]] = typer.Argument(
         None, help="Hydra overrides, e.g. grid=table6_1 n_jobs=2 out=results/table6_1"),
-    no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
+    no_progress: bool = NO_PROGRESS,
 ) -> None:
-    """Sweep a grid: numerical ground truth and the three approximations, into Parquet."""
-    from . import config
-    from .progress import default_meter
-    from .sweep import run_sweep, settings_from
-
-    with _bad_input_exits_2():
-        settings = settings_from(config.compose("sweep", overrides or []))
-        summary = run_sweep(settings, default_meter(not no_progress, "sweep"))
-    _print_summary(settings.out, summary)
+    """Sweep a grid: numerical ground truth and the approximations, into Parquet."""
+    _task("sweep", overrides, no_progress)
 
 
 @app.command("fixed-points")
 def fixed_points(
     overrides: Optional[list[str]] = typer.Argument(
         None, help="Hydra overrides, e.g. model=embedded search.theta_deg.values=[-5,0,5]"),
-    no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
+    no_progress: bool = NO_PROGRESS,
 ) -> None:
     """Fixed points of the numerical apex map, their Jacobians and eigenvalues."""
-    from . import config
-    from .fixed_points import run_search, search_from
-    from .progress import default_meter
-
-    with _bad_input_exits_2():
-        cfg = config.compose("fixed_points", overrides or [])
-        search, raw = search_from(cfg)
-        n_jobs, out = config.jobs_and_out(raw)
-        summary = run_search(search, raw, out, n_jobs, default_meter(not no_progress, "alpha"))
-    typer.echo(f"fixed points in {out}: {summary['fixed_points']:,} found in "
-               f"{summary['wall_time_s']:.1f} s; min lambda_max of the (z, xdot) block "
-               f"{summary['min_lambda_max_zx']}, of the full Jacobian {summary['min_lambda_max']}")
+    _task("fixed-points", overrides, no_progress)
 
 
 @app.command()
@@ -167,62 +172,29 @@ def simulate(
     overrides: Optional[list[str]] = typer.Argument(
         None, help="Hydra overrides, e.g. x0.theta_deg=10 strides=40"),
 ) -> None:
-    """A closed-loop run under the PD + LQR gait controller; apexes and Fig. 3.8."""
-    from . import config
-    from .simulation import run_simulate
-
-    with _bad_input_exits_2():
-        res = run_simulate(config.compose("simulate", overrides or []))
-    xs = ", ".join(f"{v:.4f}" for v in res["x_star"])
-    typer.echo(f"{res['strides']} strides ({'completed' if res['completed'] else 'FAILED'}) "
-               f"to X* = ({xs}); within 1 % from stride {res['first_within_1pct']}, final "
-               f"error {100 * res['final_error']:.3f} %; wrote {res['out']}")
+    """A closed-loop run under the gait controller; apexes and Fig. 3.8."""
+    _task("simulate", overrides)
 
 
 @app.command()
 def basin(
     overrides: Optional[list[str]] = typer.Argument(
         None, help="Hydra overrides, e.g. n_jobs=2 z.step=0.05"),
-    no_progress: bool = typer.Option(False, "--no-progress", help="No progress bar."),
+    no_progress: bool = NO_PROGRESS,
 ) -> None:
     """Basins of attraction of the gait controller (Fig. 3.9 a-c)."""
-    from . import config
-    from .basin import basin_from, draw, run_basin
-    from .progress import default_meter
-
-    with _bad_input_exits_2():
-        cfg = config.compose("basin", overrides or [])
-        study, gait_cfg, raw = basin_from(cfg)
-        n_jobs, out = config.jobs_and_out(raw)
-        summary, gait = run_basin(study, gait_cfg, raw, out, n_jobs,
-                                  default_meter(not no_progress, "chunks"))
-        paths = draw(study, gait, out, int(raw["examples"]))
-    for case, n in summary["stable"].items():
-        typer.echo(f"case {case}: {n:,} of {summary['points'] // len(summary['stable']):,} "
-                   f"initial states stable")
-    typer.echo(f"basin in {out} ({summary['wall_time_s']:.1f} s): {', '.join(map(str, paths))}")
+    _task("basin", overrides, no_progress)
 
 
 @app.command()
 def report(
     overrides: Optional[list[str]] = typer.Argument(
         None, help="Hydra overrides, e.g. run=results/table6_1"),
+    partial: bool = typer.Option(False, "--partial",
+                                 help="Report an incomplete store, under a banner."),
 ) -> None:
-    """Table 6.2 and Figures 5.1, 6.1-6.6 of a sweep's store, beside the thesis."""
-    from . import config
-    from .report import build
-
-    with _bad_input_exits_2():
-        cfg = config.compose("report", overrides or [])
-        run_dir = Path(str(cfg.run))
-        rep = build(run_dir, None if cfg.out is None else Path(str(cfg.out)),
-                    None if cfg.fig6_6_run is None else Path(str(cfg.fig6_6_run)),
-                    {k: cfg.runs[k] for k in cfg.runs})
-    for title, _, paths in rep.items:
-        typer.echo(f"{title:<11} {', '.join(p.name for p in paths)}")
-    for title, why in rep.skipped:
-        typer.echo(f"{title:<11} skipped: {why}")
-    typer.echo(f"report: {rep.out / 'report.md'} and {rep.out / 'report.html'}")
+    """Table 6.2 and the figures of a sweep's store, beside the thesis."""
+    _task("report", [*(overrides or []), *(["partial=true"] if partial else [])])
 
 
 @app.command()
@@ -233,42 +205,34 @@ def reproduce(
     write_expected: Optional[Path] = typer.Option(
         None, help="Write the headline numbers as a new expected.json (a reviewed change)."),
 ) -> None:
-    """Rebuild the thesis' results: sweep, fixed points, control, basin, then the report."""
-    import json
-
+    """Rebuild the thesis' results: every stage of a preset, then the report."""
     from . import config
-    from .reproduce import compare, summary_lines
-    from .reproduce import reproduce as run
+    from . import reproduce as rp
 
     with _bad_input_exits_2():
-        if expect is not None and not expect.is_file():
-            raise ConfigError(f"no such expected file: {expect}")
-        root, numbers, _ = run(config.compose("reproduce", overrides or []), typer.echo)
-    for line in summary_lines(root, numbers):
-        typer.echo(line)
-    if write_expected is not None:
-        from .reproduce import expected_from
-        from .store import write_json
+        expected = rp.check_expected(expect)
+        if write_expected is not None:
+            from .settings import writable_folder
 
-        old = json.loads(write_expected.read_text()) if write_expected.is_file() else None
-        write_json(expected_from(numbers, old), write_expected)
-        typer.echo(f"wrote {write_expected}")
-    if expect is not None:
-        moved = compare(numbers, json.loads(expect.read_text()))
+            writable_folder("--write-expected", str(write_expected.parent))
+            old = rp.check_expected(write_expected) if write_expected.is_file() else None
+        root, plans = rp.plan_stages(config.compose("reproduce", overrides or []))
+        root, numbers, _ = rp.reproduce(root, plans, typer.echo)
+        for line in rp.summary_lines(root, numbers):
+            typer.echo(line)
+        if write_expected is not None:
+            from .store import write_json
+
+            write_json(rp.expected_from(numbers, old), write_expected)
+            typer.echo(f"wrote {write_expected}")
+    if expected is not None:
+        moved = rp.compare(numbers, expected)
         if moved:
             typer.echo(f"\nheadline numbers moved against {expect}:", err=True)
             for line in moved:
                 typer.echo(f"  {line}", err=True)
             raise typer.Exit(code=1)
         typer.echo(f"headline numbers match {expect}")
-
-
-def _print_summary(out: Path, summary: dict) -> None:
-    typer.echo(f"sweep in {out}: {summary['points']:,} points, {summary['valid']:,} valid, "
-               f"{summary['computed_points']:,} computed in {summary['wall_time_s']:.1f} s")
-    for name, count in summary["status_counts"].items():
-        if count:
-            typer.echo(f"  {name:<22} {count:>10,}")
 
 
 def _print_stride(record: dict) -> None:
@@ -294,9 +258,23 @@ def _print_stride(record: dict) -> None:
         console.print(f"{key:>14}: {'-' if v is None else f'{v:.6f}'}")
 
 
-def run() -> None:  # pragma: no cover - console entry
-    app()
+def run() -> None:
+    """The console entry: a usage error of the command line is one line and exit code 2."""
+    usage_error = typer.BadParameter.__mro__[1]  # click's UsageError (typer may vendor click)
+    try:
+        code = app(prog_name="tslip", standalone_mode=False)
+    except usage_error as exc:
+        if "NoArgsIsHelp" in type(exc).__name__:  # `tslip` alone prints its help
+            typer.echo(exc.ctx.get_help() if exc.ctx else "")
+            sys.exit(0)
+        command = exc.ctx.command_path if exc.ctx else "tslip"
+        typer.echo(f"error: {exc.format_message()} (see {command} --help)", err=True)
+        sys.exit(2)
+    except typer.Abort:
+        typer.echo("error: aborted", err=True)
+        sys.exit(130)
+    sys.exit(code if isinstance(code, int) else 0)
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(app())
+    run()

@@ -18,6 +18,22 @@ from scipy.linalg import solve_discrete_are
 
 from .model import ConfigError, Model, Tolerances
 from .return_map import central_jacobian, fixed_speed, step
+from .settings import POSITIVE, check_table, group, positive, real, register, vector
+
+#: The PD + LQR gait controller's settings (``conf/gait``), declared as data.
+GAIT_SETTINGS = register("gait", {
+    "pd": group({"kp": real(0.0, 1e7, "N m/rad"), "kd": real(0.0, 1e6, "N m s/rad")}),
+    "fixed_point": group({
+        "z": positive("m", high=100.0, help="X* = (z, xd*, 0, 0)"),
+        "alpha_deg": real(90.0, 180.0, "deg", closed_low=False, closed_high=False),
+        "damping": real(-1e5, 1e5, "N s/m")}),
+    "lqr": group({"Q": vector(2, POSITIVE, help="state weights on (z, xd)"),
+                  "R": real(0.0, 1e6, help="input weight; 0 is the exact deadbeat")}),
+    "linearization": group({
+        "step_x": real(0.0, 0.1, closed_low=False), "step_alpha": real(0.0, 0.1, closed_low=False),
+        "step_d": real(0.0, 100.0, closed_low=False), "rtol": real(1e-14, 1e-3),
+        "atol": real(0.0, 1e-3, closed_low=False)}),
+}, config="simulate", node="gait")
 
 
 @dataclass(frozen=True)
@@ -157,23 +173,9 @@ class GaitConfig:
 
 def gait_from(raw: dict) -> GaitConfig:
     """Validate the ``gait`` config node (a plain dict)."""
-    try:
-        pd_, fp, lqr, lin = raw["pd"], raw["fixed_point"], raw["lqr"], raw["linearization"]
-        cfg = GaitConfig(
-            kp=float(pd_["kp"]), kd=float(pd_["kd"]), z=float(fp["z"]),
-            alpha_deg=float(fp["alpha_deg"]), damping=float(fp["damping"]),
-            Q=tuple(float(q) for q in lqr["Q"]), R=float(lqr["R"]),
-            steps=(float(lin["step_x"]), float(lin["step_alpha"]), float(lin["step_d"])),
-            tol=Tolerances(rtol=float(lin["rtol"]), atol=float(lin["atol"])))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ConfigError(f"gait config is incomplete or not numeric: {exc}") from None
-    if cfg.kp < 0 or cfg.kd < 0:
-        raise ConfigError("gait.pd gains must be non-negative")
-    if not 90.0 < cfg.alpha_deg < 180.0:
-        raise ConfigError(f"gait.fixed_point.alpha_deg must lie in (90, 180), got "
-                          f"{cfg.alpha_deg:g}")
-    if len(cfg.Q) != 2 or min(cfg.Q) <= 0 or cfg.R < 0:
-        raise ConfigError("gait.lqr needs Q = [q_z, q_xd] > 0 and R >= 0")
-    if min(cfg.steps) <= 0:
-        raise ConfigError("gait.linearization steps must be positive")
-    return cfg
+    v = check_table("gait", raw)
+    pd_, fp, lqr, lin = v["pd"], v["fixed_point"], v["lqr"], v["linearization"]
+    return GaitConfig(kp=pd_["kp"], kd=pd_["kd"], z=fp["z"], alpha_deg=fp["alpha_deg"],
+                      damping=fp["damping"], Q=lqr["Q"], R=lqr["R"],
+                      steps=(lin["step_x"], lin["step_alpha"], lin["step_d"]),
+                      tol=Tolerances(rtol=lin["rtol"], atol=lin["atol"]))

@@ -11,29 +11,59 @@ eigenvalues, and those of its (z, xdot) block (NOTES §3).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from . import store
-from .grid import parse_values
-from .model import ConfigError, Interval, Model, Tolerances
+from .control import GAIT_SETTINGS, closed_loop_jacobian, design, gait_from
+from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, Model, Tolerances
 from .return_map import line_roots, next_apex, spectral_radius, state_jacobian
-from .runs import RunFolder, config_digest
+from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
+from .settings import (
+    ConfigError,
+    Interval,
+    Spec,
+    axis,
+    check_table,
+    group,
+    positive,
+    real,
+    register,
+    whole,
+)
 from .stride import PULL_AT_TOUCHDOWN, apex_map_batch, controls_for
 
 KIND = "fixed-points"
-#: Search ranges and their constraints (section 3.4.1), declared as data.
-RANGE_CONSTRAINTS = {
-    "z": Interval(0.0, math.inf, closed_low=False),
-    "xd": Interval(0.0, 50.0, closed_low=False),
-    "theta": Interval(-89.0, 89.0),
-    "alpha": Interval(90.0, 180.0, closed_low=False, closed_high=False),
-}
+#: The search ranges (section 3.4.1), declared as data.
+SEARCH_SETTINGS = register("search", {
+    "z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
+    "xd": axis(Interval(0.0, 50.0, closed_low=False), "m/s", max_count=10_000),
+    "theta_deg": axis(Interval(-89.0, 89.0), "deg", max_count=10_000),
+    "alpha_deg": axis(Interval(90.0, 180.0, closed_low=False, closed_high=False), "deg",
+                      max_count=10_000),
+    "kv": axis(Interval(0.0, 1e5, closed_low=False), "kN/m", max_count=1_000),
+}, config="fixed_points", node="search")
+JACOBIAN_SETTINGS = register("jacobian", {
+    "step": real(0.0, 0.1, closed_low=False, closed_high=False, help="central-difference step"),
+    "rtol": real(1e-14, 1e-3),
+    "atol": real(0.0, 1e-3, closed_low=False),
+}, config="fixed_points", node="jacobian")
 
 
+FIXED_POINTS_SETTINGS = register("fixed_points", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+    "search": group(SEARCH_SETTINGS),
+    "gait": group(GAIT_SETTINGS),
+    "threshold": positive(high=1.0, help="M of eq. 3.8: keep X when ||X - F(X)|| < M"),
+    "jacobian": group(JACOBIAN_SETTINGS),
+    "n_jobs": whole(1, 512),
+    "out": Spec("out"),
+}, config="fixed_points")
 COLUMNS = (["idx", "model", "alpha", "alpha_deg", "z", "xd", "theta", "theta_deg",
             "thetadot", "kv", "residual", "pull_at_touchdown", "lambda_max", "lambda_max_zx",
             "lambda_min_zx"]
@@ -52,6 +82,7 @@ class Search:
     xd: tuple[float, ...]
     theta_deg: tuple[float, ...]
     alpha_deg: tuple[float, ...]
+    kv: tuple[float, ...]  # kN/m; one model.kv per value (embedded; cpp: unused)
     threshold: float
     jacobian: dict
     gait: dict | None = None  # cpp: the PD + LQR controller for closed-loop eigenvalues
@@ -59,39 +90,27 @@ class Search:
     def digest(self) -> str:
         return config_digest(asdict(self))
 
+    def chunks(self) -> list[tuple[float, float]]:
+        """(k_v in kN/m, alpha in deg) of each chunk, k_v slowest."""
+        return [(kv, a) for kv in self.kv for a in self.alpha_deg]
 
-def search_from(cfg) -> tuple[Search, dict]:
-    """Validate a composed ``fixed_points`` config."""
+
+def search_from(cfg) -> tuple[Search, dict, dict]:
+    """Validate a composed ``fixed_points`` config: (search, raw config, checked values)."""
     from omegaconf import OmegaConf
 
-    from .config import model_from, tolerances_from
-
-    model = model_from(cfg)
-    tol = tolerances_from(cfg)
     raw = OmegaConf.to_container(cfg, resolve=True)
-    s = raw["search"]
-    unknown = sorted(set(s) - {"z", "xd", "theta_deg", "alpha_deg"})
-    if unknown:
-        raise ConfigError(f"unknown search range: {', '.join(unknown)}")
-    axes = {key: parse_values(f"search.{key}", s[key], RANGE_CONSTRAINTS[c], unit)
-            for key, c, unit in (("z", "z", "m"), ("xd", "xd", "m/s"),
-                                 ("theta_deg", "theta", "deg"), ("alpha_deg", "alpha", "deg"))}
-    threshold = float(raw["threshold"])
-    if not threshold > 0:
-        raise ConfigError("threshold (M of eq. 3.8) must be positive")
-    jac = raw["jacobian"]
-    if set(jac) != {"step", "rtol", "atol"} or not 0 < float(jac["step"]) < 0.1:
-        raise ConfigError("jacobian takes step in (0, 0.1), rtol and atol")
-    Tolerances(rtol=float(jac["rtol"]), atol=float(jac["atol"]))
-    gait = None
-    if model.name == "cpp" and "gait" in raw:
-        from .control import gait_from
-
+    v = check_table("fixed_points", raw)
+    model = v["model"]
+    kv = v["search"]["kv"] if model["name"] == "embedded" else (model["kv"] / 1000.0,)
+    search = Search(model=model, integrator=v["integrator"], threshold=v["threshold"],
+                    jacobian=v["jacobian"], gait=raw["gait"] if model["name"] == "cpp" else None,
+                    z=v["search"]["z"], xd=v["search"]["xd"], theta_deg=v["search"]["theta_deg"],
+                    alpha_deg=v["search"]["alpha_deg"], kv=tuple(kv))
+    if search.gait is not None:
         gait_from(raw["gait"])
-        gait = raw["gait"]
-    search = Search(model=asdict(model), integrator=asdict(tol), threshold=threshold,
-                    jacobian={k: float(v) for k, v in jac.items()}, gait=gait, **axes)
-    return search, raw
+    check_target(RunFolder(v["out"], KIND), search.digest())
+    return search, raw, v
 
 
 def _candidates(model, tol, theta, alpha, search) -> list[tuple[float, float]]:
@@ -116,10 +135,6 @@ def _closed_loop_radius(search: Search, model: Model, X, alpha: float) -> float:
     NaN without a gait config or where the design fails."""
     if search.gait is None:
         return math.nan
-    from dataclasses import replace
-
-    from .control import closed_loop_jacobian, design, gait_from
-
     g = gait_from(search.gait)
     controlled = replace(model, kp=g.kp, kd=g.kd)
     try:
@@ -129,9 +144,10 @@ def _closed_loop_radius(search: Search, model: Model, X, alpha: float) -> float:
     return spectral_radius(closed_loop_jacobian(gait, g.tol, g.steps[0]))
 
 
-def search_alpha(search: Search, alpha_deg: float) -> pd.DataFrame:
-    """All fixed points at one touchdown angle, with residuals, Jacobians and eigenvalues."""
-    model = Model(**search.model)
+def search_alpha(search: Search, alpha_deg: float, kv_kn: float | None = None) -> pd.DataFrame:
+    """All fixed points at one touchdown angle (and k_v), with residuals, Jacobians and
+    eigenvalues."""
+    model = Model(**{**search.model, "kv": 1000.0 * (search.kv[0] if kv_kn is None else kv_kn)})
     tol = Tolerances(**search.integrator)
     tight = Tolerances(rtol=search.jacobian["rtol"], atol=search.jacobian["atol"],
                        t_max=tol.t_max)
@@ -169,54 +185,43 @@ def search_alpha(search: Search, alpha_deg: float) -> pd.DataFrame:
     frame = pd.DataFrame(rows, columns=COLUMNS[2:]).astype(
         {c: np.float64 for c in COLUMNS[2:]})
     frame.insert(0, "idx", np.arange(len(frame), dtype=np.int64)
-                 + int(round(alpha_deg * 1e4)) * 100_000)
+                 + (int(round(model.kv)) * 10_000_000 + int(round(alpha_deg * 1e4))) * 100_000)
     frame.insert(1, "model", pd.array([model.name] * len(frame), dtype="string"))
     return frame
 
 
-def _run_alpha(search: Search, k: int, alpha_deg: float, out: str, meta: dict) -> int:
-    frame = search_alpha(search, alpha_deg)
-    store.write_table(frame, RunFolder(out, KIND).chunk(k), meta)
-    return len(frame)
+def _work(search: Search, chunk: Chunk) -> pd.DataFrame:
+    kv, alpha_deg = search.chunks()[chunk.key]
+    return search_alpha(search, alpha_deg, kv)
+
+
+def summarize(folder: RunFolder) -> dict:
+    frame = folder.read(["lambda_max_zx", "lambda_max"], partial=True)
+    return {"fixed_points": len(frame),
+            "min_lambda_max_zx": float(frame.lambda_max_zx.min()) if len(frame) else None,
+            "min_lambda_max": float(frame.lambda_max.min()) if len(frame) else None}
 
 
 def run_search(search: Search, resolved: dict, out, n_jobs: int = 1, progress=None) -> dict:
-    """Run (or resume) the search into run folder ``out``, one chunk per alpha."""
-    import time
-
-    import joblib
-
-    from .progress import NoProgress
-
-    progress = progress or NoProgress()
+    """Run (or resume) the search into run folder ``out``, one chunk per (k_v, alpha)."""
     folder = RunFolder(out, KIND)
-    meta = {**store.provenance(resolved), "config_hash": search.digest()}
-    manifest = folder.open(search.digest(), meta, alphas_deg=list(search.alpha_deg))
-    todo = folder.todo(len(search.alpha_deg))
-    t0 = time.perf_counter()
-    progress.start(len(search.alpha_deg), len(search.alpha_deg) - len(todo))
-    try:
-        jobs = (joblib.delayed(_run_alpha)(search, k, search.alpha_deg[k], str(out), meta)
-                for k in todo)
-        for _ in joblib.Parallel(n_jobs=n_jobs, return_as="generator_unordered")(jobs):
-            progress.advance(1)
-    finally:
-        progress.close()
-    if Model(**search.model).name == "cpp":
-        write_extras(search, Path(out), meta)
-    frame = folder.read(["lambda_max_zx", "lambda_max"]) if folder.files() else pd.DataFrame()
-    summary = {"fixed_points": len(frame), "wall_time_s": time.perf_counter() - t0,
-               "min_lambda_max_zx": float(frame.lambda_max_zx.min()) if len(frame) else None,
-               "min_lambda_max": float(frame.lambda_max.min()) if len(frame) else None}
-    folder.complete(manifest, summary)
-    return summary
+    meta = {"config_hash": search.digest(), **store.provenance(resolved)}
+
+    def summarize_with_extras(folder):
+        extras = write_extras(search, Path(out), meta) if search.model["name"] == "cpp" else {}
+        return {**summarize(folder), "extras": extras}
+
+    return run_chunks(folder, search.digest(), meta,
+                      [Chunk(k) for k in range(len(search.chunks()))], partial(_work, search),
+                      summarize_with_extras, Backend(n_jobs), progress,
+                      extra={"alphas_deg": list(search.alpha_deg), "kv_kn": list(search.kv)})
 
 
 PLANE = {"z": 1.2, "alpha_deg": 109.8, "xd": (2.5, 5.0, 61), "theta_deg": (-10.0, 10.0, 41)}
 STEPS = {"z": 1.2, "alpha_deg": 109.8, "theta_deg": (0.0, 5.0, -5.0), "strides": 6}
 
 
-def write_extras(search: Search, out: Path, meta: dict) -> None:
+def write_extras(search: Search, out: Path, meta: dict) -> dict:
     """The tables of Figs. 3.3 and 3.4 at the thesis' X* (1.2 m, alpha 109.8 deg).
 
     ``plane``: ||X - F(X)|| over (xdot, theta) at z = 1.2 (Fig. 3.3); ``steps``: the apex
@@ -225,8 +230,6 @@ def write_extras(search: Search, out: Path, meta: dict) -> None:
     from .return_map import fixed_speed, step
 
     path = out / "extras"
-    if (path / "plane.parquet").exists() and (path / "steps.parquet").exists():
-        return
     model = Model(**search.model)
     tol = Tolerances(**search.integrator)
     alpha = math.radians(PLANE["alpha_deg"])
@@ -235,7 +238,7 @@ def write_extras(search: Search, out: Path, meta: dict) -> None:
     Y, ok, _ = step(model, X, np.tile([alpha, model.damping], (len(X), 1)), tol)
     plane = pd.DataFrame({"z": X[:, 0], "xd": X[:, 1], "theta": X[:, 2],
                           "error": np.where(ok, np.linalg.norm(Y - X, axis=1), np.nan)})
-    store.write_table(plane, path / "plane.parquet", meta)
+    records = {"plane": store.write_table(plane, path / "plane.parquet", meta)}
     xs = fixed_speed(model, STEPS["z"], alpha, tol)
     rows = []
     for theta_deg in STEPS["theta_deg"]:
@@ -246,9 +249,29 @@ def write_extras(search: Search, out: Path, meta: dict) -> None:
             X, ok, _ = step(model, X, [[alpha, model.damping]], tol)
             if not ok[0]:
                 break
-    store.write_table(pd.DataFrame(rows), path / "steps.parquet", meta)
+    records["steps"] = store.write_table(pd.DataFrame(rows), path / "steps.parquet", meta)
+    return records
 
 
-def load(out) -> pd.DataFrame:
+def load(out, partial: bool = False) -> pd.DataFrame:
     """All fixed points of a run folder."""
-    return RunFolder(out, KIND).read()
+    return RunFolder(out, KIND).read(partial=partial)
+
+
+def plan(cfg):
+    """`tslip fixed-points` as a task (``tslip.tasks``)."""
+    from .runs import is_complete
+    from .tasks import Plan
+
+    search, raw, v = search_from(cfg)
+    out, n_jobs = v["out"], v["n_jobs"]
+
+    def lines(s):
+        return [f"fixed points in {out}: {s['fixed_points']:,} found in "
+                f"{s['wall_time_s']:.1f} s; min lambda_max of the (z, xdot) block "
+                f"{s['min_lambda_max_zx']}, of the full Jacobian {s['min_lambda_max']}"]
+
+    return Plan("fixed-points", out,
+                lambda progress=None: run_search(search, raw, out, n_jobs, progress),
+                lambda: is_complete(out, KIND, search.digest()), lines, meter="alpha",
+                resolved=raw)

@@ -14,55 +14,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .model import ConfigError, Interval
+from .settings import Interval, axis_count, check, register
+from .settings import axis as axis_spec
 
 #: Axis order (slowest first), config units, SI factor and constraints (declared as data).
 AXES = ("z", "xd", "theta", "thetadot", "kv", "alpha_rel")
 AXIS_SPEC: dict[str, tuple[str, float, Interval]] = {
-    "z": ("m", 1.0, Interval(0.0, math.inf, closed_low=False)),
+    "z": ("m", 1.0, Interval(0.0, 100.0, closed_low=False)),
     "xd": ("m/s", 1.0, Interval(-50.0, 50.0)),
     "theta": ("deg", math.pi / 180.0, Interval(-89.0, 89.0)),
     "thetadot": ("deg/s", math.pi / 180.0, Interval(-3600.0, 3600.0)),
-    "kv": ("kN/m", 1000.0, Interval(0.0, math.inf, closed_low=False)),
+    "kv": ("kN/m", 1000.0, Interval(0.0, 1e5, closed_low=False)),
     "alpha_rel": ("rad", 1.0, Interval(-1.5, 1.5)),
 }
+#: Most values one axis may have (a billion-value axis is refused before it is made).
+MAX_AXIS_VALUES = 1_000_000
+GRID_SETTINGS = register("grid", {
+    name: axis_spec(interval, unit, max_count=MAX_AXIS_VALUES)
+    for name, (unit, _, interval) in AXIS_SPEC.items()}, config="sweep", node="grid")
 
 
-def parse_values(where: str, spec, interval: Interval, unit: str = "") -> tuple[float, ...]:
-    """Values of a range given as {start, stop, step} or {values: [...]} (or a list)."""
-    if isinstance(spec, Mapping) and set(spec) == {"values"}:
-        spec = spec["values"]
-    if isinstance(spec, Mapping):
-        unknown = set(spec) - {"start", "stop", "step"}
-        if unknown or len(spec) != 3:
-            raise ConfigError(f"{where} needs start, stop and step, or values "
-                              f"(got {', '.join(sorted(map(str, spec)))})")
-        try:
-            start, stop, step = (float(spec[k]) for k in ("start", "stop", "step"))
-        except (TypeError, ValueError):
-            raise ConfigError(f"{where}: start, stop and step must be numbers") from None
-        if not step > 0:
-            raise ConfigError(f"{where}.step must be positive, got {step:g}")
-        if stop < start:
-            raise ConfigError(f"{where} is inverted: stop {stop:g} < start {start:g}")
-        count = math.floor((stop - start) / step + 1e-9) + 1
-        values = [round(start + i * step, 12) for i in range(count)]
-    elif isinstance(spec, (list, tuple)) or hasattr(spec, "__iter__"):
-        try:
-            values = [float(v) for v in spec]
-        except (TypeError, ValueError):
-            raise ConfigError(f"{where}: values must be numbers") from None
-    else:
-        raise ConfigError(f"{where} must be start/stop/step or a list of values")
-    if not values:
-        raise ConfigError(f"{where} is empty")
-    if len(set(values)) != len(values):
-        raise ConfigError(f"{where} repeats a value")
-    for v in values:
-        if not interval.contains(v):
-            raise ConfigError(f"{where} value {v:g} {unit} is outside {interval.describe()}"
-                              .replace("  ", " "))
-    return tuple(values)
+def grid_size(raw: Mapping) -> int:
+    """The number of points of a grid config, from its axes' counts, making no values."""
+    return math.prod(axis_count(raw[a]) for a in AXES)
 
 
 @dataclass(frozen=True)
@@ -71,11 +45,6 @@ class Axis:
 
     name: str
     values: tuple[float, ...]
-
-    @classmethod
-    def from_config(cls, name: str, spec) -> Axis:
-        unit, _, interval = AXIS_SPEC[name]
-        return cls(name, parse_values(f"grid.{name}", spec, interval, unit))
 
     def si(self) -> np.ndarray:
         return np.asarray(self.values) * AXIS_SPEC[self.name][1]
@@ -89,14 +58,8 @@ class Grid:
 
     @classmethod
     def from_config(cls, cfg: Mapping) -> Grid:
-        unknown = sorted(set(cfg) - set(AXES))
-        if unknown:
-            raise ConfigError(f"unknown grid axis: {', '.join(unknown)} "
-                              f"(axes: {', '.join(AXES)})")
-        missing = [a for a in AXES if a not in cfg]
-        if missing:
-            raise ConfigError(f"grid lacks axis: {', '.join(missing)}")
-        return cls(tuple(Axis.from_config(a, cfg[a]) for a in AXES))
+        values = check(cfg, GRID_SETTINGS, "grid")
+        return cls(tuple(Axis(a, values[a]) for a in AXES))
 
     @property
     def shape(self) -> tuple[int, ...]:

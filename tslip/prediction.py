@@ -8,7 +8,11 @@ starting apex at x = 0.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, replace
+
 import numpy as np
+
+from .settings import check, choice, flag, real, register, text
 
 #: The quantities of Table 6.2, in its row order.
 QUANTITIES = ("p_lo", "pdot_lo", "p_a", "z_a", "E_a", "t_s")
@@ -20,25 +24,93 @@ SWEEP_STATUS = (
     "valid",
     "no_neutral_angle",
     "no_touchdown",
-    "pull_at_touchdown",
+    "pull_at_touchdown",     # the template needs a pulling leg at touchdown (physical only)
     "no_liftoff",
     "falls",
     "integration_failed",
     "excluded_zd_lo",        # numerical zdot_lo < 0: the stride never leaves the ground
     "excluded_apex_low",     # numerical next apex z_a < min_apex_z (1 m)
-    "excluded_compression",  # (r0v - min r_v) / r0v > max_compression (25 %)
+    "excluded_compression",  # max compression > max_compression (25 %)
     "approx_no_liftoff",     # eq. 5.15 has no real solution
 )
 
-# numerical STATUS name -> sweep status, for the failures that end a point early
-_NUMERICAL_FAILURE = {
+# the stride's own outcome (numerical STATUS name) -> sweep status, for failures
+_OUTCOME_FAILURE = {
     "no_touchdown": "no_touchdown",
-    "pull_at_touchdown": "pull_at_touchdown",
     "no_liftoff": "no_liftoff",
     "falls": "falls",
     "integration_failed": "integration_failed",
     "liftoff_downward": "excluded_zd_lo",
 }
+
+#: The validity rules of a reading (section 6.1, NOTES §3); ``conf/validity/`` holds the
+#: presets ``thesis`` (the three rules of 6.1 only) and ``physical`` (also the pulling leg).
+VALIDITY_SETTINGS = register("validity", {
+    "name": text(help="the reading's name, shown in the report"),
+    "min_apex_z": real(0.0, 100.0, "m", help="exclude a next apex below this height"),
+    "max_compression": real(0.0, 1.0, closed_low=False, optional=True,
+                            help="exclude a larger maximum compression; null: no such rule"),
+    "compression": choice("virtual", "physical",
+                          help="virtual: (r0v - min r_v) / r0v; physical: (r0 - min r) / r0"),
+    "exclude_pull_at_touchdown": flag(help="exclude strides whose template leg pulls at "
+                                           "touchdown (F_r < 0), which no real leg can do"),
+}, config="sweep", node="validity")
+
+
+@dataclass(frozen=True)
+class Validity:
+    """One reading of the validity rules (``VALIDITY_SETTINGS``)."""
+
+    name: str = "thesis"
+    min_apex_z: float = 1.0
+    max_compression: float | None = 0.25
+    compression: str = "virtual"
+    exclude_pull_at_touchdown: bool = False
+
+    @classmethod
+    def from_mapping(cls, node) -> Validity:
+        return cls(**check(node, VALIDITY_SETTINGS, "validity"))
+
+    def variant(self, name: str, **changes) -> Validity:
+        return replace(self, name=name, **changes)
+
+
+#: The store columns ``sweep_status`` reads.
+STATUS_COLUMNS = ("alpha_n", "num_outcome", "num_pull_at_touchdown", "num_apex_z",
+                  "num_compression_v", "num_compression", "approx_status")
+
+
+def sweep_status(cols, validity: Validity) -> np.ndarray:
+    """The final status name of each point under ``validity``; the first rule that applies
+    wins. ``cols`` maps each of ``STATUS_COLUMNS`` to an array."""
+    n = len(cols["alpha_n"])
+    status = np.full(n, "valid", dtype=object)
+    decided = np.zeros(n, dtype=bool)
+
+    def mark(mask, name):
+        nonlocal decided
+        mask = np.asarray(mask, dtype=bool) & ~decided
+        status[mask] = name
+        decided |= mask
+
+    outcome = np.asarray(cols["num_outcome"], dtype=object)
+    mark(~np.isfinite(np.asarray(cols["alpha_n"], dtype=float)), "no_neutral_angle")
+    mark(outcome == "no_touchdown", "no_touchdown")
+    if validity.exclude_pull_at_touchdown:
+        mark(np.asarray(cols["num_pull_at_touchdown"], dtype=bool), "pull_at_touchdown")
+    for name, final in _OUTCOME_FAILURE.items():
+        mark(outcome == name, final)
+    with np.errstate(invalid="ignore"):
+        mark(~(np.asarray(cols["num_apex_z"], dtype=float) >= validity.min_apex_z),
+             "excluded_apex_low")
+        if validity.max_compression is not None:
+            key = "num_compression_v" if validity.compression == "virtual" else "num_compression"
+            mark(~(np.asarray(cols[key], dtype=float) <= validity.max_compression),
+                 "excluded_compression")
+    approx_status = np.asarray(cols["approx_status"], dtype=object)
+    mark(approx_status == "no_touchdown", "no_touchdown")
+    mark(approx_status != "ok", "approx_no_liftoff")
+    return status
 
 
 def percentage_error(num: np.ndarray, approx: np.ndarray) -> np.ndarray:
@@ -71,34 +143,3 @@ def prediction_errors(num: dict, approx: dict, m: float, g: float, J: float) -> 
             apex_energy(approx["apex_z"], approx["apex_xd"], approx["apex_thetadot"], m, g, J)),
         "t_s": percentage_error(num["t_stance"], approx["t_stance"]),
     }
-
-
-def sweep_status(alpha_n, num_status, num_apex_z, compression_v, approx_status,
-                 min_apex_z=1.0, max_compression=0.25, allow_pull_at_touchdown=False):
-    """The final status name of each point; the first rule that applies wins.
-
-    ``allow_pull_at_touchdown`` keeps strides whose template leg pulls at touchdown (their
-    stance is still integrated) instead of giving them their own status.
-    """
-    n = len(num_status)
-    status = np.full(n, "valid", dtype=object)
-    decided = np.zeros(n, dtype=bool)
-
-    def mark(mask, name):
-        nonlocal decided
-        mask = mask & ~decided
-        status[mask] = name
-        decided |= mask
-
-    num_status = np.asarray(num_status, dtype=object)
-    mark(~np.isfinite(alpha_n), "no_neutral_angle")
-    for name, final in _NUMERICAL_FAILURE.items():
-        if name == "pull_at_touchdown" and allow_pull_at_touchdown:
-            continue
-        mark(num_status == name, final)
-    mark(~(num_apex_z >= min_apex_z), "excluded_apex_low")
-    mark(~(compression_v <= max_compression), "excluded_compression")
-    approx_status = np.asarray(approx_status, dtype=object)
-    mark(approx_status == "no_touchdown", "no_touchdown")
-    mark(approx_status != "ok", "approx_no_liftoff")
-    return status

@@ -24,9 +24,10 @@ from . import figures
 from .approximation import METHODS
 from .model import ConfigError, Model, Tolerances
 from .prediction import LABELS, QUANTITIES, SWEEP_STATUS
-from .runs import MANIFEST
+from .runs import MANIFEST, RunFolder
+from .settings import Spec, check_table, flag, group, register
 from .store import write_json, write_table, write_text
-from .sweep import chunk_files
+from .sweep import KIND
 
 PE_COLUMNS = [f"pe_{q}_{m}" for q in QUANTITIES for m in METHODS]
 X_STAR = (1.2301, 4.1611, 0.0, 0.0)
@@ -44,38 +45,33 @@ def thesis_numbers() -> dict:
     return json.loads(resources.files("tslip").joinpath("data/thesis.json").read_text())
 
 
-def open_run(path: Path) -> dict:
-    """The manifest of a sweep run folder; anything else is a one-line ``ConfigError``."""
-    path = Path(path)
-    if not path.is_dir():
-        raise ConfigError(f"no such run folder: {path}")
-    if not (path / MANIFEST).is_file() or not chunk_files(path):
-        raise ConfigError(f"{path} is not a tslip sweep store (needs {MANIFEST} and "
-                          f"data/chunk-*.parquet)")
-    try:
-        return json.loads((path / MANIFEST).read_text())
-    except ValueError:
-        raise ConfigError(f"{path / MANIFEST} is not valid JSON") from None
+def open_run(path: Path, partial: bool = False) -> dict:
+    """The manifest of a sweep run folder; anything else is a one-line ``ConfigError``.
+
+    An incomplete run is refused unless ``partial``.
+    """
+    folder = RunFolder(Path(path), KIND)
+    manifest = folder.require()
+    if not manifest.get("complete") and not partial:
+        raise ConfigError(folder.incomplete_message(manifest))
+    return manifest
 
 
-def read_store(path: Path, columns: list[str]) -> tuple[dict, pd.DataFrame]:
-    """(status counts over all rows, the valid rows with ``columns``), reading only those."""
-    import pyarrow.compute as pc
-    import pyarrow.dataset as ds
-
-    dataset = ds.dataset(chunk_files(path), format="parquet")
-    missing = [c for c in ["status", *columns] if c not in dataset.schema.names]
-    if missing:
-        raise ConfigError(f"{path} lacks column(s) {', '.join(missing)}: not a tslip sweep store")
-    counts = pc.value_counts(dataset.to_table(columns=["status"]).column("status"))
-    counts = {c["values"]: c["counts"] for c in counts.to_pylist()}
+def read_store(path: Path, columns: list[str], partial: bool = False) -> tuple[dict, pd.DataFrame]:
+    """(status counts over all rows, the valid rows with ``columns``), reading only those,
+    chunk by chunk, each chunk verified against the manifest as it is read."""
     import pyarrow as pa
+    import pyarrow.compute as pc
 
-    # batch by batch, so that only the valid rows of the needed columns are ever held
-    batches = list(dataset.to_batches(columns=columns, filter=ds.field("status") == "valid"))
-    schema = pa.schema([dataset.schema.field(c) for c in columns])
-    table = pa.Table.from_batches(batches, schema=schema)
-    del batches
+    counts: dict = {}
+    valid = []
+    for table in RunFolder(Path(path), KIND).scan(["status", *columns], partial=partial):
+        for c in pc.value_counts(table.column("status")).to_pylist():
+            counts[c["values"]] = counts.get(c["values"], 0) + c["counts"]
+        valid.append(table.filter(pc.equal(table.column("status"), "valid")).select(columns))
+    if not valid:
+        raise ConfigError(f"{path} holds no readable chunks")
+    table = pa.concat_tables(valid)
     return counts, table.to_pandas(self_destruct=True, split_blocks=True)
 
 
@@ -228,7 +224,7 @@ def _gait_figures(rep: Report, runs: dict) -> None:
 
     from . import figures_gait as fg
     from .fixed_points import load as load_fixed_points
-    from .runs import is_run
+    from .runs import is_complete as is_run
 
     thesis = thesis_numbers()
     x_star = (thesis["cpp_fixed_point"]["z"], thesis["cpp_fixed_point"]["xd"])
@@ -292,14 +288,15 @@ def _gait_figures(rep: Report, runs: dict) -> None:
 
 
 def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
-          runs: dict | None = None) -> Report:
+          runs: dict | None = None, partial: bool = False) -> Report:
     """Write the whole report of sweep ``run`` into ``out`` (default ``<run>/report``).
 
     ``runs`` names the other run folders (fixed_points_cpp, fixed_points_embedded, simulate,
     basin); a missing entry means the sibling folder of that name.
     """
-    manifest = open_run(run)
-    counts, valid = read_store(Path(run), ["thetadot_a", "alpha_rel", "omega0", *PE_COLUMNS])
+    manifest = open_run(run, partial)
+    counts, valid = read_store(Path(run), ["thetadot_a", "alpha_rel", "omega0", *PE_COLUMNS],
+                               partial)
     rep = Report(out=Path(out) if out is not None else Path(run) / "report")
     rep.out.mkdir(parents=True, exist_ok=True)
 
@@ -351,7 +348,13 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
 def _header(manifest: dict, counts: dict) -> list[str]:
     thesis = thesis_numbers()
     total = sum(counts.values())
-    return [f"Run: {manifest.get('points', total):,} points, config hash "
+    banner = []
+    if not manifest.get("complete"):
+        entries = manifest.get("chunks", [])
+        banner = [f"PARTIAL REPORT: the store is incomplete ({sum('sha256' in e for e in entries)}"
+                  f" of {len(entries)} chunks, {total:,} of {manifest.get('points', 0):,} "
+                  "points); every number below covers only the chunks that exist."]
+    return banner + [f"Run: {manifest.get('points', total):,} points, config hash "
             f"{manifest.get('config_hash')}, tslip {manifest.get('tslip_version')}, git "
             f"{manifest.get('git_revision')}.",
             f"Valid: {counts.get('valid', 0):,} of {total:,} "
@@ -419,3 +422,44 @@ def _write_html(rep: Report, manifest: dict, md: str, counts: dict) -> None:
         parts.append(f"<h2>{html.escape(title)}</h2><p>Skipped: {html.escape(why)}</p>")
     parts.append("</body></html>")
     write_text("\n".join(parts), rep.out / "report.html")
+
+
+_RUN = Spec("text", optional=True, help="a run folder; null: the sibling folder of that name")
+REPORT_SETTINGS = register("report", {
+    "run": Spec("dir", help="the sweep's out="),
+    "out": Spec("out", optional=True, help="default: <run>/report"),
+    "fig6_6_run": _RUN,
+    "runs": group({k: _RUN for k in ("fixed_points_cpp", "fixed_points_embedded", "simulate",
+                                     "basin")}),
+    "partial": flag(help="report what an incomplete store holds, with a banner"),
+}, config="report")
+
+
+def plan(cfg):
+    """`tslip report` as a task (``tslip.tasks``): everything is checked before writing."""
+    from omegaconf import OmegaConf
+
+    from .tasks import Plan
+
+    raw = OmegaConf.to_container(cfg, resolve=True)
+    v = check_table("report", raw)
+    run = v["run"]
+    open_run(run, v["partial"])
+    out = v["out"] if v["out"] is not None else run / "report"
+    from .settings import writable_folder
+
+    writable_folder("out", str(out))
+
+    def go(progress=None):
+        rep = build(run, out, None if v["fig6_6_run"] is None else Path(v["fig6_6_run"]),
+                    v["runs"], v["partial"])
+        return {"report": rep}
+
+    def lines(res):
+        rep = res["report"]
+        return ([f"{title:<11} {', '.join(p.name for p in paths)}"
+                 for title, _, paths in rep.items]
+                + [f"{title:<11} skipped: {why}" for title, why in rep.skipped]
+                + [f"report: {rep.out / 'report.md'} and {rep.out / 'report.html'}"])
+
+    return Plan("report", out, go, lambda: False, lines, resolved=raw)

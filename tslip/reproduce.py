@@ -18,11 +18,32 @@ from pathlib import Path
 
 import numpy as np
 
-from . import config, store
-from .model import ConfigError
+from . import store, tasks
 from .runs import RunFolder
+from .settings import (
+    ConfigError,
+    Spec,
+    check_table,
+    choice,
+    group,
+    mapping,
+    register,
+    text,
+    whole,
+)
 
-STAGES = ("sweep", "fig6_6", "fixed_points_cpp", "fixed_points_embedded", "simulate", "basin")
+STAGE_SETTINGS = {"command": choice(*(c for c in tasks.COMMANDS if c != "report")),
+                  "overrides": Spec("overrides", help="Hydra overrides of that command")}
+PRESET_SETTINGS = {"name": text(help="results/<name>/ by default"),
+                   "n_jobs": whole(1, 512, help="workers of every stage that has n_jobs"),
+                   "stages": mapping(STAGE_SETTINGS, help="stage name -> command, overrides")}
+REPRODUCE_SETTINGS = register("reproduce", {
+    "preset": group(PRESET_SETTINGS),
+    "out": Spec("out", optional=True, help="default: results/<preset name>"),
+}, config="reproduce")
+#: Stages the report reads by name (the sweep and its Fig. 6.6 sweep are required).
+REQUIRED_STAGES = ("sweep", "fig6_6", "fixed_points_cpp", "fixed_points_embedded", "simulate",
+                   "basin")
 
 
 @dataclass
@@ -41,81 +62,47 @@ def _peak_mib() -> float:
     return max(own, kids) / 1024.0
 
 
-def _complete(path: Path, digest: str) -> bool:
-    manifest = RunFolder(path, "run").manifest()
-    return bool(manifest and manifest.get("complete") and manifest.get("config_hash") == digest)
-
-
-# Each stage composes and validates its config when planned, and returns the run itself, so
-# that every stage is checked before any work starts. A run returns (skipped, detail).
-Plan = Callable[[], tuple[bool, str]]
-
-
-def _sweep(overrides, out: Path, n_jobs: int) -> Plan:
-    from .sweep import run_sweep, settings_from
-
-    settings = settings_from(config.compose("sweep", [*overrides, f"out={out}",
-                                                      f"n_jobs={n_jobs}"]))
-
-    def run():
-        if _complete(out, settings.science.digest()):
-            return True, "complete"
-        s = run_sweep(settings)
-        return False, f"{s['points']:,} points, {s['valid']:,} valid"
-
-    return run
-
-
-def _fixed_points(overrides, out: Path, n_jobs: int) -> Plan:
-    from .fixed_points import run_search, search_from
-
-    search, raw = search_from(config.compose("fixed_points", [*overrides, f"out={out}"]))
-
-    def run():
-        if _complete(out, search.digest()):
-            return True, "complete"
-        s = run_search(search, raw, out, n_jobs)
-        return False, f"{s['fixed_points']:,} fixed points"
-
-    return run
-
-
-def _simulate(overrides, out: Path, n_jobs: int) -> Plan:
+def plan_stages(cfg) -> tuple[Path, dict[str, tasks.Plan]]:
+    """Validate the preset and plan every stage (nothing is written): (root, plans)."""
     from omegaconf import OmegaConf
 
-    from .simulation import run_simulate
-
-    cfg = config.compose("simulate", [*overrides, f"out={out}"])
-
-    def run():
-        done = out / "simulate.json"
-        if done.exists() and json.loads(done.read_text()).get("config") == \
-                OmegaConf.to_container(cfg, resolve=True):
-            return True, "complete"
-        res = run_simulate(cfg)
-        return False, f"within 1 % from stride {res['first_within_1pct']}"
-
-    return run
-
-
-def _basin(overrides, out: Path, n_jobs: int) -> Plan:
-    from .basin import basin_from, draw, run_basin
-
-    basin, gait_cfg, raw = basin_from(config.compose("basin", [*overrides, f"out={out}"]))
-
-    def run():
-        if _complete(out, basin.digest()) and (out / "fig3_9.png").exists():
-            return True, "complete"
-        summary, gait = run_basin(basin, gait_cfg, raw, out, n_jobs)
-        draw(basin, gait, out, int(raw["examples"]))
-        return False, f"{summary['points']:,} runs"
-
-    return run
+    raw = OmegaConf.to_container(cfg, resolve=True)
+    v = check_table("reproduce", raw)
+    preset = v["preset"]
+    missing = [s for s in REQUIRED_STAGES if s not in preset["stages"]]
+    if missing:
+        raise ConfigError(f"preset.stages lacks {', '.join(missing)} (the report needs them)")
+    root = v["out"] if v["out"] is not None else Path("results") / preset["name"]
+    plans = {}
+    for name, stage in preset["stages"].items():
+        command = stage["command"]
+        extra = [f"out={root / name}"]
+        if command in ("sweep", "fixed-points", "basin"):
+            extra.append(f"n_jobs={preset['n_jobs']}")
+        try:
+            plans[name] = tasks.plan(command, [*stage["overrides"], *extra])
+        except ConfigError as exc:
+            raise ConfigError(f"stage {name}: {exc}") from None
+    return root, plans
 
 
-PLANNERS: dict[str, Callable[..., Plan]] = {
-    "sweep": _sweep, "fig6_6": _sweep, "fixed_points_cpp": _fixed_points,
-    "fixed_points_embedded": _fixed_points, "simulate": _simulate, "basin": _basin}
+def check_expected(path: Path | None) -> dict | None:
+    """An expected-numbers file, read and checked before any stage runs."""
+    if path is None:
+        return None
+    try:
+        expected = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"no such expected file: {path}") from None
+    except (OSError, ValueError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path} is not a readable JSON file: {exc}") from None
+    numbers = expected.get("numbers") if isinstance(expected, dict) else None
+    if not isinstance(numbers, dict) or not all(
+            isinstance(s, dict) and isinstance(s.get("value"), (int, float))
+            and isinstance(s.get("abs", 0.0), (int, float)) for s in numbers.values()):
+        raise ConfigError(f"{path} is not an expected-numbers file (needs numbers: "
+                          "{name: {value, abs}})")
+    return expected
 
 
 def headline(root: Path) -> dict:
@@ -203,35 +190,26 @@ def compare(numbers: dict, expected: dict) -> list[str]:
     return lines
 
 
-def reproduce(cfg, echo: Callable[[str], None] = print) -> tuple[Path, dict, list]:
-    """Run every stage of the preset, then the report; returns (root, headline, stages)."""
-    from omegaconf import OmegaConf
-
-    from .report import build
-
-    raw = OmegaConf.to_container(cfg, resolve=True)
-    preset = raw["preset"]
-    unknown = sorted(set(preset.get("stages", {})) - set(STAGES))
-    if unknown:
-        raise ConfigError(f"unknown stage(s) in preset: {', '.join(unknown)}")
-    root = Path(str(raw["out"] or f"results/{preset['name']}"))
-    n_jobs = int(preset["n_jobs"])
-    plans = {name: PLANNERS[name](list(preset["stages"].get(name, [])), root / name, n_jobs)
-             for name in STAGES}  # every stage's config is valid before any work
-
+def reproduce(root: Path, plans: dict[str, tasks.Plan],
+              echo: Callable[[str], None] = print) -> tuple[Path, dict, list]:
+    """Run every planned stage (skipping complete ones), then the report; returns
+    (root, headline, stages)."""
     results = []
-    for i, name in enumerate(STAGES, start=1):
-        echo(f"[{i}/{len(STAGES) + 1}] {name} -> {root / name}")
+    total = len(plans) + 1
+    for i, (name, plan) in enumerate(plans.items(), start=1):
+        echo(f"[{i}/{total}] {name} -> {plan.out}")
         t0 = time.perf_counter()
-        skipped, detail = plans[name]()
+        skipped = plan.done()
+        detail = "skipped (already complete)" if skipped else "; ".join(plan.lines(plan.run()))
         res = StageResult(name, time.perf_counter() - t0, skipped, _peak_mib(), detail)
         results.append(res)
-        echo(f"      {'skipped (already complete)' if skipped else detail} in "
-             f"{res.seconds:.1f} s")
-    echo(f"[{len(STAGES) + 1}/{len(STAGES) + 1}] report -> {root / 'report'}")
+        echo(f"      {detail.splitlines()[0][:160] if detail else ''} ({res.seconds:.1f} s)")
+    echo(f"[{total}/{total}] report -> {root / 'report'}")
     t0 = time.perf_counter()
-    build(root / "sweep", root / "report", root / "fig6_6",
-          {k: root / k for k in STAGES if k not in ("sweep", "fig6_6")})
+    report = tasks.plan("report", [f"run={root / 'sweep'}", f"out={root / 'report'}",
+                                   f"fig6_6_run={root / 'fig6_6'}",
+                                   *(f"runs.{k}={root / k}" for k in REQUIRED_STAGES[2:])])
+    report.run()
     results.append(StageResult("report", time.perf_counter() - t0, False, _peak_mib(), ""))
     numbers = headline(root)
     store.write_json(numbers, root / "headline.json")

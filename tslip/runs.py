@@ -1,30 +1,87 @@
-"""Run folders: a manifest, a config hash, chunk files, and resume.
+"""Run folders and the one run driver every study uses: plan, lock, verify, compute, record.
 
-A run folder holds ``manifest.json`` (provenance, config hash, chunk list, and the summary once
-complete) and ``data/chunk-NNNNNN.parquet``, each written atomically. A chunk that exists is
-complete, so a rerun computes only the missing ones; a folder holding another config's run
-is refused.
+A run folder holds ``manifest.json`` (provenance, config hash, the chunk plan, a record of
+each written chunk, and the summary once complete) and ``data/chunk-NNNNNN.parquet``. The
+driver, ``run_chunks``:
+
+1. takes the folder's lock (a second writer on the same folder is refused, exit 2);
+2. refuses a folder holding another config's run, and removes temp files of dead writers;
+3. trusts a recorded chunk only if its bytes hash to the recorded sha256, its Parquet footer
+   reads and its rows match the record (and the chunk's index range); any other chunk is
+   recomputed, so a resumed run equals an uninterrupted one;
+4. computes the rest in a joblib pool (loky here, or Dask), each worker writing its chunk
+   atomically and returning its record, which the parent adds to the manifest at once;
+5. marks the run complete with the study's summary.
+
+Files in ``data/`` that the plan does not name (a copied chunk, notes) are never read; they
+are named in a warning. Readers (``RunFolder.read``, ``RunFolder.scan``, ``tslip report``) read
+only recorded, verified chunks, and refuse an incomplete run unless asked for what exists.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
+import os
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 
-import pandas as pd
-
 from . import store
-from .model import ConfigError
+from .settings import ConfigError
 
 MANIFEST = "manifest.json"
 DATA = "data"  # chunk files live in <run>/data/, so pandas.read_parquet(<run>/data) reads all
+LOCK = ".tslip.lock"
 
 
 def config_digest(obj) -> str:
     """A short hash of everything that determines a run's numbers."""
     blob = json.dumps(obj, sort_keys=True, default=float)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def warn(message: str) -> None:
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def cpu_count() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """One planned chunk: its number and, for fixed-size chunks, its index range."""
+
+    key: int
+    start: int | None = None
+    stop: int | None = None
+
+    @property
+    def rows(self) -> int | None:
+        return None if self.start is None else self.stop - self.start
+
+
+@dataclass
+class Check:
+    """What verifying a run folder found."""
+
+    trusted: dict[int, dict] = field(default_factory=dict)   # key -> chunk record
+    damaged: list[tuple[str, str]] = field(default_factory=list)  # (file, why)
+    missing: list[str] = field(default_factory=list)
+    foreign: list[str] = field(default_factory=list)
+
+    def problems(self) -> str:
+        parts = [f"{f} ({why})" for f, why in self.damaged] + [f"{f} (missing)"
+                                                               for f in self.missing]
+        return ", ".join(parts[:5]) + (f" and {len(parts) - 5} more" if len(parts) > 5 else "")
 
 
 class RunFolder:
@@ -37,64 +94,297 @@ class RunFolder:
     def chunk(self, k: int) -> Path:
         return self.path / DATA / f"chunk-{k:06d}.parquet"
 
-    def files(self) -> list[Path]:
-        return sorted((self.path / DATA).glob("chunk-*.parquet"))
-
     def manifest(self) -> dict | None:
+        """The manifest, None when there is none; unreadable or malformed: ``ConfigError``."""
         path = self.path / MANIFEST
         if not path.exists():
             return None
         try:
-            return json.loads(path.read_text())
-        except (OSError, ValueError):
-            raise ConfigError(f"{path} is unreadable; choose another out=") from None
-
-    def open(self, digest: str, meta: dict, **extra) -> dict:
-        """Check the folder, clear half-written files, write the manifest; returns it."""
-        if self.path.exists() and not (self.path / MANIFEST).exists() \
-                and any(self.path.iterdir()):
-            raise ConfigError(f"{self.path} exists and is not a tslip run folder")
-        old = self.manifest()
-        if old is not None and old.get("config_hash") != digest:
-            raise ConfigError(
-                f"{self.path} holds a {old.get('kind', 'run')} of another config (hash "
-                f"{old.get('config_hash')}, this one {digest}); choose another out=")
-        (self.path / DATA).mkdir(parents=True, exist_ok=True)
-        for stale in (self.path / DATA).glob(".*.tmp"):  # left by an interrupted run
-            stale.unlink()
-        manifest = {**meta, "kind": self.kind, "config_hash": digest, **extra,
-                    "complete": False}
-        store.write_json(manifest, self.path / MANIFEST)
+            manifest = json.loads(path.read_text())
+        except (OSError, ValueError, UnicodeDecodeError):
+            raise ConfigError(f"{path} is unreadable or not JSON") from None
+        if not isinstance(manifest, dict) or not isinstance(manifest.get("chunks", []), list):
+            raise ConfigError(f"{path} is not a tslip manifest")
         return manifest
 
-    def todo(self, n_chunks: int) -> list[int]:
-        """Chunks not yet written."""
-        return [k for k in range(n_chunks) if not self.chunk(k).exists()]
+    def require(self, kind: str | None = None) -> dict:
+        """The manifest of an existing run (of ``kind``); anything else is a ``ConfigError``."""
+        if not self.path.is_dir():
+            raise ConfigError(f"no such run folder: {self.path}")
+        manifest = self.manifest()
+        if manifest is None or "chunks" not in manifest or "config_hash" not in manifest:
+            raise ConfigError(f"{self.path} is not a tslip run folder (needs a {MANIFEST} "
+                              "with a chunk list)")
+        kind = kind or self.kind
+        if manifest.get("kind", "sweep") != kind:
+            raise ConfigError(f"{self.path} holds a {manifest.get('kind')} run, not a {kind} run")
+        return manifest
 
-    def complete(self, manifest: dict, summary: dict) -> None:
-        store.write_json({**manifest, "complete": True, "summary": summary},
-                         self.path / MANIFEST)
+    @contextlib.contextmanager
+    def lock(self):
+        """Hold the folder's writer lock; a second writer is refused."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        fh = open(self.path / LOCK, "a+")
+        try:
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise ConfigError(f"{self.path} is being written by another tslip process; "
+                                  "wait for it to finish or choose another out=") from None
+            yield
+        finally:
+            fh.close()
 
-    def read(self, columns: list[str] | None = None, order: str | None = "idx") -> pd.DataFrame:
-        """All chunks (optionally some columns), sorted by ``order``."""
-        import pyarrow.dataset as ds
+    def verify(self, manifest: dict, planned: list[Chunk] | None = None) -> Check:
+        """Check every recorded chunk against its record (hash, footer, rows)."""
+        import pyarrow.parquet as pq
 
-        files = self.files()
-        if not files:
-            raise ConfigError(f"{self.path} holds no {self.kind} chunks")
+        check = Check()
+        entries = manifest.get("chunks", [])
+        names = set()
+        for k, entry in enumerate(entries):
+            if not isinstance(entry, dict) or "file" not in entry:
+                raise ConfigError(f"{self.path / MANIFEST} has a malformed chunk entry")
+            name = entry["file"]
+            names.add(Path(name).name)
+            if "sha256" not in entry:
+                check.missing.append(name)
+                continue
+            path = self.path / name
+            why = None
+            try:
+                data = path.read_bytes()
+            except OSError as exc:
+                why = "missing" if not path.exists() else f"unreadable: {exc.strerror}"
+                data = b""
+            if why is None and len(data) != entry.get("bytes"):
+                why = f"{len(data)} bytes, recorded {entry.get('bytes')}"
+            if why is None and store.sha256(data) != entry["sha256"]:
+                why = "content hash does not match"
+            if why is None:
+                try:
+                    import pyarrow as pa
+
+                    rows = pq.ParquetFile(pa.BufferReader(data)).metadata.num_rows
+                except Exception:  # noqa: BLE001 - any unreadable footer
+                    rows, why = None, "Parquet footer does not read"
+                planned_rows = None if planned is None or k >= len(planned) else planned[k].rows
+                if why is None and (rows != entry.get("rows")
+                                    or (planned_rows is not None and rows != planned_rows)):
+                    why = f"{rows} rows, expected {entry.get('rows')}"
+            if why is None:
+                check.trusted[k] = entry
+            else:
+                check.damaged.append((name, why))
+        data_dir = self.path / DATA
+        if data_dir.is_dir():
+            for p in sorted(data_dir.iterdir()):
+                if p.name not in names and not store.is_temp(p):
+                    check.foreign.append(f"{DATA}/{p.name}")
+        return check
+
+    def files(self) -> list[Path]:
+        """The recorded chunk files of the run (no check)."""
+        manifest = self.manifest() or {}
+        return [self.path / e["file"] for e in manifest.get("chunks", []) if "sha256" in e]
+
+    def scan(self, columns: list[str] | None = None, partial: bool = False,
+             filter=None) -> Iterator:
+        """Yield one pyarrow Table per trusted chunk, verifying each chunk's bytes as read.
+
+        A damaged or missing chunk raises ``ConfigError`` naming it, unless ``partial``.
+        """
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        manifest = self.require()
+        if not manifest.get("complete") and not partial:
+            raise ConfigError(self.incomplete_message(manifest))
+        for entry in manifest["chunks"]:
+            if "sha256" not in entry:
+                if partial:
+                    continue
+                raise ConfigError(self.incomplete_message(manifest))
+            path = self.path / entry["file"]
+            try:
+                data = path.read_bytes()
+            except OSError:
+                data = None
+            if data is None or store.sha256(data) != entry["sha256"]:
+                if partial:
+                    continue
+                raise ConfigError(f"{path} is damaged (its content does not match the "
+                                  "manifest's hash); rerun the command that made it to "
+                                  "recompute it")
+            try:
+                table = pq.read_table(pa.BufferReader(data), columns=columns, filters=filter)
+            except (pa.ArrowInvalid, KeyError) as exc:
+                raise ConfigError(f"{path}: {str(exc).splitlines()[0]}") from None
+            yield table
+
+    def incomplete_message(self, manifest: dict) -> str:
+        entries = manifest.get("chunks", [])
+        done = sum("sha256" in e for e in entries)
+        return (f"{self.path} is incomplete: {done} of {len(entries)} chunks written; rerun "
+                f"the command that made it to finish it (or pass --partial to report what "
+                f"exists)")
+
+    def read(self, columns: list[str] | None = None, order: str | None = "idx",
+             partial: bool = False):
+        """All trusted chunks (optionally some columns) as one DataFrame, sorted by ``order``."""
+        import pyarrow as pa
+
         cols = None if columns is None else list(dict.fromkeys(
             ([order] if order else []) + list(columns)))
-        frame = ds.dataset(files, format="parquet").to_table(columns=cols).to_pandas()
+        tables = list(self.scan(cols, partial=partial))
+        if not tables:
+            raise ConfigError(f"{self.path} holds no {self.kind} chunks")
+        frame = pa.concat_tables(tables).to_pandas()
         if order:
             frame = frame.sort_values(order, kind="stable").reset_index(drop=True)
         return frame
 
 
-def is_run(path: Path, kind: str | None = None) -> bool:
-    """Whether ``path`` holds a complete run (of ``kind``, if given)."""
+def is_complete(path: Path, kind: str | None = None, digest: str | None = None) -> bool:
+    """Whether ``path`` holds a complete run (of ``kind``, with config hash ``digest``)."""
     try:
         manifest = RunFolder(path, kind or "run").manifest()
     except ConfigError:
         return False
     return bool(manifest and manifest.get("complete")
-                and (kind is None or manifest.get("kind", "sweep") == kind))
+                and (kind is None or manifest.get("kind", "sweep") == kind)
+                and (digest is None or manifest.get("config_hash") == digest))
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Where chunks run: ``loky`` processes here, or a Dask cluster (``scheduler`` local or
+    tcp://HOST:PORT)."""
+
+    n_jobs: int = 1
+    kind: str = "loky"
+    scheduler: str = "local"
+
+    @contextlib.contextmanager
+    def parallel(self, n_chunks: int):
+        """A ``joblib.Parallel`` for ``n_chunks`` chunks: never more workers than chunks, and
+        on this machine never more than its CPUs (with a warning)."""
+        import joblib
+
+        if self.kind == "loky":
+            n = self.n_jobs
+            cpus = cpu_count()
+            if n > cpus:
+                warn(f"n_jobs={n} is more than the {cpus} CPUs here; using {cpus}")
+                n = cpus
+            yield joblib.Parallel(n_jobs=max(1, min(n, n_chunks)), backend="loky",
+                                  return_as="generator_unordered")
+            return
+        try:
+            from distributed import Client, LocalCluster
+        except ImportError:
+            raise ConfigError("backend=dask needs the dask extra: pip install 'tslip[dask]'") \
+                from None
+        cluster = None
+        if self.scheduler == "local":
+            cluster = LocalCluster(n_workers=max(1, min(self.n_jobs, n_chunks)),
+                                   threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        else:
+            client = Client(self.scheduler)
+        try:
+            with joblib.parallel_config(backend="dask"):
+                yield joblib.Parallel(n_jobs=-1, return_as="generator_unordered")
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+
+
+def check_target(folder: RunFolder, digest: str) -> dict | None:
+    """Refuse an out= folder that holds something else; returns its manifest (None if new).
+
+    Called when a run is planned, before any work, and again under the lock.
+    """
+    if folder.path.exists() and not folder.path.is_dir():
+        raise ConfigError(f"{folder.path} exists and is not a folder")
+    old = folder.manifest()
+    if old is None:
+        if folder.path.is_dir() and any(p.name != LOCK for p in folder.path.iterdir()):
+            raise ConfigError(f"{folder.path} exists and is not a tslip run folder")
+        return None
+    if old.get("config_hash") != digest or old.get("kind", "sweep") != folder.kind:
+        raise ConfigError(
+            f"{folder.path} holds a {old.get('kind', 'run')} of another config (hash "
+            f"{old.get('config_hash')}, this one {digest}); choose another out=")
+    return old
+
+
+def _compute(work: Callable, chunk: Chunk, path: str, meta: dict) -> tuple[int, dict]:
+    """Worker side: compute one chunk and write it atomically; returns its record."""
+    frame = work(chunk)
+    if chunk.rows is not None and len(frame) != chunk.rows:
+        raise RuntimeError(f"chunk {chunk.key} has {len(frame)} rows, planned {chunk.rows}")
+    return chunk.key, store.write_table(frame, Path(path), meta)
+
+
+def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
+               work: Callable, summarize: Callable[[RunFolder], dict],
+               backend: Backend = Backend(), progress=None,
+               weight: Callable[[Chunk], int] | None = None, extra: dict | None = None) -> dict:
+    """Run (or resume) a chunked study into ``folder``; returns its summary.
+
+    ``work(chunk)`` returns the chunk's DataFrame (a picklable callable, it runs in a worker);
+    ``summarize(folder)`` makes the summary from the finished store; ``weight(chunk)`` is what
+    the progress meter counts (default: 1 per chunk); ``extra`` goes into the manifest.
+    """
+    from .progress import NoProgress
+
+    progress = progress or NoProgress()
+    weight = weight or (lambda c: 1)
+    check_target(folder, digest)
+    with folder.lock():
+        old = check_target(folder, digest)
+        (folder.path / DATA).mkdir(parents=True, exist_ok=True)
+        for stale in (folder.path / DATA).glob(".*.tmp"):  # left by a killed writer
+            stale.unlink()
+        entries = [{"file": f"{DATA}/{folder.chunk(c.key).name}",
+                    **({} if c.start is None else {"start": c.start, "stop": c.stop})}
+                   for c in chunks]
+        manifest = {**meta, "kind": folder.kind, "config_hash": digest, **(extra or {}),
+                    "chunks": entries, "complete": False}
+        if old is not None:
+            check = folder.verify({**old, "chunks": old.get("chunks", [])[:len(chunks)]},
+                                  chunks)
+            for name, why in check.damaged:
+                warn(f"recomputing {name}: {why}")
+            for name in check.foreign:
+                warn(f"ignoring {name}: not a chunk of this run")
+            for k, record in check.trusted.items():
+                entries[k].update({key: record[key] for key in ("rows", "bytes", "sha256")})
+        store.write_json(manifest, folder.path / MANIFEST)
+
+        todo = [c for c in chunks if "sha256" not in entries[c.key]]
+        t0 = time.perf_counter()
+        progress.start(sum(weight(c) for c in chunks), sum(weight(c) for c in chunks
+                                                             if c not in todo))
+        try:
+            if todo:
+                with backend.parallel(len(todo)) as parallel:
+                    import joblib
+
+                    jobs = (joblib.delayed(_compute)(work, c, str(folder.chunk(c.key)), meta)
+                            for c in todo)
+                    by_key = {c.key: c for c in todo}
+                    for key, record in parallel(jobs):
+                        entries[key].update(record)
+                        store.write_json(manifest, folder.path / MANIFEST)
+                        progress.advance(weight(by_key[key]))
+        finally:
+            progress.close()
+        summary = {**summarize(folder), "wall_time_s": time.perf_counter() - t0,
+                   "computed_chunks": len(todo), "computed": sum(weight(c) for c in todo)}
+        manifest.update(complete=True, summary=summary)
+        store.write_json(manifest, folder.path / MANIFEST)
+    return summary

@@ -49,7 +49,7 @@ NON_NEGATIVE = Interval(0.0, math.inf)
 REAL = Interval(-1e300, 1e300)
 
 KINDS = ("real", "whole", "flag", "choice", "text", "out", "file", "dir", "vector", "axis",
-         "group", "overrides")
+         "group", "mapping", "overrides")
 
 
 @dataclass(frozen=True)
@@ -60,7 +60,8 @@ class Spec:
     false), choice (one of ``choices``), text (a non-empty string), out (a folder that can be
     written), file / dir (an existing, readable file or folder), vector (``length`` numbers in
     ``interval``), axis (a grid axis: start/stop/step or values, at most ``max_count`` of
-    them, in ``interval``), group (a nested ``table``), overrides (a list of Hydra overrides).
+    them, in ``interval``), group (a nested ``table``), mapping (any names, each value a
+    group of ``table``), overrides (a list of Hydra overrides).
     """
 
     kind: str
@@ -98,8 +99,16 @@ def choice(*choices, **kw) -> Spec:
     return Spec("choice", choices=tuple(choices), **kw)
 
 
+def text(**kw) -> Spec:
+    return Spec("text", **kw)
+
+
 def group(table: Mapping, **kw) -> Spec:
     return Spec("group", table=table, **kw)
+
+
+def mapping(table: Mapping, **kw) -> Spec:
+    return Spec("mapping", table=table, **kw)
 
 
 def vector(length: int, interval: Interval = REAL, unit="", **kw) -> Spec:
@@ -251,6 +260,12 @@ def check_value(where: str, value, spec: Spec):
         if not isinstance(value, Mapping):
             raise ConfigError(f"{where} must be a group of settings, got {value!r}")
         return check(value, spec.table, where)
+    if kind == "mapping":
+        if not isinstance(value, Mapping) or not value:
+            raise ConfigError(f"{where} must be a non-empty group of named entries")
+        return {str(k): check(v, spec.table, f"{where}.{k}") if isinstance(v, Mapping)
+                else check_value(f"{where}.{k}", v, Spec("group", table=spec.table))
+                for k, v in value.items()}
     if kind == "overrides":
         if not isinstance(value, (list, tuple)) or not all(isinstance(v, str) for v in value):
             raise ConfigError(f"{where} must be a list of overrides like key=value")

@@ -3,46 +3,71 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from . import store
-from .control import gait_from, relative_error, simulate
-from .model import ConfigError
+from .control import GAIT_SETTINGS, GaitConfig, gait_from, relative_error, simulate
+from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, Model, Tolerances
 from .points import check_apex
+from .settings import Spec, check_table, group, positive, real, register, whole
+
+SIMULATE_SETTINGS = register("simulate", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+    "gait": group(GAIT_SETTINGS),
+    "x0": group({"z": positive("m", high=100.0), "xd": real(-50.0, 50.0, "m/s"),
+                 "theta_deg": real(-89.0, 89.0, "deg"),
+                 "thetadot_deg": real(-3600.0, 3600.0, "deg/s")}),
+    "strides": whole(1, 10_000, optional=True, help="run this many strides, or"),
+    "duration": real(0.0, 3600.0, "s", closed_low=False, optional=True,
+                     help="this many seconds"),
+    "out": Spec("out"),
+}, config="simulate", cross=(
+    lambda v: None if (v["strides"] is None) != (v["duration"] is None) else
+    "give exactly one of strides and duration (set the other to null)",))
 
 
-def run_simulate(cfg) -> dict:
-    """Validate, design the controller, run, and write apexes (Parquet and CSV) and Fig. 3.8."""
+@dataclass(frozen=True)
+class Simulation:
+    """A validated `tslip simulate` run."""
+
+    model: Model
+    tol: Tolerances
+    gait: GaitConfig
+    x0: list
+    strides: int | None
+    duration: float | None
+    out: Path
+    resolved: dict
+
+
+def simulation_from(cfg) -> Simulation:
+    """Validate a composed ``simulate`` config; every problem is a ``ConfigError``."""
     from omegaconf import OmegaConf
 
-    from .config import model_from, tolerances_from
+    raw = OmegaConf.to_container(cfg, resolve=True)
+    v = check_table("simulate", raw)
+    model = Model(**v["model"])
+    gait_cfg = gait_from(raw["gait"])
+    x0 = v["x0"]
+    X0 = [x0["z"], x0["xd"], math.radians(x0["theta_deg"]), math.radians(x0["thetadot_deg"])]
+    check_apex(model, *X0, math.radians(gait_cfg.alpha_deg), where="x0: ")
+    return Simulation(model, Tolerances(**v["integrator"]), gait_cfg, X0, v["strides"],
+                      v["duration"], Path(v["out"]), raw)
+
+
+def run_simulate(sim: Simulation) -> dict:
+    """Design the controller, run, and write apexes (Parquet and CSV) and Fig. 3.8."""
     from .figures_gait import fig3_8
 
-    model = model_from(cfg)
-    tol = tolerances_from(cfg)
-    raw = OmegaConf.to_container(cfg, resolve=True)
-    gait_cfg = gait_from(raw["gait"])
-    x0 = raw["x0"]
-    try:
-        X0 = [float(x0["z"]), float(x0["xd"]), math.radians(float(x0["theta_deg"])),
-              math.radians(float(x0["thetadot_deg"]))]
-    except (KeyError, TypeError, ValueError):
-        raise ConfigError("x0 needs numbers z, xd, theta_deg, thetadot_deg") from None
-    strides, duration = raw["strides"], raw["duration"]
-    if (strides is None) == (duration is None):
-        raise ConfigError("give exactly one of strides and duration (set the other to null)")
-    if strides is not None and not (isinstance(strides, int) and 0 < strides <= 10_000):
-        raise ConfigError(f"strides must be a whole number in [1, 10000], got {strides!r}")
-    if duration is not None and not 0 < float(duration) <= 3600:
-        raise ConfigError(f"duration must be in (0, 3600] s, got {duration!r}")
-    check_apex(model, *X0, math.radians(gait_cfg.alpha_deg), where="x0: ")
-
+    model, tol, gait_cfg, X0 = sim.model, sim.tol, sim.gait, sim.x0
+    strides, duration, out, raw = sim.strides, sim.duration, sim.out, sim.resolved
     gait = gait_cfg.design(model)
-    hist, times, alive = simulate(gait, [X0], tol, strides=strides,
-                                  duration=None if duration is None else float(duration))
+    hist, times, alive = simulate(gait, [X0], tol, strides=strides, duration=duration)
     h, t = hist[0], times[0]
     keep = np.isfinite(h[:, 0])
     h, t = h[keep], t[keep]
@@ -51,7 +76,6 @@ def run_simulate(cfg) -> dict:
                           "theta": h[:, 2], "thetadot": h[:, 3],
                           **{name: u[:, i] for i, name in enumerate(gait.inputs)},
                           "error": relative_error(h, gait.x_star)})
-    out = Path(str(raw["out"]))
     meta = {**store.provenance(raw), "x_star": gait.x_star.tolist(), "K": gait.K.tolist(),
             "u_star": gait.u_star.tolist(), "completed": bool(alive[0])}
     store.write_table(frame, out / "apexes.parquet", meta)
@@ -62,3 +86,29 @@ def run_simulate(cfg) -> dict:
     return {"out": out, "strides": len(frame) - 1, "completed": bool(alive[0]),
             "x_star": gait.x_star, "final_error": float(frame.error.iloc[-1]),
             "first_within_1pct": int(below[0]) if below.size else None}
+
+
+def plan(cfg):
+    """`tslip simulate` as a task (``tslip.tasks``)."""
+    import json
+
+    from .tasks import Plan
+
+    sim = simulation_from(cfg)
+    out, raw = sim.out, sim.resolved
+
+    def done():
+        path = out / "simulate.json"
+        try:
+            return json.loads(path.read_text()).get("config") == raw
+        except (OSError, ValueError):
+            return False
+
+    def lines(res):
+        xs = ", ".join(f"{x:.4f}" for x in res["x_star"])
+        return [f"{res['strides']} strides ({'completed' if res['completed'] else 'FAILED'}) "
+                f"to X* = ({xs}); within 1 % from stride {res['first_within_1pct']}, final "
+                f"error {100 * res['final_error']:.3f} %; wrote {res['out']}"]
+
+    return Plan("simulate", out, lambda progress=None: run_simulate(sim), done, lines,
+                resolved=raw)

@@ -1,7 +1,16 @@
-"""Writing results safely: atomic files (temp name, then rename) and provenance."""
+"""Writing results safely: atomic files (temp name, then rename), content hashes, provenance.
+
+Every file tslip writes goes through ``_atomic``: the bytes land in a temp file beside the
+target, then replace it in one rename, so a reader never sees half a file and a killed run
+leaves only temp files (``.<name>.<random>.tmp``), which the next run of the same folder
+removes while it holds the folder's lock. Files get the process umask's permissions (not
+mkstemp's 0600), so that Dask workers on a shared file system can read them.
+"""
 
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 import os
 import subprocess
@@ -9,10 +18,20 @@ import tempfile
 from pathlib import Path
 
 import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
 
 from ._version import __version__
+
+#: Parquet writer options of every table tslip writes.
+PARQUET_OPTIONS = {"compression": "snappy"}
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+_FILE_MODE = 0o666 & ~_umask()
 
 
 def git_revision() -> str:
@@ -33,38 +52,76 @@ def provenance(resolved_config: dict) -> dict:
     return {"config": resolved_config, "tslip_version": __version__, "git_revision": git_revision()}
 
 
-def _atomic(path: Path, write) -> None:
+def sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 22), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def is_temp(path: Path) -> bool:
+    """A temp file left by ``_atomic`` (an interrupted write)."""
+    return path.name.startswith(".") and path.name.endswith(".tmp")
+
+
+def write_bytes(data: bytes, path: Path) -> None:
+    """Write ``data`` to ``path`` atomically, with the umask's permissions."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
     try:
-        write(tmp)
+        # no fsync: the rename is atomic against a killed process (the page cache keeps the
+        # bytes); only a power cut could lose a just-written chunk, which the hash then catches
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.chmod(tmp, _FILE_MODE)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
 
 
-def write_table(frame: pd.DataFrame, path: Path, meta: dict | None = None) -> None:
-    """Write ``frame`` atomically as CSV or Parquet (by suffix); Parquet keeps ``meta``."""
+def parquet_bytes(frame: pd.DataFrame, meta: dict | None = None) -> bytes:
+    """``frame`` as Parquet bytes; ``meta`` is kept in the schema metadata under "tslip"."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pa.Table.from_pandas(frame, preserve_index=False)
+    if meta is not None:
+        md = dict(table.schema.metadata or {})
+        md[b"tslip"] = json.dumps(meta).encode()
+        table = table.replace_schema_metadata(md)
+    sink = pa.BufferOutputStream()
+    pq.write_table(table, sink, **PARQUET_OPTIONS)
+    return sink.getvalue().to_pybytes()
+
+
+def write_table(frame: pd.DataFrame, path: Path, meta: dict | None = None) -> dict:
+    """Write ``frame`` atomically as CSV or Parquet (by suffix); Parquet keeps ``meta``.
+
+    Returns the record of what was written: rows, bytes and sha256 of the file.
+    """
     path = Path(path)
     if path.suffix == ".parquet":
-        table = pa.Table.from_pandas(frame, preserve_index=False)
-        if meta is not None:
-            md = dict(table.schema.metadata or {})
-            md[b"tslip"] = json.dumps(meta).encode()
-            table = table.replace_schema_metadata(md)
-        _atomic(path, lambda tmp: pq.write_table(table, tmp))
+        data = parquet_bytes(frame, meta)
     elif path.suffix == ".csv":
-        _atomic(path, lambda tmp: frame.to_csv(tmp, index=False))
+        buf = io.StringIO()
+        frame.to_csv(buf, index=False)
+        data = buf.getvalue().encode()
     else:
         raise ValueError(f"output must end in .csv or .parquet: {path}")
+    write_bytes(data, path)
+    return {"rows": len(frame), "bytes": len(data), "sha256": sha256(data)}
 
 
 def write_json(obj, path: Path) -> None:
     """Write JSON atomically."""
-    _atomic(Path(path), lambda tmp: Path(tmp).write_text(json.dumps(obj, indent=2) + "\n"))
+    write_bytes((json.dumps(obj, indent=2) + "\n").encode(), Path(path))
 
 
 def read_table(path: Path) -> pd.DataFrame:
@@ -79,4 +136,4 @@ def read_table(path: Path) -> pd.DataFrame:
 
 def write_text(text: str, path: Path) -> None:
     """Write text atomically."""
-    _atomic(Path(path), lambda tmp: Path(tmp).write_text(text))
+    write_bytes(text.encode(), Path(path))

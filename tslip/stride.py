@@ -63,7 +63,7 @@ FIELDS = (
     + ("t_bottom", *(f"b_{s}" for s in _STATE6))
     + ("t_stance", *(f"lo_{s}" for s in _STATE6), *(f"lo_{s}" for s in _VIRTUAL))
     + ("t_ascent", "apex_x", "apex_z", "apex_xd", "apex_theta", "apex_thetadot")
-    + ("compression_v", "compression", "n_rhs")
+    + ("compression_v", "compression", "n_rhs", "outcome")
 )
 FIELD = {name: i for i, name in enumerate(FIELDS)}
 N_FIELDS = len(FIELDS)
@@ -78,6 +78,7 @@ _APEX = FIELD["apex_x"]
 _F_TDESC, _F_XTOE, _F_FRTD = FIELD["t_descent"], FIELD["x_toe"], FIELD["fr_td"]
 _F_TB, _F_TS, _F_TA = FIELD["t_bottom"], FIELD["t_stance"], FIELD["t_ascent"]
 _F_CV, _F_C, _F_NRHS = FIELD["compression_v"], FIELD["compression"], FIELD["n_rhs"]
+_F_OUTCOME = FIELD["outcome"]  # the stride's own status code, before the pull flag
 
 _EV_BOTTOM, _EV_LEG, _EV_LIFTOFF = 0, 1, 2
 _SCRATCH = N_STAGES + 1
@@ -267,6 +268,7 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
 
     t_td = dyn.touchdown_time(z_a, 0.0, th_a, thd_a, alpha, g, r0, d_hip)
     if t_td < 0.0:
+        out[_F_OUTCOME] = NO_TOUCHDOWN
         return NO_TOUCHDOWN
     th_td = th_a + thd_a * t_td
     x_rel, z_rel = touchdown_com(alpha, th_td, r0, d_hip)
@@ -287,21 +289,23 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     pulled = fr_td < -PULL_TOLERANCE * p[dyn.P_M] * g  # not round-off of F_r(td) = 0
     # A pulling leg at touchdown (F_r < 0) is flagged, but the stance is still integrated
     # (the template's motion is defined), so its states stay available, e.g. to alpha_n.
-    status = _stance(y, p, x_toe, rtol, atol, t_max, out, ws[:7])
-    if status != OK:
-        return PULL_AT_TOUCHDOWN if pulled else status
-    zd_lo = out[_LO + 3]
-    if zd_lo <= 0.0:
-        return PULL_AT_TOUCHDOWN if pulled else LIFTOFF_DOWNWARD
-    t_up, x_a, z_a, xd_a, th_a, thd_a = ascent(out[_LO + 0], out[_LO + 1], out[_LO + 2], zd_lo,
-                                               out[_LO + 4], out[_LO + 5], g)  # eq. 5.29
-    out[_F_TA] = t_up
-    out[_APEX + 0] = x_a
-    out[_APEX + 1] = z_a
-    out[_APEX + 2] = xd_a
-    out[_APEX + 3] = th_a
-    out[_APEX + 4] = thd_a
-    return PULL_AT_TOUCHDOWN if pulled else OK
+    outcome = _stance(y, p, x_toe, rtol, atol, t_max, out, ws[:7])
+    if outcome == OK:
+        zd_lo = out[_LO + 3]
+        if zd_lo <= 0.0:
+            outcome = LIFTOFF_DOWNWARD
+        else:
+            t_up, x_a, z_a, xd_a, th_a, thd_a = ascent(out[_LO + 0], out[_LO + 1], out[_LO + 2],
+                                                       zd_lo, out[_LO + 4], out[_LO + 5],
+                                                       g)  # eq. 5.29
+            out[_F_TA] = t_up
+            out[_APEX + 0] = x_a
+            out[_APEX + 1] = z_a
+            out[_APEX + 2] = xd_a
+            out[_APEX + 3] = th_a
+            out[_APEX + 4] = thd_a
+    out[_F_OUTCOME] = outcome
+    return PULL_AT_TOUCHDOWN if pulled else outcome
 
 
 @jit

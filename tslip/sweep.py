@@ -1,7 +1,8 @@
-"""`tslip sweep`: the numerical ground truth and three approximations over a grid (chapter 6).
+"""`tslip sweep`: the numerical ground truth and the approximations over a grid (chapter 6).
 
-Top-down: settings (from the composed config) -> grid chunks -> ``compute_chunk`` in a joblib
-pool (loky here, or a Dask cluster) -> one Parquet file per chunk -> manifest. A chunk is a
+Top-down: settings (the composed config, checked against ``SWEEP_SETTINGS``) -> grid chunks
+-> ``compute_chunk`` in a joblib pool (loky here, or a Dask cluster) via the one run driver
+(``tslip.runs.run_chunks``) -> one verified Parquet file per chunk -> manifest. A chunk is a
 pure function of the config and its index range, so results do not depend on the worker
 count, and a resumed run equals an uninterrupted one.
 """
@@ -9,57 +10,103 @@ count, and a resumed run equals an uninterrupted one.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from . import store
-from .approximation import APPROX_STATUS, METHODS, approximate_batch, field_index
+from .approximation import APPROX_STATUS, TOUCHDOWN_PITCH, approximate_batch, field_index
 from .dynamics import C_ALPHA
 from .geometry import natural_frequency
-from .grid import Grid
-from .model import ConfigError, Interval, Model, Tolerances
+from .grid import GRID_SETTINGS, Grid, grid_size
+from .methods import METHODS
+from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, Model, Tolerances
 from .neutral import neutral_angles
-from .prediction import QUANTITIES, SWEEP_STATUS, prediction_errors, sweep_status
-from .progress import NoProgress, ProgressMeter
-from .runs import DATA, RunFolder, config_digest
+from .prediction import (
+    QUANTITIES,
+    SWEEP_STATUS,
+    VALIDITY_SETTINGS,
+    Validity,
+    prediction_errors,
+    sweep_status,
+)
+from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
+from .settings import (
+    ConfigError,
+    Spec,
+    check_table,
+    choice,
+    group,
+    real,
+    register,
+    text,
+    whole,
+)
+from .store import provenance
 from .stride import FIELD, STATUS, apex_map_batch, control_rows
 
-BACKENDS = ("loky", "dask")
-NEUTRAL = ("symmetric", "fixed")
-#: Run settings and their constraints, declared as data.
-SETTING_CONSTRAINTS = {
-    "n_jobs": Interval(1, 512),
-    "chunk_size": Interval(1, 10_000_000),
-    "min_apex_z": Interval(0.0, math.inf),
-    "max_compression": Interval(0.0, 1.0, closed_low=False),
-    "fixed_deg": Interval(0.0, 180.0, closed_low=False, closed_high=False),
-}
+KIND = "sweep"
+NEUTRAL_SETTINGS = register("neutral", {
+    "definition": choice("symmetric", "fixed", help="symmetric: theta_v,lo = -theta_v,td "
+                                                    "(NOTES §3); fixed: fixed_deg"),
+    "fixed_deg": real(0.0, 180.0, "deg", closed_low=False, closed_high=False),
+}, config="sweep", node="neutral")
+APPROXIMATION_SETTINGS = register("approximation", {
+    "touchdown_pitch": choice(*TOUCHDOWN_PITCH, help="the pitch that places the toe"),
+}, config="sweep", node="approximation")
+#: Every setting of `tslip sweep`, declared as data.
+SWEEP_SETTINGS = register("sweep", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+    "grid": group(GRID_SETTINGS),
+    "validity": group(VALIDITY_SETTINGS),
+    "approximation": group(APPROXIMATION_SETTINGS),
+    "neutral": group(NEUTRAL_SETTINGS),
+    "n_jobs": whole(1, 512, help="worker processes (capped at the CPUs and the chunks)"),
+    "chunk_size": whole(1, 10_000_000, help="points per Parquet file"),
+    "max_points": whole(1, 10**10, help="refuse a larger grid"),
+    "out": Spec("out", help="the run folder"),
+    "backend": choice("loky", "dask"),
+    "scheduler": text(help="with backend=dask: local or tcp://HOST:PORT"),
+}, config="sweep", cross=(
+    lambda v: None if v["model"]["name"] == "embedded" else
+    "the sweep compares the approximations of the embedded model: use model=embedded",
+    lambda v: None if v["backend"] != "dask" or v["scheduler"] == "local"
+    or v["scheduler"].startswith("tcp://") else
+    f"scheduler must be local or tcp://HOST:PORT, got {v['scheduler']!r}",
+))
 NUM_STATES = ("lo_x", "lo_z", "lo_xd", "lo_zd", "lo_theta", "lo_thetadot", "apex_x", "apex_z",
               "apex_xd", "apex_theta", "apex_thetadot", "td_x", "td_z", "td_xd", "td_zd",
               "td_theta", "td_thetadot", "td_thv", "lo_thv", "t_stance", "t_descent",
               "compression_v", "compression")
 APPROX_STATES = ("lo_x", "lo_z", "lo_xd", "lo_zd", "lo_thv", "apex_x", "apex_z", "apex_xd",
                  "apex_thetadot")
-KIND = "sweep"
 
 
 @dataclass(frozen=True)
 class Science:
-    """Everything that determines the numbers of a sweep (its hash keys the run folder)."""
+    """Everything that determines the numbers of a sweep (its hash keys the run folder).
+
+    ``model`` leaves out kv: in a sweep k_v is the grid axis ``grid.kv``, so model.kv changes
+    no number and must not change the hash.
+    """
 
     model: dict
     integrator: dict
     grid: dict
     neutral: dict
     validity: dict
+    approximation: dict
     chunk_size: int
 
     def digest(self) -> str:
         return config_digest(asdict(self))
+
+    @property
+    def grid_(self) -> Grid:
+        return Grid.from_config(self.grid)
 
 
 @dataclass(frozen=True)
@@ -67,79 +114,68 @@ class Settings:
     """A validated sweep configuration."""
 
     science: Science
-    n_jobs: int
     out: Path
-    backend: str
-    scheduler: str
+    backend: Backend
     resolved: dict
 
     @property
     def grid(self) -> Grid:
-        return Grid.from_config(self.science.grid)
-
-
-def _number(name, value, integer=False):
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(f"{name} must be a number, got {value!r}") from None
-    key = name.split(".")[-1]
-    if key in SETTING_CONSTRAINTS and not SETTING_CONSTRAINTS[key].contains(v):
-        raise ConfigError(f"{name} = {v:g} is outside {SETTING_CONSTRAINTS[key].describe()}")
-    if integer:
-        if v != int(v):
-            raise ConfigError(f"{name} must be a whole number, got {value!r}")
-        return int(v)
-    return v
+        return self.science.grid_
 
 
 def settings_from(cfg) -> Settings:
     """Validate a composed ``sweep`` config; every problem is a one-line ``ConfigError``."""
     from omegaconf import OmegaConf
 
-    from .config import model_from, tolerances_from
-
-    model = model_from(cfg)
-    if model.name != "embedded":
-        raise ConfigError("the sweep compares the approximations of the embedded model: "
-                          "use model=embedded")
-    tol = tolerances_from(cfg)
     raw = OmegaConf.to_container(cfg, resolve=True)
-    Grid.from_config(raw["grid"])  # rejects a bad grid before any work
-    neutral = raw["neutral"]
-    if set(neutral) != {"definition", "fixed_deg"}:
-        raise ConfigError("neutral takes definition and fixed_deg")
-    if neutral["definition"] not in NEUTRAL:
-        raise ConfigError(f"neutral.definition must be one of {', '.join(NEUTRAL)}, "
-                          f"got {neutral['definition']!r}")
-    neutral = {"definition": neutral["definition"],
-               "fixed_deg": _number("neutral.fixed_deg", neutral["fixed_deg"])}
-    validity = raw["validity"]
-    if set(validity) != {"min_apex_z", "max_compression", "allow_pull_at_touchdown"}:
-        raise ConfigError("validity takes min_apex_z, max_compression and "
-                          "allow_pull_at_touchdown")
-    if not isinstance(validity["allow_pull_at_touchdown"], bool):
-        raise ConfigError("validity.allow_pull_at_touchdown must be true or false")
-    validity = {k: (v if isinstance(v, bool) else _number(f"validity.{k}", v))
-                for k, v in validity.items()}
-    backend = str(raw["backend"])
-    if backend not in BACKENDS:
-        raise ConfigError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    scheduler = str(raw["scheduler"])
-    if backend == "dask" and scheduler != "local" and not scheduler.startswith("tcp://"):
-        raise ConfigError(f"scheduler must be local or tcp://HOST:PORT, got {scheduler!r}")
-    science = Science(model=asdict(model), integrator=asdict(tol), grid=raw["grid"],
-                      neutral=neutral, validity=validity,
-                      chunk_size=_number("chunk_size", raw["chunk_size"], integer=True))
-    return Settings(science=science, n_jobs=_number("n_jobs", raw["n_jobs"], integer=True),
-                    out=Path(str(raw["out"])), backend=backend, scheduler=scheduler,
-                    resolved=raw)
+    v = check_table("sweep", raw)
+    points = grid_size(raw["grid"])
+    if points > v["max_points"]:
+        raise ConfigError(f"the grid has {points:,} points, more than max_points = "
+                          f"{v['max_points']:,}; coarsen it or raise max_points")
+    model = {k: val for k, val in v["model"].items() if k != "kv"}
+    science = Science(model=model, integrator=v["integrator"], grid=raw["grid"],
+                      neutral=v["neutral"], validity=v["validity"],
+                      approximation=v["approximation"], chunk_size=v["chunk_size"])
+    settings = Settings(science=science, out=v["out"], resolved=raw,
+                        backend=Backend(v["n_jobs"], v["backend"], v["scheduler"]))
+    check_target(RunFolder(settings.out, KIND), science.digest())
+    return settings
+
+
+def approximate_columns(inputs: dict, num: dict, model: Model,
+                        touchdown_pitch: str = "touchdown") -> dict:
+    """The approximate states and PEs of each method for points with numerical states.
+
+    ``inputs`` holds z_a, xd_a, theta_a, thetadot_a, alpha, kv (arrays, SI); ``num`` the
+    numerical states of ``NUM_STATES``. Returns {"approx_status", "approx_t_stance",
+    "<method>_<state>", "pe_<q>_<method>"}. The sweep and the report (for the other
+    touchdown reading) share it.
+    """
+    apex = np.column_stack([inputs["z_a"], inputs["xd_a"], inputs["theta_a"],
+                            inputs["thetadot_a"]])
+    alpha = np.where(np.isfinite(inputs["alpha"]), inputs["alpha"], 0.5 * np.pi)
+    app, app_st = approximate_batch(apex, alpha, inputs["kv"], model.physical(),
+                                    touchdown_pitch=touchdown_pitch)
+    t_s = app[:, field_index("t_stance")]
+    cols = {"approx_status": np.asarray(APPROX_STATUS, dtype=object)[app_st],
+            "approx_t_stance": t_s}
+    for method in METHODS:
+        appd = {k: app[:, field_index(k, method)] for k in APPROX_STATES}
+        appd["t_stance"] = t_s
+        for k in APPROX_STATES:
+            cols[f"{method}_{k}"] = appd[k]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pe = prediction_errors(num, appd, model.m, model.g, model.J)
+        for q in QUANTITIES:
+            cols[f"pe_{q}_{method}"] = pe[q]
+    return cols
 
 
 def compute_chunk(science: Science, start: int, stop: int) -> pd.DataFrame:
     """All columns of the grid points [start, stop): inputs, alpha_n, status, states, PEs."""
-    grid = Grid.from_config(science.grid)
-    model = Model(**science.model)
+    grid = science.grid_
+    model = Model(**science.model)  # its kv is unused: k_v is the grid axis
     tol = Tolerances(**science.integrator)
     phys = model.physical()
     cols = grid.points(start, stop)
@@ -157,10 +193,7 @@ def compute_chunk(science: Science, start: int, stop: int) -> pd.DataFrame:
     ctrl[:, C_ALPHA] = np.where(np.isfinite(alpha), alpha, 0.5 * np.pi)
 
     num, num_st = apex_map_batch(apex, ctrl, phys, tol)
-    app, app_st = approximate_batch(apex, ctrl[:, C_ALPHA], cols["kv"], phys)
-    num_status = np.asarray(STATUS, dtype=object)[num_st]
-    app_status = np.asarray(APPROX_STATUS, dtype=object)[app_st]
-
+    status_names = np.asarray(STATUS, dtype=object)
     frame = {
         "idx": cols["idx"], "z_a": cols["z"], "xd_a": cols["xd"], "theta_a": cols["theta"],
         "thetadot_a": cols["thetadot"], "theta_a_deg": np.rad2deg(cols["theta"]),
@@ -168,123 +201,77 @@ def compute_chunk(science: Science, start: int, stop: int) -> pd.DataFrame:
         "kv": cols["kv"], "omega0": natural_frequency(cols["kv"], model.m), "alpha_n": alpha_n,
         "alpha": alpha,
     }
-    frame["status"] = sweep_status(alpha_n, num_status, num[:, FIELD["apex_z"]],
-                                   num[:, FIELD["compression_v"]], app_status,
-                                   **science.validity)
-    frame["num_status"] = num_status
-    frame["approx_status"] = app_status
     numd = {k: num[:, FIELD[k]] for k in NUM_STATES}
+    approx = approximate_columns(frame, numd, model, science.approximation["touchdown_pitch"])
+    frame["num_status"] = status_names[num_st]
+    frame["num_outcome"] = status_names[num[:, FIELD["outcome"]].astype(np.int64)]
+    frame["num_pull_at_touchdown"] = num_st == STATUS.index("pull_at_touchdown")
     for k, v in numd.items():
         frame[f"num_{k}"] = v
-    t_s = app[:, field_index("t_stance")]
-    frame["approx_t_stance"] = t_s
-    for method in METHODS:
-        appd = {k: app[:, field_index(k, method)] for k in APPROX_STATES}
-        appd["t_stance"] = t_s
-        for k in APPROX_STATES:
-            frame[f"{method}_{k}"] = appd[k]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            pe = prediction_errors(numd, appd, model.m, model.g, model.J)
-        for q in QUANTITIES:
-            frame[f"pe_{q}_{method}"] = pe[q]
+    frame.update(approx)
+    frame["status"] = sweep_status(frame, Validity(**science.validity))
     out = pd.DataFrame(frame)
-    for col in ("status", "num_status", "approx_status"):
+    for col in ("status", "num_status", "num_outcome", "approx_status"):
         out[col] = out[col].astype(str)
     return out
 
 
-def run_chunk(science: Science, k: int, start: int, stop: int, out: str, meta: dict) -> int:
-    """Compute chunk k and write it atomically; returns its number of rows."""
-    frame = compute_chunk(science, start, stop)
-    store.write_table(frame, RunFolder(Path(out), KIND).chunk(k), meta)
-    return len(frame)
+def _work(science: Science, chunk: Chunk) -> pd.DataFrame:
+    return compute_chunk(science, chunk.start, chunk.stop)
 
 
-def _executor(settings: Settings):
-    """A context manager yielding (joblib.Parallel kwargs) for the chosen backend."""
-    import contextlib
-
-    import joblib
-
-    if settings.backend == "loky":
-        return contextlib.nullcontext({"n_jobs": settings.n_jobs, "backend": "loky"})
-
-    @contextlib.contextmanager
-    def dask():
-        try:
-            from distributed import Client, LocalCluster
-        except ImportError:
-            raise ConfigError("backend=dask needs the dask extra: pip install 'tslip[dask]'") \
-                from None
-        if settings.scheduler == "local":
-            cluster = LocalCluster(n_workers=settings.n_jobs, threads_per_worker=1,
-                                   processes=True, dashboard_address=None)
-            client = Client(cluster)
-        else:
-            cluster, client = None, Client(settings.scheduler)
-        try:
-            with joblib.parallel_config(backend="dask"):
-                yield {"n_jobs": -1}
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-
-    return dask()
+def summarize(folder: RunFolder) -> dict:
+    counts = status_counts(folder.path, partial=True)
+    return {"points": sum(counts.values()), "valid": counts.get("valid", 0),
+            "status_counts": {s: counts.get(s, 0) for s in SWEEP_STATUS}}
 
 
-def run_sweep(settings: Settings, progress: ProgressMeter | None = None) -> dict:
+def run_sweep(settings: Settings, progress=None) -> dict:
     """Run (or resume) a sweep into ``settings.out``; returns the summary."""
-    import joblib
-
-    progress = progress or NoProgress()
     science = settings.science
     grid = settings.grid
-    chunks = grid.chunks(science.chunk_size)
-    folder = RunFolder(settings.out, KIND)
-    meta = {**store.provenance(settings.resolved), "config_hash": science.digest()}
-    manifest = folder.open(science.digest(), meta, points=grid.size,
-                           shape=dict(zip([a.name for a in grid.axes], grid.shape)),
-                           chunks=[{"file": f"{DATA}/{folder.chunk(k).name}", "start": s,
-                                    "stop": e} for k, (s, e) in enumerate(chunks)])
-    out = settings.out
-
-    todo = [(k, *chunks[k]) for k in folder.todo(len(chunks))]
-    done_points = grid.size - sum(e - s for _, s, e in todo)
-    t0 = time.perf_counter()
-    progress.start(grid.size, done_points)
-    try:
-        with _executor(settings) as kwargs:
-            parallel = joblib.Parallel(return_as="generator_unordered", **kwargs)
-            jobs = (joblib.delayed(run_chunk)(science, k, s, e, str(out), meta)
-                    for k, s, e in todo)
-            for rows in parallel(jobs):
-                progress.advance(rows)
-    finally:
-        progress.close()
-    wall = time.perf_counter() - t0
-    counts = status_counts(out)
-    summary = {"points": grid.size, "valid": counts.get("valid", 0),
-               "status_counts": {s: counts.get(s, 0) for s in SWEEP_STATUS},
-               "wall_time_s": wall, "computed_points": grid.size - done_points}
-    folder.complete(manifest, summary)
+    chunks = [Chunk(k, s, e) for k, (s, e) in enumerate(grid.chunks(science.chunk_size))]
+    meta = {"config_hash": science.digest(), **provenance(settings.resolved)}
+    summary = run_chunks(
+        RunFolder(settings.out, KIND), science.digest(), meta, chunks,
+        partial(_work, science), summarize, settings.backend, progress,
+        weight=lambda c: c.rows,
+        extra={"points": grid.size, "shape": dict(zip([a.name for a in grid.axes],
+                                                      grid.shape))})
+    summary["computed_points"] = summary.pop("computed")
     return summary
 
 
-def status_counts(out: Path) -> dict:
-    """Status counts over all chunk files of a run folder (reads one column)."""
+def status_counts(out: Path, partial: bool = False) -> dict:
+    """Status counts over the verified chunks of a run folder (reads one column)."""
     import pyarrow.compute as pc
-    import pyarrow.dataset as ds
 
-    table = ds.dataset(chunk_files(out), format="parquet").to_table(columns=["status"])
-    counts = pc.value_counts(table.column("status")).to_pylist()
-    return {c["values"]: c["counts"] for c in counts}
-
-
-def chunk_files(out: Path) -> list[Path]:
-    return RunFolder(out, KIND).files()
+    counts: dict = {}
+    for table in RunFolder(out, KIND).scan(["status"], partial=partial):
+        for c in pc.value_counts(table.column("status")).to_pylist():
+            counts[c["values"]] = counts.get(c["values"], 0) + c["counts"]
+    return counts
 
 
-def load(out: Path, columns: list[str] | None = None) -> pd.DataFrame:
+def load(out: Path, columns: list[str] | None = None, partial: bool = False) -> pd.DataFrame:
     """A sweep's rows in grid order (optionally only some columns)."""
-    return RunFolder(out, KIND).read(columns)
+    return RunFolder(out, KIND).read(columns, partial=partial)
+
+
+def summary_lines(out: Path, summary: dict) -> list[str]:
+    lines = [f"sweep in {out}: {summary['points']:,} points, {summary['valid']:,} valid, "
+             f"{summary['computed_points']:,} computed in {summary['wall_time_s']:.1f} s"]
+    lines += [f"  {name:<22} {count:>10,}" for name, count in summary["status_counts"].items()
+              if count]
+    return lines
+
+
+def plan(cfg):
+    """`tslip sweep` as a task (``tslip.tasks``)."""
+    from .runs import is_complete
+    from .tasks import Plan
+
+    settings = settings_from(cfg)
+    return Plan("sweep", settings.out, lambda progress=None: run_sweep(settings, progress),
+                lambda: is_complete(settings.out, KIND, settings.science.digest()),
+                partial(summary_lines, settings.out), meter="sweep", resolved=settings.resolved)

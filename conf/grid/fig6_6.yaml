@@ -12,7 +12,3 @@ grid:
 neutral:
   definition: fixed
   fixed_deg: 113.0
-validity:
-  # below alpha_n the template leg pulls at touchdown here; keep those strides so that the
-  # figure shows both sides of theta_v,n (the thesis' figure does)
-  allow_pull_at_touchdown: true

@@ -1,10 +1,14 @@
-# A CI-sized reproduction (<= 8 minutes on 2 cores, JIT compilation included).
+# A CI-sized reproduction (about a minute on 2 cores once the kernels are compiled).
+# Each stage runs one command with its own config and these Hydra overrides, into
+# results/<name>/<stage>; the report reads the stages by name.
 name: ci
 n_jobs: 2
-stages:                       # Hydra overrides of each stage's own config
-  sweep: [grid=ci]
-  fig6_6: [grid=fig6_6]
-  fixed_points_cpp: []
-  fixed_points_embedded: [model=embedded, search=embedded, search.z.step=0.1]
-  simulate: []
-  basin: [z.step=0.05, xd.step=0.35]
+stages:
+  sweep: {command: sweep, overrides: [grid=ci]}
+  fig6_6: {command: sweep, overrides: [grid=fig6_6]}
+  fixed_points_cpp: {command: fixed-points, overrides: []}
+  fixed_points_embedded:
+    command: fixed-points
+    overrides: [model=embedded, search=embedded, search.z.step=0.1]
+  simulate: {command: simulate, overrides: []}
+  basin: {command: basin, overrides: [z.step=0.05, xd.step=0.35]}

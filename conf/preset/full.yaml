@@ -2,9 +2,9 @@
 name: full
 n_jobs: 2
 stages:
-  sweep: [grid=table6_1]
-  fig6_6: [grid=fig6_6]
-  fixed_points_cpp: []
-  fixed_points_embedded: [model=embedded, search=embedded]
-  simulate: []
-  basin: []
+  sweep: {command: sweep, overrides: [grid=table6_1]}
+  fig6_6: {command: sweep, overrides: [grid=fig6_6]}
+  fixed_points_cpp: {command: fixed-points, overrides: []}
+  fixed_points_embedded: {command: fixed-points, overrides: [model=embedded, search=embedded]}
+  simulate: {command: simulate, overrides: []}
+  basin: {command: basin, overrides: []}

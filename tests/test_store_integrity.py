@@ -1,0 +1,134 @@
+"""A damaged store is never trusted: tampered chunks are recomputed on resume and refused by
+`report`; foreign files are never counted; an incomplete store is refused unless --partial;
+a second writer is refused; files get the umask's permissions (issue 10, section 1)."""
+
+import fcntl
+import json
+import os
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from tslip.sweep import load
+
+ARGS = ["sweep", "grid=smoke", "chunk_size=12", "--no-progress"]  # 48 points, 4 chunks
+
+
+def tslip(*args):
+    return subprocess.run([sys.executable, "-m", "tslip", *args], capture_output=True,
+                          text=True, timeout=900)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref") / "run"
+    assert tslip(*ARGS, f"out={out}").returncode == 0
+    return out
+
+
+def _copy(src, dst):
+    import shutil
+
+    shutil.copytree(src, dst)
+    return dst
+
+
+def _damage(path, how):
+    data = bytearray(path.read_bytes())
+    if how == "truncated":
+        data = data[:-5]
+    elif how == "zeroed":
+        data = bytearray(len(data))
+    elif how == "bit_flipped":
+        data[len(data) // 2] ^= 0x10
+    path.write_bytes(bytes(data))
+
+
+@pytest.mark.parametrize("how", ["truncated", "zeroed", "bit_flipped", "deleted"])
+def test_a_damaged_chunk_is_refused_by_report_and_recomputed_on_resume(reference, tmp_path,
+                                                                       how):
+    run = _copy(reference, tmp_path / "run")
+    chunk = run / "data" / "chunk-000002.parquet"
+    if how == "deleted":
+        chunk.unlink()
+    else:
+        _damage(chunk, how)
+    res = tslip("report", f"run={run}")
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "chunk-000002" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not (run / "report").exists()
+    res = tslip(*ARGS, f"out={run}")
+    assert res.returncode == 0, res.stderr
+    assert "recomputing data/chunk-000002.parquet" in res.stderr
+    assert "12 computed" in res.stdout
+    pd.testing.assert_frame_equal(load(run), load(reference))
+
+
+def test_foreign_and_duplicated_files_are_never_counted(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    (run / "data" / "chunk-000099.parquet").write_bytes(
+        (run / "data" / "chunk-000001.parquet").read_bytes())
+    (run / "data" / "notes.txt").write_text("mine")
+    res = tslip(*ARGS, f"out={run}")
+    assert res.returncode == 0 and "0 computed" in res.stdout
+    assert "ignoring data/chunk-000099.parquet" in res.stderr and "notes.txt" in res.stderr
+    assert len(load(run)) == 48
+    res = tslip("report", f"run={run}")
+    assert res.returncode == 0, res.stderr
+    summary = json.loads((run / "report" / "summary.json").read_text())
+    assert sum(summary["counts"].values()) == 48
+
+
+def test_an_incomplete_store_is_refused_unless_partial(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    manifest = json.loads((run / "manifest.json").read_text())
+    for key in ("rows", "bytes", "sha256"):
+        manifest["chunks"][3].pop(key)
+    manifest["complete"] = False
+    (run / "manifest.json").write_text(json.dumps(manifest))
+    res = tslip("report", f"run={run}")
+    assert res.returncode == 2 and "incomplete: 3 of 4 chunks" in res.stderr
+    assert not (run / "report").exists()
+    res = tslip("report", f"run={run}", "--partial")
+    assert res.returncode == 0, res.stderr
+    md = (run / "report" / "report.md").read_text()
+    assert "PARTIAL REPORT" in md and "36 of 48 points" in md
+    summary = json.loads((run / "report" / "summary.json").read_text())
+    assert sum(summary["counts"].values()) == 36
+
+
+def test_a_malformed_manifest_writes_nothing(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    (run / "manifest.json").write_text("{not json")
+    before = sorted(p.name for p in run.rglob("*"))
+    for args in (("report", f"run={run}"), (*ARGS, f"out={run}")):
+        res = tslip(*args)
+        assert res.returncode == 2 and "manifest.json" in res.stderr
+        assert "Traceback" not in res.stderr
+    assert sorted(p.name for p in run.rglob("*")) == before
+
+
+def test_a_second_writer_is_refused_and_keeps_the_first_ones_temp_files(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    temp = run / "data" / ".chunk-000000.parquet.abc.tmp"
+    temp.write_bytes(b"half a chunk")
+    with open(run / ".tslip.lock", "a+") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)  # another writer holds the folder
+        res = tslip(*ARGS, f"out={run}")
+        assert res.returncode == 2 and "another tslip process" in res.stderr
+        assert temp.exists()
+    res = tslip(*ARGS, f"out={run}")  # the lock is free again: stale temp files go
+    assert res.returncode == 0 and not temp.exists()
+
+
+def test_files_follow_the_umask(tmp_path):
+    out = tmp_path / "run"
+    env = {**os.environ}
+    res = subprocess.run(["bash", "-c", f"umask 022 && {sys.executable} -m tslip "
+                          + " ".join(ARGS) + f" out={out}"], capture_output=True, text=True,
+                         env=env, timeout=900)
+    assert res.returncode == 0, res.stderr
+    for path in [out / "manifest.json", *sorted((out / "data").iterdir())]:
+        assert path.stat().st_mode & 0o777 == 0o644, path
