@@ -28,7 +28,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import cartesian_to_virtual, jit, natural_frequency, virtual_to_cartesian
+from .geometry import (
+    ascent,
+    cartesian_to_virtual,
+    jit,
+    natural_frequency,
+    virtual_to_cartesian,
+)
 from .methods import METHODS, SPECS
 
 N_METHODS = len(METHODS)
@@ -167,10 +173,9 @@ def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, kv_d, apex_pitch, phys,
         thv_lo, thvd_lo = _angle(thv_td, w_hat, t_lo, r0v, amp, w_c, w_d)
         x_lo, z_lo, xd_lo, zd_lo = virtual_to_cartesian(rv_lo, rvd_lo, thv_lo, thvd_lo)
         x_lo += x_toe
-        t_up = zd_lo / g  # ascent, eq. 5.29
+        _, x_n, z_n, xd_n, th_n, thd_n = ascent(x_lo, z_lo, xd_lo, zd_lo, th_lo, thd_a, g)
         vals = (x_lo, z_lo, xd_lo, zd_lo, th_lo, thd_a, rv_lo, rvd_lo, thv_lo, thvd_lo,
-                x_lo + xd_lo * t_up, z_lo + 0.5 * zd_lo * zd_lo / g, xd_lo, th_lo + thd_a * t_up,
-                thd_a)
+                x_n, z_n, xd_n, th_n, thd_n)  # the next apex, eq. 5.29
         at = N_SHARED + k * N_METHOD
         for i in range(N_METHOD):
             out[at + i] = vals[i]

@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from . import dynamics as dyn
-from .geometry import hip_height_in_flight, touchdown_com
+from .geometry import ascent, hip_height_in_flight, touchdown_com
 
 
 def apex_map_scipy(apex, ctrl, phys, rtol=1e-11, atol=1e-13, method="DOP853", t_max=5.0):
@@ -63,10 +63,7 @@ def apex_map_scipy(apex, ctrl, phys, rtol=1e-11, atol=1e-13, method="DOP853", t_
         return None
     t_lo, y = s2.t_events[0][0], s2.y_events[0][0]
     lo = np.array([y[0] + x_toe, y[1], y[3], y[4], y[2], y[5]])
-    t_up = lo[3] / g
-    apex_next = np.array(
-        [lo[0] + lo[2] * t_up, lo[1] + 0.5 * lo[3] ** 2 / g, lo[2], lo[4] + lo[5] * t_up, lo[5]]
-    )
+    apex_next = np.array(ascent(*lo, g)[1:])  # eq. 5.29
     return {"t_stance": t_lo, "t_bottom": t_b, "lo": lo, "apex": apex_next,
             "nfev": s1.nfev + s2.nfev, "x_toe": x_toe}
 
