@@ -187,6 +187,16 @@ def basin(
 
 
 @app.command()
+def control(
+    overrides: Optional[list[str]] = typer.Argument(
+        None, help="Hydra overrides, e.g. n_jobs=2 convergence.starts=100"),
+    no_progress: bool = NO_PROGRESS,
+) -> None:
+    """The embedded model's controllers beside the LQR on the numerical plant (issue 11)."""
+    _task("control", overrides, no_progress)
+
+
+@app.command()
 def report(
     overrides: Optional[list[str]] = typer.Argument(
         None, help="Hydra overrides, e.g. run=results/table6_1"),

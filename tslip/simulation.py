@@ -1,4 +1,11 @@
-"""`tslip simulate`: one closed-loop run under the PD + LQR controller (thesis 3.4.2, Fig. 3.8)."""
+"""`tslip simulate`: one closed-loop run.
+
+``controller=cpp_lqr`` (the default, model=cpp): the PD + LQR controller of thesis 3.4.2
+(Fig. 3.8). ``model=embedded controller=lqr|deadbeat_approx|deadbeat_numerical|mpc``: one of
+the embedded model's controllers (``tslip.controllers``) on the numerical plant, toward
+``target`` (a constant (z, xd) or a speed sequence), writing the apexes, the inputs applied,
+the tracking error and the decision time of every stride.
+"""
 
 from __future__ import annotations
 
@@ -11,24 +18,52 @@ import pandas as pd
 
 from . import store
 from .control import GAIT_SETTINGS, GaitConfig, gait_from, relative_error, simulate
-from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, Model, Tolerances
+from .controllers import (
+    CONTROLLER_SETTINGS,
+    EMBEDDED,
+    INPUTS,
+    ControllerConfig,
+    check_reachable,
+    controller_from,
+    make,
+    run,
+    schedule,
+    tracking_error,
+)
+from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, ConfigError, Model, Tolerances
 from .points import check_apex
-from .settings import Spec, check_table, group, positive, real, register, whole
+from .settings import Spec, check_table, flag, group, positive, real, register, text, whole
+
+#: The most strides a duration= run of an embedded controller takes.
+MAX_STRIDES = 10_000
 
 SIMULATE_SETTINGS = register("simulate", {
     "model": group(MODEL_SETTINGS),
     "integrator": group(TOLERANCE_SETTINGS),
     "gait": group(GAIT_SETTINGS),
+    "controller": group(CONTROLLER_SETTINGS),
     "x0": group({"z": positive("m", high=100.0), "xd": real(-50.0, 50.0, "m/s"),
                  "theta_deg": real(-89.0, 89.0, "deg"),
                  "thetadot_deg": real(-3600.0, 3600.0, "deg/s")}),
-    "strides": whole(1, 10_000, optional=True, help="run this many strides, or"),
+    "target": group({
+        "z": positive("m", high=100.0, optional=True, help="null: controller.fixed_point.z"),
+        "xd": real(0.0, 50.0, "m/s", closed_low=False, optional=True,
+                   help="null: controller.fixed_point.xd"),
+        "xd_sequence": text(optional=True, help='speeds "3 4 5 4" (m/s): xd* steps '
+                                                'through them, hold strides each'),
+        "hold": whole(1, 10_000, help="strides per entry of xd_sequence"),
+    }),
+    "best_effort": flag(help="run toward a target no steady gait within the bounds reaches"),
+    "strides": whole(1, MAX_STRIDES, optional=True, help="run this many strides, or"),
     "duration": real(0.0, 3600.0, "s", closed_low=False, optional=True,
                      help="this many seconds"),
     "out": Spec("out"),
 }, config="simulate", cross=(
     lambda v: None if (v["strides"] is None) != (v["duration"] is None) else
-    "give exactly one of strides and duration (set the other to null)",))
+    "give exactly one of strides and duration (set the other to null)",
+    lambda v: None if v["target"]["xd_sequence"] is None or v["target"]["xd"] is None else
+    "give target.xd or target.xd_sequence, not both",
+))
 
 
 @dataclass(frozen=True)
@@ -43,6 +78,34 @@ class Simulation:
     duration: float | None
     out: Path
     resolved: dict
+    controller: ControllerConfig | None = None
+    targets: np.ndarray | None = None   # (k + 1, 2) embedded: the target of each apex
+    design: object = None               # embedded: the controllers.Design
+
+
+def speed_sequence(where: str, value: str) -> np.ndarray:
+    """Speeds (m/s) written as "3 4 5 4" or "3,4,5,4": finite, in (0, 50], at most 1000."""
+    import re
+
+    parts = [p for p in re.split(r"[,\s]+", value.strip()) if p]
+    try:
+        speeds = np.array([float(p) for p in parts])
+    except ValueError:
+        raise ConfigError(f"{where} must be speeds in m/s like \"3 4 5 4\", got {value!r}") \
+            from None
+    if not 1 <= len(speeds) <= 1000 or not np.all((speeds > 0.0) & (speeds <= 50.0)):
+        raise ConfigError(f"{where} must hold 1 to 1000 speeds in (0, 50] m/s, got {value!r}")
+    return speeds
+
+
+def _targets(v: dict, cc: ControllerConfig, strides: int) -> np.ndarray:
+    """The target of each apex (strides + 1, 2) from the ``target`` settings."""
+    tgt, fp = v["target"], cc.values["fixed_point"]
+    z = fp["z"] if tgt["z"] is None else tgt["z"]
+    if tgt["xd_sequence"] is not None:
+        seq = np.repeat(speed_sequence("target.xd_sequence", tgt["xd_sequence"]), tgt["hold"])
+        return schedule(np.column_stack([np.full(len(seq), z), seq]), strides)
+    return schedule([z, fp["xd"] if tgt["xd"] is None else tgt["xd"]], strides)
 
 
 def simulation_from(cfg) -> Simulation:
@@ -52,16 +115,40 @@ def simulation_from(cfg) -> Simulation:
     raw = OmegaConf.to_container(cfg, resolve=True)
     v = check_table("simulate", raw)
     model = Model(**v["model"])
-    gait_cfg = gait_from(raw["gait"])
+    cc = controller_from(raw["controller"])
     x0 = v["x0"]
     X0 = [x0["z"], x0["xd"], math.radians(x0["theta_deg"]), math.radians(x0["thetadot_deg"])]
-    check_apex(model, *X0, math.radians(gait_cfg.alpha_deg), where="x0: ")
-    return Simulation(model, Tolerances(**v["integrator"]), gait_cfg, X0, v["strides"],
-                      v["duration"], Path(v["out"]), raw)
+    tol = Tolerances(**v["integrator"])
+    gait_cfg = gait_from(raw["gait"])
+    if cc.name is None:
+        raise ConfigError(f"choose a controller: controller=cpp_lqr (model=cpp) or "
+                          f"controller={'|'.join(EMBEDDED)} (model=embedded)")
+    if cc.name == "cpp_lqr":
+        if model.name != "cpp":
+            raise ConfigError(f"controller=cpp_lqr is the chapter-3 PD + LQR of the cpp "
+                              f"model; model=embedded takes controller={'|'.join(EMBEDDED)}")
+        if any(v["target"][k] is not None for k in ("z", "xd", "xd_sequence")):
+            raise ConfigError("target is for the embedded controllers; the cpp gait's X* is "
+                              "set by gait.fixed_point")
+        check_apex(model, *X0, math.radians(gait_cfg.alpha_deg), where="x0: ")
+        return Simulation(model, tol, gait_cfg, X0, v["strides"], v["duration"],
+                          Path(v["out"]), raw)
+    if model.name != "embedded":
+        raise ConfigError(f"controller={cc.name} controls the embedded model: add "
+                          "model=embedded")
+    design = cc.design(model, tol)
+    check_apex(model, *X0, float(design.bounds.hi[0]), where="x0: ")
+    strides = v["strides"] if v["strides"] is not None else MAX_STRIDES
+    targets = _targets(v, cc, strides)
+    check_reachable(design, targets, v["best_effort"])
+    return Simulation(model, tol, gait_cfg, X0, v["strides"], v["duration"], Path(v["out"]),
+                      raw, cc, targets, design)
 
 
 def run_simulate(sim: Simulation) -> dict:
-    """Design the controller, run, and write apexes (Parquet and CSV) and Fig. 3.8."""
+    """Run the controller and write apexes (Parquet and CSV) and its figure."""
+    if sim.controller is not None and sim.controller.name != "cpp_lqr":
+        return run_embedded(sim)
     from .figures_gait import fig3_8
 
     model, tol, gait_cfg, X0 = sim.model, sim.tol, sim.gait, sim.x0
@@ -88,6 +175,54 @@ def run_simulate(sim: Simulation) -> dict:
             "first_within_1pct": int(below[0]) if below.size else None}
 
 
+def apex_frame(loop, row: int = 0) -> pd.DataFrame:
+    """One run of a closed loop as the apexes table: stride, t, state, target, the inputs
+    applied at that apex (NaN at the last), error and decision_us."""
+    h, t = loop.apexes[row], loop.times[row]
+    keep = np.isfinite(h[:, 0])
+    h, t, tg = h[keep], t[keep], loop.targets[keep]
+    k = len(h)
+    u = np.full((k, len(INPUTS)), np.nan)
+    u[:k - 1] = loop.inputs[row, :k - 1]
+    decision = np.full(k, np.nan)
+    decision[:k - 1] = 1e6 * loop.decision_s[:k - 1]
+    return pd.DataFrame({"stride": np.arange(k), "t": t, "z": h[:, 0], "xd": h[:, 1],
+                         "theta": h[:, 2], "thetadot": h[:, 3], "z_target": tg[:, 0],
+                         "xd_target": tg[:, 1],
+                         **{name: u[:, i] for i, name in enumerate(INPUTS)},
+                         "error": tracking_error(h, tg), "decision_us": decision})
+
+
+def run_embedded(sim: Simulation) -> dict:
+    """An embedded controller on the numerical plant: apexes.parquet/.csv, simulate.json and
+    a figure of the run."""
+    from .figures_control import run_figure
+
+    cc, design, out = sim.controller, sim.design, sim.out
+    controller = make(cc.name, design)
+    controller.prepare(sim.targets)
+    loop = run(controller, cc.plant(sim.model), sim.tol, [sim.x0], sim.targets,
+               duration=sim.duration)
+    frame = apex_frame(loop)
+    completed = bool(loop.alive[0])
+    meta = {**store.provenance(sim.resolved), "controller": cc.name,
+            "inputs": list(INPUTS), "bounds_low": design.bounds.lo.tolist(),
+            "bounds_high": design.bounds.hi.tolist(), "nominal": design.nominal.tolist(),
+            "u_star": {f"{z:g},{xd:g}": u.tolist()
+                       for (z, xd), u in controller.centers.items()},
+            "completed": completed}
+    store.write_table(frame, out / "apexes.parquet", meta)
+    store.write_table(frame, out / "apexes.csv")
+    store.write_json(meta, out / "simulate.json")
+    figure = run_figure(frame, cc.name, out / "control_run")
+    below = np.where(frame.error < 0.01)[0]
+    return {"out": out, "strides": len(frame) - 1, "completed": completed,
+            "controller": cc.name, "x_star": frame[["z_target", "xd_target"]].iloc[-1].to_numpy(),
+            "final_error": float(frame.error.iloc[-1]),
+            "first_within_1pct": int(below[0]) if below.size else None,
+            "decision_us": float(np.nanmedian(frame.decision_us)), "figure": figure}
+
+
 def plan(cfg):
     """`tslip simulate` as a task (``tslip.tasks``)."""
     import json
@@ -106,9 +241,15 @@ def plan(cfg):
 
     def lines(res):
         xs = ", ".join(f"{x:.4f}" for x in res["x_star"])
-        return [f"{res['strides']} strides ({'completed' if res['completed'] else 'FAILED'}) "
-                f"to X* = ({xs}); within 1 % from stride {res['first_within_1pct']}, final "
-                f"error {100 * res['final_error']:.3f} %; wrote {res['out']}"]
+        status = "completed" if res["completed"] else "FAILED"
+        if "controller" in res:
+            return [f"{res['controller']}: {res['strides']} strides ({status}) toward (z, xd) "
+                    f"= ({xs}); within 1 % from stride {res['first_within_1pct']}, final error "
+                    f"{100 * res['final_error']:.4f} %, median decision "
+                    f"{res['decision_us']:.0f} us; wrote {res['out']}"]
+        return [f"{res['strides']} strides ({status}) to X* = ({xs}); within 1 % from stride "
+                f"{res['first_within_1pct']}, final error {100 * res['final_error']:.3f} %; "
+                f"wrote {res['out']}"]
 
     return Plan("simulate", out, lambda progress=None: run_simulate(sim), done, lines,
                 resolved=raw)

@@ -20,6 +20,7 @@ COMMANDS = {
     "fixed-points": ("fixed_points", "fixed_points"),
     "simulate": ("simulate", "simulation"),
     "basin": ("basin", "basin"),
+    "control": ("control", "control_study"),
     "report": ("report", "report"),
 }
 

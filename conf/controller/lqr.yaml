@@ -1,0 +1,4 @@
+# tslip simulate model=embedded controller=lqr (conf/controller/base.yaml)
+defaults:
+  - base
+name: lqr

@@ -1,0 +1,191 @@
+"""The embedded model's controllers (issue 11), judged on the numerical plant."""
+
+import math
+import subprocess
+import sys
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from tslip import Model, Tolerances
+from tslip import config as C
+from tslip.controllers import (
+    INPUTS,
+    SolverOptions,
+    approximate_map,
+    controller_from,
+    deadbeat_residual,
+    make,
+    run,
+    schedule,
+    solve_rows,
+    tracking_error,
+)
+
+TOL = Tolerances()
+X_STAR = np.array([1.2301, 4.1611, 0.0, 0.0])
+
+
+def tslip(*args):
+    return subprocess.run([sys.executable, "-m", "tslip", *args], capture_output=True,
+                          text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    from omegaconf import OmegaConf
+
+    cfg = C.compose("simulate", ["model=embedded", "controller=deadbeat_approx"])
+    cc = controller_from(OmegaConf.to_container(cfg.controller, resolve=True))
+    model = Model(name="embedded")
+    return cc.design(model, TOL), cc.plant(model)
+
+
+def closed_loop(setup, name, X0, targets, strides, **changes):
+    design, plant = setup
+    controller = make(name, replace(design, **changes))
+    t = schedule(targets, strides)
+    controller.prepare(t)
+    return run(controller, plant, TOL, np.atleast_2d(X0), t)
+
+
+def test_deadbeat_numerical_lands_on_a_reachable_target_in_one_stride(setup):
+    X0 = [[1.30, 3.80, math.radians(4.0), math.radians(-20.0)], [1.18, 4.40, 0.0, 0.0]]
+    for target in ([1.2301, 4.1611], [1.25, 4.5]):
+        loop = closed_loop(setup, "deadbeat_numerical", X0, target, 1)
+        assert loop.alive.all()
+        miss = np.abs(loop.apexes[:, 1, :2] - np.asarray(target))
+        assert miss.max() < 1e-6, miss
+        assert np.all(loop.errors()[:, 0] > 0.02)  # it started well away
+
+
+def test_deadbeat_approx_with_feedback_reaches_zero_steady_error(setup):
+    X0 = [[1.35, 3.5, math.radians(5.0), math.radians(20.0)],
+          [1.2, 4.8, math.radians(-8.0), math.radians(-40.0)]]
+    loop = closed_loop(setup, "deadbeat_approx", X0, X_STAR[:2], 20)
+    err = loop.errors()
+    assert loop.alive.all()
+    assert np.all(np.argmax(err < 0.01, axis=1) <= 4)   # within 1 % in a few strides
+    assert np.all(err[:, 20] < 1e-3)                    # and below 0.1 % by stride 20
+    # without the bias correction the approximation's error stays in the gait
+    open_loop = closed_loop(setup, "deadbeat_approx", X0, X_STAR[:2], 20, feedback=False)
+    assert np.all(open_loop.errors()[:, 20] > 1e-3)
+
+
+def test_lqr_and_mpc_converge_and_respect_the_bounds(setup):
+    design, _ = setup
+    X0 = [[1.3, 3.9, math.radians(3.0), 0.0]]
+    for name in ("lqr", "mpc"):
+        loop = closed_loop(setup, name, X0, X_STAR[:2], 12)
+        assert loop.alive.all() and loop.errors()[0, 12] < 1e-4, name
+        U = loop.inputs[0]
+        assert np.all(U >= design.bounds.lo - 1e-12) and np.all(U <= design.bounds.hi + 1e-12)
+
+
+def test_mpc_tracks_a_speed_change(setup):
+    seq = np.repeat([3.0, 4.0, 5.0, 4.0], 6)
+    targets = np.column_stack([np.full(len(seq), 1.2301), seq])
+    loop = closed_loop(setup, "mpc", [[1.2301, 3.0, 0.0, 0.0]], targets, len(seq) - 1)
+    err = loop.errors()[0]
+    assert loop.alive.all()
+    for step in (6, 12, 18):  # within 1 % two strides after each step
+        assert err[step + 2] < 0.01, (step, err[step:step + 3])
+
+
+def test_batched_solver_agrees_with_scipy_least_squares(setup):
+    design, _ = setup
+    F = approximate_map(design.model, "arslan")
+    X = np.array([[1.35, 3.6, 0.05, 0.2], [1.2, 4.3, 0.0, 0.0], [1.6, 2.2, 0.0, 0.0]])
+    t = np.tile(X_STAR[:2], (3, 1))
+    c = np.tile(design.nominal, (3, 1))
+    lo, hi = design.bounds.scaled(design.nominal)
+    res = deadbeat_residual(F, X, t, c, np.zeros((3, 2)), design.bounds.scale, 1e-3)
+    V_b, cost_b, _ = solve_rows(res, np.zeros((3, 3)), lo, hi, SolverOptions())
+    V_s, cost_s, _ = solve_rows(res, np.zeros((3, 3)), lo, hi, SolverOptions(kind="scipy"))
+    np.testing.assert_allclose(V_b, V_s, atol=1e-6)
+    np.testing.assert_allclose(cost_b, cost_s, rtol=1e-4, atol=1e-14)
+    # the last start is too slow for one stride: a bound is active and the target missed
+    assert np.any(np.isclose(V_b[2], lo) | np.isclose(V_b[2], hi)) and cost_b[2] > 1e-4
+    assert cost_b[:2].max() < 1e-6
+
+
+def test_extended_approximate_map_is_the_thesis_map_without_a_switch(setup):
+    from tslip.approximation import approximate_batch, field_index
+
+    design, _ = setup
+    X = np.array([[1.2301, 4.1611, 0.0, 0.0], [1.4, 3.0, 0.1, 0.3]])
+    U = np.array([[math.radians(113.0), 20000.0, 20000.0], [math.radians(117.0), 15000.0,
+                                                              15000.0]])
+    Y = approximate_map(design.model, "saranli")(X, U)
+    out, _ = approximate_batch(X, U[:, 0], U[:, 1], design.model.physical())
+    cols = [field_index(f"apex_{q}", "saranli") for q in ("z", "xd", "theta", "thetadot")]
+    np.testing.assert_array_equal(Y, out[:, cols])
+    Y_switch = approximate_map(design.model, "saranli")(X, U * [1.0, 1.0, 1.2])
+    assert np.all(Y_switch[:, 0] > Y[:, 0])  # a stiffer decompression returns energy
+
+
+def test_tracking_error_is_relative_in_z_and_xd():
+    X = np.array([[1.2301 * 1.01, 4.1611, 0.3, 2.0]])
+    assert tracking_error(X, X_STAR[:2])[0] == pytest.approx(
+        0.01 * 1.2301 / math.hypot(1.2301, 4.1611))
+
+
+def test_simulate_an_embedded_controller_writes_apexes(tmp_path):
+    import json
+
+    import pyarrow.parquet as pq
+
+    out = tmp_path / "sim"
+    res = tslip("simulate", "model=embedded", "controller=deadbeat_numerical", "target.z=1.25",
+                "target.xd=4.3", "x0.z=1.3", "x0.xd=4.0", "x0.theta_deg=5",
+                "x0.thetadot_deg=0", "strides=4", f"out={out}")
+    assert res.returncode == 0, res.stderr
+    frame = pd.read_csv(out / "apexes.csv")
+    assert list(frame.columns[:6]) == ["stride", "t", "z", "xd", "theta", "thetadot"]
+    assert {*INPUTS, "error", "decision_us", "z_target", "xd_target"} <= set(frame.columns)
+    assert len(frame) == 5 and frame.error.iloc[1:].max() < 1e-6
+    assert frame.decision_us.iloc[:-1].gt(0).all() and np.isnan(frame.decision_us.iloc[-1])
+    meta = json.loads(pq.read_schema(out / "apexes.parquet").metadata[b"tslip"])
+    assert meta["config"]["controller"]["name"] == "deadbeat_numerical"
+    assert {"git_revision", "tslip_version"} <= set(meta) and meta["completed"]
+    pd.testing.assert_frame_equal(frame, pd.read_parquet(out / "apexes.parquet"),
+                                  check_dtype=False)
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["controller=mpc", "target.xd=12"], "not reachable"),
+    (["controller=mpc", "target.z=nan"], "target.z"),
+    (["controller=mpc", "target.xd=-1"], "target.xd"),
+    (["controller=lqr", "controller.bounds.kv=[32000,8000]"], "low < high"),
+    (["controller=lqr", "controller.bounds.alpha_rel=[0.1,0.3]"], "nominal input"),
+    (["controller=lqr", "controller.bounds.kv_d=[0,inf]"], "kv_d"),
+    (["controller=mpc", "controller.horizon=1e9"], "horizon"),
+    (["controller=mpc", "+controller.no_such=1"], "unknown setting"),
+    (["controller=mpc", "target.xd_sequence=3 x 5"], "xd_sequence"),
+    (["controller=mpc", "target.xd=4", "target.xd_sequence=3 4"], "not both"),
+])
+def test_bad_embedded_input_exit_2(tmp_path, args, needle):
+    res = tslip("simulate", "model=embedded", *args, f"out={tmp_path / 'x'}")
+    assert res.returncode == 2 and needle in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
+
+
+def test_controller_and_model_must_match(tmp_path):
+    for args in (["model=cpp", "controller=mpc"], ["model=embedded"],
+                 ["target.xd=4.0"]):
+        res = tslip("simulate", *args, f"out={tmp_path / 'x'}")
+        assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, args
+    assert not (tmp_path / "x").exists()
+
+
+def test_best_effort_runs_toward_an_unreachable_target(tmp_path):
+    out = tmp_path / "far"
+    res = tslip("simulate", "model=embedded", "controller=deadbeat_approx", "target.xd=6.5",
+                "x0.z=1.3", "x0.xd=4.5", "x0.theta_deg=0", "x0.thetadot_deg=0", "strides=3",
+                "best_effort=true", f"out={out}")
+    assert res.returncode == 0, res.stderr
+    frame = pd.read_csv(out / "apexes.csv")
+    assert (frame.xd_target == 6.5).all() and frame.error.min() > 0.01

@@ -1,0 +1,597 @@
+"""`tslip control`: the embedded controllers side by side with the LQR, on the numerical plant.
+
+Parts (issue 11 §4), each a set of chunks of one run folder (``tslip.runs.run_chunks``), one
+long table with a row per (part, controller, variant, start, stride):
+
+- ``convergence``: random apex states (z, xd, theta, thetadot uniform in the configured
+  ranges) run ``strides`` strides toward X*; converged within ``tolerance`` (1 %) of X* in
+  the thesis' sense, ||X - X*|| / ||X*|| over the four apex components (3.4.2).
+- ``basin``: a (z, xd) grid at theta = thetadot = 0 (Fig. 3.9 a), ``strides`` strides; a
+  start is stable when its last apex is within ``tolerance`` of X*.
+- ``speed``: xd* steps through ``speed.xd_sequence`` every ``hold`` strides at z*; the MPC
+  sees the sequence ahead, the others the next target only.
+- ``mismatch``: the plant's mass scaled by each ``mismatch.mass`` factor (the controllers
+  keep the nominal model), from the first ``mismatch.starts`` convergence states; and random
+  apex pushes (uniform within ``mismatch.push``) each stride from X*.
+- ``timing``: single-row runs, one decision at a time, timed per stride (``decision_us``);
+  ``deadbeat_approx`` and ``mpc`` also with ``solver.kind=scipy`` (variant ``scipy``).
+
+After the chunks, the extended approximate map (the stiffness switch) is checked against the
+numerical map as Table 6.2 does, on a small grid with k_v,d != k_v,c
+(``extras/approximation_pe.parquet``). ``report_section(run)`` gives the report's markdown
+and figures; ``headline(run)`` the flat headline numbers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import store
+from .controllers import (
+    CONTROLLER_SETTINGS,
+    INPUTS,
+    ControllerConfig,
+    Loop,
+    check_reachable,
+    controller_from,
+    make,
+    run,
+    schedule,
+)
+from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, ConfigError, Model, Tolerances
+from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
+from .settings import (
+    Interval,
+    Spec,
+    axis,
+    check_table,
+    flag,
+    group,
+    positive,
+    real,
+    register,
+    text,
+    vector,
+    whole,
+)
+
+KIND = "control"
+#: The controllers the study can compare; ``deadbeat_approx_open`` is deadbeat_approx with
+#: ``feedback=false``.
+STUDY_CONTROLLERS = ("lqr", "deadbeat_approx", "deadbeat_approx_open", "deadbeat_numerical",
+                     "mpc")
+LABELS = {"lqr": "LQR (thesis design)", "deadbeat_approx": "deadbeat, approximate map",
+          "deadbeat_approx_open": "deadbeat, approximate map, no feedback",
+          "deadbeat_numerical": "deadbeat, numerical map", "mpc": "MPC, approximate map"}
+PARTS = ("convergence", "basin", "speed", "mismatch", "timing")
+#: Starts per chunk of the convergence, basin and mismatch parts.
+CHUNK_ROWS = 250
+RANGE = vector(2, Interval(-1e4, 1e4), help="[low, high]")
+
+CONTROL_SETTINGS = register("control", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+    "controller": group(CONTROLLER_SETTINGS),
+    "controllers": group({name: flag() for name in STUDY_CONTROLLERS},
+                         help="which controllers to compare"),
+    "tolerance": real(0.0, 1.0, closed_low=False, closed_high=False,
+                      help="converged / stable: ||X - X*|| / ||X*|| below this"),
+    "convergence": group({"starts": whole(1, 1_000_000), "strides": whole(1, 10_000),
+                          "seed": whole(0, 2**32 - 1), "z": RANGE, "xd": RANGE,
+                          "theta_deg": RANGE, "thetadot_deg": RANGE}),
+    "basin": group({"z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
+                    "xd": axis(Interval(0.0, 50.0, closed_low=False), "m/s",
+                               max_count=10_000),
+                    "strides": whole(1, 10_000)}),
+    "speed": group({"z": positive("m", high=100.0), "xd_sequence": text(help='"3 4 5 4"'),
+                    "hold": whole(1, 10_000)}),
+    "mismatch": group({"mass": vector(2, Interval(0.1, 10.0), help="plant mass factors"),
+                       "starts": whole(1, 1_000_000), "strides": whole(1, 10_000),
+                       "seed": whole(0, 2**32 - 1),
+                       "push": group({"z": real(0.0, 1.0, "m"), "xd": real(0.0, 10.0, "m/s"),
+                                      "theta_deg": real(0.0, 45.0, "deg"),
+                                      "thetadot_deg": real(0.0, 1000.0, "deg/s")})}),
+    "timing": group({"starts": whole(1, 10_000), "strides": whole(1, 10_000)}),
+    "approximation": group({
+        "z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=1000),
+        "xd": axis(Interval(0.0, 50.0, closed_low=False), "m/s", max_count=1000),
+        "alpha_rel": axis(Interval(-1.5, 1.5), "rad", max_count=1000),
+        "kv": axis(Interval(1.0, 1e7), "N/m", max_count=1000),
+        "kv_d": axis(Interval(1.0, 1e7), "N/m", max_count=1000)}),
+    "n_jobs": whole(1, 512),
+    "out": Spec("out"),
+}, config="control", cross=(
+    lambda v: None if any(v["controllers"].values()) else "controllers: choose at least one",
+    lambda v: None if v["controller"]["name"] is None else
+    "tslip control compares the `controllers` flags; controller.name is for tslip simulate",
+    *(lambda v, k=k: None if v["convergence"][k][0] <= v["convergence"][k][1] else
+      f"convergence.{k} must be [low, high] with low <= high"
+      for k in ("z", "xd", "theta_deg", "thetadot_deg")),
+))
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated control study: everything that determines its numbers."""
+
+    model: dict
+    integrator: dict
+    controller: dict
+    controllers: tuple[str, ...]
+    tolerance: float
+    convergence: dict
+    basin: dict
+    speed: dict
+    mismatch: dict
+    timing: dict
+    approximation: dict
+
+    def digest(self) -> str:
+        return config_digest(asdict(self))
+
+    def chunks(self) -> list[tuple[str, str, str, int, int]]:
+        """(part, controller, variant, first start, end start) of every chunk."""
+        out = []
+        nz = len(self.basin["z"]) * len(self.basin["xd"])
+        for name in self.controllers:
+            for lo in range(0, self.convergence["starts"], CHUNK_ROWS):
+                out.append(("convergence", name, "nominal", lo,
+                            min(lo + CHUNK_ROWS, self.convergence["starts"])))
+            for lo in range(0, nz, CHUNK_ROWS):
+                out.append(("basin", name, "nominal", lo, min(lo + CHUNK_ROWS, nz)))
+            out.append(("speed", name, "nominal", 0, 1))
+            for factor in self.mismatch["mass"]:
+                out.append(("mismatch", name, f"mass x{factor:g}", 0, self.mismatch["starts"]))
+            out.append(("mismatch", name, "push", 0, self.mismatch["starts"]))
+            variants = ["batched"] + (["scipy"] if name in ("deadbeat_approx", "mpc") else [])
+            for variant in variants:
+                out.append(("timing", name, variant, 0, self.timing["starts"]))
+        return out
+
+    # shared pieces
+    def tol(self) -> Tolerances:
+        return Tolerances(**self.integrator)
+
+    def model_(self) -> Model:
+        return Model(**self.model)
+
+    def config(self) -> ControllerConfig:
+        return controller_from(self.controller)
+
+    def x_star(self) -> np.ndarray:
+        fp = self.controller["fixed_point"]
+        return np.array([fp["z"], fp["xd"], 0.0, 0.0])
+
+    def speed_targets(self) -> np.ndarray:
+        from .simulation import speed_sequence
+
+        seq = np.repeat(speed_sequence("speed.xd_sequence", self.speed["xd_sequence"]),
+                        self.speed["hold"])
+        return np.column_stack([np.full(len(seq), self.speed["z"]), seq])
+
+
+def random_starts(spec: dict, n: int) -> np.ndarray:
+    """n apex states uniform in the ranges of ``spec`` (z, xd, theta_deg, thetadot_deg)."""
+    rng = np.random.default_rng(spec["seed"])
+    z, xd, th, thd = (rng.uniform(*spec[k], size=n) for k in ("z", "xd", "theta_deg",
+                                                                 "thetadot_deg"))
+    return np.column_stack([z, xd, np.radians(th), np.radians(thd)])
+
+
+def _controller(study: Study, name: str, variant: str, targets):
+    """The controller ``name`` (a study name) designed on the nominal model, prepared."""
+    cfg = study.config()
+    design = cfg.design(study.model_(), study.tol())
+    if name == "deadbeat_approx_open":
+        design = replace(design, feedback=False)
+    if variant == "scipy":
+        design = replace(design, opts=replace(design.opts, kind="scipy"))
+    controller = make("deadbeat_approx" if name == "deadbeat_approx_open" else name, design)
+    controller.prepare(targets)
+    return controller, cfg.plant(study.model_())
+
+
+def _frame(loop: Loop, part, name, variant, first, x_star, last_only=False) -> pd.DataFrame:
+    """The long table of a closed loop: one row per start and apex (or its last apex)."""
+    n, k1, _ = loop.apexes.shape
+    err = loop.errors()
+    full = (np.linalg.norm(loop.apexes - x_star, axis=2) / np.linalg.norm(x_star))
+    U = np.concatenate([loop.inputs, np.full((n, 1, len(INPUTS)), np.nan)], axis=1)
+    dec = np.broadcast_to(np.append(1e6 * loop.decision_s, np.nan), (n, k1))
+    strides = np.broadcast_to(np.arange(k1), (n, k1))
+    if last_only:
+        last = np.array([np.max(np.where(np.isfinite(loop.apexes[i, :, 0]))[0])
+                         for i in range(n)])
+        pick = (np.arange(n), last)
+    else:
+        pick = (slice(None), slice(None))
+
+    def col(a):
+        return np.asarray(a[pick]).ravel()
+
+    X0 = np.broadcast_to(loop.apexes[:, :1, :], (n, k1, 4))
+    starts = np.broadcast_to((first + np.arange(n))[:, None], (n, k1))
+    tg = np.broadcast_to(loop.targets[None], (n, k1, 2))
+    rows = len(col(strides))
+    return pd.DataFrame({
+        "part": pd.array([part] * rows, dtype="string"),
+        "controller": pd.array([name] * rows, dtype="string"),
+        "variant": pd.array([variant] * rows, dtype="string"),
+        "start": col(starts).astype(np.int64), "stride": col(strides).astype(np.int64),
+        "z0": col(X0[..., 0]), "xd0": col(X0[..., 1]), "theta0": col(X0[..., 2]),
+        "thetadot0": col(X0[..., 3]),
+        "z": col(loop.apexes[..., 0]), "xd": col(loop.apexes[..., 1]),
+        "theta": col(loop.apexes[..., 2]), "thetadot": col(loop.apexes[..., 3]),
+        "z_target": col(tg[..., 0]), "xd_target": col(tg[..., 1]),
+        **{u: col(U[..., i]) for i, u in enumerate(INPUTS)},
+        "error": col(err), "error_full": col(full), "decision_us": col(dec),
+        "alive": col(np.broadcast_to(loop.alive[:, None], (n, k1))),
+    })
+
+
+def compute_chunk(study: Study, key: int) -> pd.DataFrame:
+    """One chunk of the study (``Study.chunks``)."""
+    part, name, variant, lo, hi = study.chunks()[key]
+    tol, x_star = study.tol(), study.x_star()
+    if part == "speed":
+        targets = study.speed_targets()
+        strides = len(targets) - 1
+        targets = schedule(targets, strides)
+        controller, plant = _controller(study, name, variant, targets)
+        X0 = [[targets[0, 0], targets[0, 1], 0.0, 0.0]]
+        return _frame(run(controller, plant, tol, X0, targets), part, name, variant, lo,
+                      target_state(targets[-1]))
+    targets = schedule(x_star[:2], {"convergence": study.convergence["strides"],
+                                    "basin": study.basin["strides"],
+                                    "mismatch": study.mismatch["strides"],
+                                    "timing": study.timing["strides"]}[part])
+    controller, plant = _controller(study, name, variant, targets)
+    pushes = None
+    if part == "convergence":
+        X0 = random_starts(study.convergence, study.convergence["starts"])[lo:hi]
+    elif part == "basin":
+        zz, vv = np.meshgrid(study.basin["z"], study.basin["xd"], indexing="ij")
+        X0 = np.column_stack([zz.ravel(), vv.ravel(), np.zeros(zz.size),
+                              np.zeros(zz.size)])[lo:hi]
+    elif part == "mismatch" and variant == "push":
+        X0 = np.tile(x_star, (hi - lo, 1))
+        pushes = random_pushes(study.mismatch, len(targets) - 1, hi - lo)
+    elif part == "mismatch":
+        X0 = random_starts({**study.convergence, "seed": study.mismatch["seed"]}, hi - lo)
+        plant = replace(plant, m=plant.m * float(variant.split("x")[1]))
+    else:  # timing: one row at a time
+        X0 = random_starts({**study.convergence, "seed": study.convergence["seed"] + 1},
+                           hi - lo)
+        frames = [_frame(run(controller, plant, tol, X0[i:i + 1], targets), part, name,
+                         variant, lo + i, x_star) for i in range(len(X0))]
+        return pd.concat(frames, ignore_index=True)
+    loop = run(controller, plant, tol, X0, targets, pushes=pushes)
+    return _frame(loop, part, name, variant, lo, x_star, last_only=part == "basin")
+
+
+def target_state(t) -> np.ndarray:
+    return np.array([t[0], t[1], 0.0, 0.0])
+
+
+def random_pushes(spec: dict, strides: int, n: int) -> np.ndarray:
+    """Apex pushes (strides, n, 4), uniform within +-``spec["push"]``."""
+    rng = np.random.default_rng(spec["seed"])
+    p = spec["push"]
+    half = np.array([p["z"], p["xd"], math.radians(p["theta_deg"]),
+                     math.radians(p["thetadot_deg"])])
+    return rng.uniform(-1.0, 1.0, size=(strides, n, 4)) * half
+
+
+def _work(study: Study, chunk: Chunk) -> pd.DataFrame:
+    return compute_chunk(study, chunk.key)
+
+
+# -- the extended approximation against the numerical map (Table 6.2 style) ---------------
+
+def approximation_pe(study: Study) -> pd.DataFrame:
+    """PE of every method on a grid with the stiffness switch (k_v,d may differ from k_v,c),
+    with the thesis' validity rules; the model has no PD (as Table 6.2)."""
+    from .approximation import APPROX_STATUS, approximate_batch, field_index
+    from .dynamics import C_ALPHA
+    from .methods import METHODS
+    from .neutral import neutral_angles
+    from .prediction import QUANTITIES, Validity, prediction_errors, sweep_status
+    from .stride import FIELD, STATUS, apex_map_batch, control_rows
+
+    a = study.approximation
+    model, tol = study.model_(), study.tol()
+    grids = np.meshgrid(a["z"], a["xd"], a["kv"], a["kv_d"], a["alpha_rel"], indexing="ij")
+    z, xd, kv, kv_d, alpha_rel = (g.ravel() for g in grids)
+    n = len(z)
+    apex = np.column_stack([z, xd, np.zeros(n), np.zeros(n)])
+    ctrl = control_rows(model, n, kv=kv, kv_d=kv_d)
+    ctrl0 = control_rows(model, n, kv=kv)
+    alpha_n = neutral_angles(apex, ctrl0, model.physical(), tol)  # of the unswitched stride
+    alpha = alpha_n + alpha_rel
+    ctrl[:, C_ALPHA] = np.where(np.isfinite(alpha), alpha, 0.5 * np.pi)
+    num, num_st = apex_map_batch(apex, ctrl, model.physical(), tol)
+    app, app_st = approximate_batch(apex, ctrl[:, C_ALPHA], kv, model.physical(), kv_d=kv_d)
+    frame = {"z_a": z, "xd_a": xd, "kv": kv, "kv_d": kv_d, "alpha_rel": alpha_rel,
+             "alpha_n": alpha_n, "switch": kv_d != kv,
+             "num_outcome": np.asarray(STATUS, dtype=object)[num[:, FIELD["outcome"]]
+                                                            .astype(np.int64)],
+             "num_pull_at_touchdown": num_st == STATUS.index("pull_at_touchdown"),
+             "approx_status": np.asarray(APPROX_STATUS, dtype=object)[app_st]}
+    for k in ("apex_z", "compression_v", "compression"):
+        frame[f"num_{k}"] = num[:, FIELD[k]]
+    frame["status"] = sweep_status(frame, Validity())
+    keys = ("lo_x", "lo_z", "lo_xd", "lo_zd", "apex_x", "apex_z", "apex_xd", "apex_thetadot")
+    numd = {k: num[:, FIELD[k]] for k in (*keys, "t_stance")}
+    for method in METHODS:
+        appd = {k: app[:, field_index(k, method)] for k in keys}
+        appd["t_stance"] = app[:, field_index("t_stance")]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pe = prediction_errors(numd, appd, model.m, model.g, model.J)
+        for q in QUANTITIES:
+            frame[f"pe_{q}_{method}"] = pe[q]
+    out = pd.DataFrame(frame)
+    for c in ("num_outcome", "approx_status", "status"):
+        out[c] = out[c].astype(str)
+    return out
+
+
+def pe_table(pe: pd.DataFrame) -> pd.DataFrame:
+    """Mean, std and max PE of each quantity and method over the valid points, with and
+    without the switch."""
+    from .methods import METHODS
+    from .prediction import QUANTITIES
+
+    valid = pe[pe.status == "valid"]
+    rows = []
+    for switch, g in valid.groupby("switch"):
+        for q in QUANTITIES:
+            row = {"switch": bool(switch), "quantity": q, "points": len(g)}
+            for method in METHODS:
+                v = g[f"pe_{q}_{method}"]
+                row.update({f"mean_{method}": v.mean(), f"std_{method}": v.std(),
+                            f"max_{method}": v.max()})
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+# -- summary, headline and report --------------------------------------------------------
+
+def _read(run_dir: Path) -> pd.DataFrame:
+    return RunFolder(Path(run_dir), KIND).read(order=None)
+
+
+def metrics(frame: pd.DataFrame, tolerance: float) -> dict:
+    """The study's numbers per controller, from its long table."""
+    out = {}
+    for name, g in frame.groupby("controller"):
+        m = {}
+        conv = g[g.part == "convergence"]
+        if len(conv):
+            last = conv.stride.max()
+            err = conv.pivot_table(index="start", columns="stride", values="error_full")
+            within = err < tolerance
+            final = err[last]
+            m["converged_fraction"] = float((final < tolerance).mean())
+            first = within.to_numpy().argmax(axis=1).astype(float)
+            first[~within.to_numpy().any(axis=1)] = np.nan
+            m["median_strides_to_tol"] = float(np.nanmedian(first)) if np.isfinite(
+                first).any() else math.nan
+            m["median_error_last"] = float(final.median())
+            m["error_last_p90"] = float(final.quantile(0.9))
+            m["survived_fraction"] = float(conv.groupby("start").alive.first().mean())
+        basin = g[g.part == "basin"]
+        if len(basin):
+            m["basin_stable_fraction"] = float((basin.alive & (basin.error_full < tolerance))
+                                               .mean())
+        speed = g[g.part == "speed"]
+        if len(speed):
+            s = speed.sort_values("stride")
+            m["speed_mean_error"] = float(s.error.iloc[1:].mean())
+            m["speed_max_error"] = float(s.error.iloc[1:].max())
+            m["speed_completed"] = bool(s.alive.iloc[0])
+        mis = g[g.part == "mismatch"]
+        for variant, v in mis.groupby("variant"):
+            last = v[v.stride == v.stride.max()]
+            tag = variant.replace(" ", "_").replace(".", "_")
+            m[f"{tag}_final_error_median"] = float(last.error.median())
+            m[f"{tag}_within_tol"] = float((last.alive & (last.error < tolerance)).mean())
+            m[f"{tag}_survived"] = float(v.groupby("start").alive.first().mean())
+            if variant == "push":
+                m["push_rms_error"] = float(np.sqrt(np.nanmean(v.error[v.stride > 0] ** 2)))
+        tim = g[g.part == "timing"]
+        for variant, v in tim.groupby("variant"):
+            d = v.decision_us.dropna()
+            m[f"decision_us_median_{variant}"] = float(d.median())
+            m[f"decision_us_p99_{variant}"] = float(d.quantile(0.99))
+        out[name] = m
+    return out
+
+
+def summarize(folder: RunFolder) -> dict:
+    frame = folder.read(order=None, partial=True)
+    return {"rows": len(frame), "controllers": sorted(frame.controller.unique())}
+
+
+def headline(run_dir) -> dict:
+    """The study's headline numbers as a flat dict ``control.<controller>.<number>``."""
+    run_dir = Path(run_dir)
+    manifest = RunFolder(run_dir, KIND).require()
+    tolerance = manifest["config"]["tolerance"]
+    numbers = {}
+    for name, m in metrics(_read(run_dir), tolerance).items():
+        for k, v in m.items():
+            if not k.startswith("decision_us"):  # times are not headline numbers
+                numbers[f"control.{name}.{k}"] = v
+    pe = run_dir / "extras" / "approximation_pe.csv"
+    if pe.exists():
+        t = pd.read_csv(pe)
+        for _, r in t[(t.switch) & (t.quantity.isin(["pdot_lo", "p_a"]))].iterrows():
+            for method in ("none", "saranli", "arslan"):
+                numbers[f"control.switch_pe_{r.quantity}.{method}"] = float(r[f"mean_{method}"])
+    return numbers
+
+
+def _fmt(v, pct=False, digits=3):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    return f"{100 * v:.{digits}g} %" if pct else f"{v:.{digits}g}"
+
+
+def report_section(run_dir) -> tuple[str, list[tuple[Path, str]]]:
+    """The report's section on the control study: (markdown, [(figure file, caption)])."""
+    run_dir = Path(run_dir)
+    manifest = RunFolder(run_dir, KIND).require()
+    cfg = manifest["config"]
+    tol = cfg["tolerance"]
+    m = metrics(_read(run_dir), tol)
+    names = [n for n in STUDY_CONTROLLERS if n in m]
+    mass = cfg["mismatch"]["mass"]
+    lines = [
+        "## Model-based gait control on the numerical plant (issue 11)",
+        "",
+        "Controllers of the embedded model with inputs (α, k_v,c, k_v,d) (the stiffness switch "
+        "at the bottom event), bounded, pitch held by the stance PD law; every number is from "
+        "the compiled numerical map. Converged / stable: ||X − X*|| / ||X*|| < "
+        f"{100 * tol:g} % over the four apex components; X* = "
+        f"({cfg['controller']['fixed_point']['z']}, {cfg['controller']['fixed_point']['xd']},"
+        " 0, 0).",
+        "",
+        f"| controller | converged ({cfg['convergence']['starts']} starts, "
+        f"{cfg['convergence']['strides']} strides) | median strides to {100 * tol:g} % | "
+        "median error after the last stride | basin stable fraction | speed-change mean "
+        f"error | mass ×{mass[0]:g}: median final error | mass ×{mass[1]:g}: median final "
+        "error | pushes: RMS error | decision µs median / p99 |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for n in names:
+        r = m[n]
+        tags = [f"mass_x{f:g}".replace(".", "_") for f in mass]
+        timing = f"{_fmt(r.get('decision_us_median_batched'))} / " \
+                 f"{_fmt(r.get('decision_us_p99_batched'))}"
+        if "decision_us_median_scipy" in r:
+            timing += f" (scipy: {_fmt(r['decision_us_median_scipy'])} / " \
+                      f"{_fmt(r['decision_us_p99_scipy'])})"
+        lines.append(
+            f"| {LABELS[n]} | {_fmt(r.get('converged_fraction'), True)} | "
+            f"{_fmt(r.get('median_strides_to_tol'))} | "
+            f"{_fmt(r.get('median_error_last'), True)} | "
+            f"{_fmt(r.get('basin_stable_fraction'), True)} | "
+            f"{_fmt(r.get('speed_mean_error'), True)} | "
+            f"{_fmt(r.get(tags[0] + '_final_error_median'), True)} | "
+            f"{_fmt(r.get(tags[1] + '_final_error_median'), True)} | "
+            f"{_fmt(r.get('push_rms_error'), True)} | {timing} |")
+    lines += ["", "Errors in the speed-change, mismatch and push columns are the relative "
+              "(z, ẋ) tracking errors. Decision times are wall time per decision, one row at "
+              "a time, measured in the same run for every controller (the LQR is a matrix "
+              "product); they depend on the machine's load."]
+    pe = run_dir / "extras" / "approximation_pe.csv"
+    if pe.exists():
+        t = pd.read_csv(pe)
+        lines += ["", "The extended approximate map against the numerical map (Table 6.2 "
+                  "style, valid points, mean ± σ (max) of the PE in %):", "",
+                  "| k_v,d ≠ k_v,c | quantity | points | none | Saranlı | Arslan |",
+                  "|---|---|---|---|---|---|"]
+        for _, r in t.iterrows():
+            cells = [f"{r[f'mean_{k}']:.2f} ± {r[f'std_{k}']:.2f} ({r[f'max_{k}']:.2f})"
+                     for k in ("none", "saranli", "arslan")]
+            lines.append(f"| {'yes' if r.switch else 'no'} | {r.quantity} | {r.points} | "
+                         + " | ".join(cells) + " |")
+    figures = [(run_dir / "convergence.png", "Median error to X* per stride from the random "
+                "starts (band: 25-75 %), per controller"),
+               (run_dir / "basins.png", "Basins of attraction in (z, ẋ), θ = θ̇ = 0, per "
+                "controller"),
+               (run_dir / "speed.png", "Speed change: ẋ and the tracking error per stride")]
+    return "\n".join(lines) + "\n", [(p, c) for p, c in figures if p.exists()]
+
+
+# -- the command ---------------------------------------------------------------------------
+
+def study_from(cfg) -> tuple[Study, dict, dict]:
+    """Validate a composed ``control`` config: (study, raw config, checked values)."""
+    from omegaconf import OmegaConf
+
+    from .simulation import speed_sequence
+
+    raw = OmegaConf.to_container(cfg, resolve=True)
+    v = check_table("control", raw)
+    controller_from(raw["controller"])
+    speed_sequence("speed.xd_sequence", v["speed"]["xd_sequence"])
+    study = Study(model=v["model"], integrator=v["integrator"], controller=raw["controller"],
+                  controllers=tuple(n for n, on in v["controllers"].items() if on),
+                  tolerance=v["tolerance"], convergence=v["convergence"],
+                  basin={**v["basin"], "z": list(v["basin"]["z"]), "xd": list(v["basin"]["xd"])},
+                  speed=v["speed"], mismatch=v["mismatch"], timing=v["timing"],
+                  approximation={k: list(x) for k, x in v["approximation"].items()})
+    if Model(**v["model"]).name != "embedded":
+        raise ConfigError("tslip control studies the embedded model: use model=embedded")
+    design = study.config().design(study.model_(), study.tol())
+    check_reachable(design, np.vstack([study.x_star()[:2], study.speed_targets()]), False)
+    check_target(RunFolder(v["out"], KIND), study.digest())
+    return study, raw, v
+
+
+def draw(study: Study, out: Path) -> list:
+    from .figures_control import basins_figure, convergence_figure, speed_figure
+
+    frame = _read(out)
+    figs = []
+    conv = frame[frame.part == "convergence"]
+    if len(conv):
+        figs += convergence_figure(conv, study.tolerance, out / "convergence")
+    basin = frame[frame.part == "basin"]
+    if len(basin):
+        figs += basins_figure(basin, study.tolerance, study.x_star(), out / "basins")
+    speed = frame[frame.part == "speed"]
+    if len(speed):
+        figs += speed_figure(speed, out / "speed")
+    return figs
+
+
+def run_study(study: Study, raw: dict, out: Path, n_jobs: int = 1, progress=None) -> dict:
+    meta = {"config_hash": study.digest(), **store.provenance(raw)}
+    chunks = study.chunks()
+    summary = run_chunks(RunFolder(out, KIND), study.digest(), meta,
+                         [Chunk(k) for k in range(len(chunks))], partial(_work, study),
+                         summarize, Backend(n_jobs), progress,
+                         extra={"chunk_plan": [list(c) for c in chunks]})
+    pe = approximation_pe(study)
+    store.write_table(pe, out / "extras" / "approximation_pe.parquet", meta)
+    store.write_table(pe_table(pe), out / "extras" / "approximation_pe.csv")
+    figures = draw(study, out)
+    text, _ = report_section(out)
+    store.write_text(text, out / "control.md")
+    return {**summary, "figures": figures,
+            "metrics": metrics(_read(out), study.tolerance)}
+
+
+def plan(cfg):
+    """`tslip control` as a task (``tslip.tasks``)."""
+    from .runs import is_complete
+    from .tasks import Plan
+
+    study, raw, v = study_from(cfg)
+    out = v["out"]
+
+    def lines(res):
+        rows = []
+        for name, m in res["metrics"].items():
+            rows.append(
+                f"{name}: converged {_fmt(m.get('converged_fraction'), True)}, median "
+                f"{_fmt(m.get('median_strides_to_tol'))} strides to 1 %, basin "
+                f"{_fmt(m.get('basin_stable_fraction'), True)} stable, speed change "
+                f"{_fmt(m.get('speed_mean_error'), True)} mean error, decision "
+                f"{_fmt(m.get('decision_us_median_batched'))} us median / "
+                f"{_fmt(m.get('decision_us_p99_batched'))} us p99")
+        return rows + [f"control study in {out} ({res['wall_time_s']:.1f} s): "
+                       f"{out / 'control.md'}"]
+
+    return Plan("control", out, lambda progress=None: run_study(study, raw, out, v["n_jobs"],
+                                                                progress),
+                lambda: is_complete(out, KIND, study.digest()) and (out / "control.md").exists(),
+                lines, resolved=raw)
