@@ -36,6 +36,7 @@ from . import store
 from .controllers import (
     CONTROLLER_SETTINGS,
     INPUTS,
+    LABELS,
     ControllerConfig,
     Loop,
     check_reachable,
@@ -43,6 +44,7 @@ from .controllers import (
     make,
     run,
     schedule,
+    speed_sequence,
 )
 from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, ConfigError, Model, Tolerances
 from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
@@ -66,9 +68,6 @@ KIND = "control"
 #: ``feedback=false``.
 STUDY_CONTROLLERS = ("lqr", "deadbeat_approx", "deadbeat_approx_open", "deadbeat_numerical",
                      "mpc")
-LABELS = {"lqr": "LQR (thesis design)", "deadbeat_approx": "deadbeat, approximate map",
-          "deadbeat_approx_open": "deadbeat, approximate map, no feedback",
-          "deadbeat_numerical": "deadbeat, numerical map", "mpc": "MPC, approximate map"}
 PARTS = ("convergence", "basin", "speed", "mismatch", "timing")
 #: Starts per chunk of the convergence, basin and mismatch parts.
 CHUNK_ROWS = 250
@@ -169,8 +168,6 @@ class Study:
         return np.array([fp["z"], fp["xd"], 0.0, 0.0])
 
     def speed_targets(self) -> np.ndarray:
-        from .simulation import speed_sequence
-
         seq = np.repeat(speed_sequence("speed.xd_sequence", self.speed["xd_sequence"]),
                         self.speed["hold"])
         return np.column_stack([np.full(len(seq), self.speed["z"]), seq])
@@ -515,8 +512,6 @@ def report_section(run_dir) -> tuple[str, list[tuple[Path, str]]]:
 def study_from(cfg) -> tuple[Study, dict, dict]:
     """Validate a composed ``control`` config: (study, raw config, checked values)."""
     from omegaconf import OmegaConf
-
-    from .simulation import speed_sequence
 
     raw = OmegaConf.to_container(cfg, resolve=True)
     v = check_table("control", raw)

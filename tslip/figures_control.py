@@ -46,7 +46,7 @@ def run_figure(frame: pd.DataFrame, name: str, stem) -> list:
 
 
 def _label(name: str) -> str:
-    from .control_study import LABELS
+    from .controllers import LABELS
 
     return LABELS.get(name, name)
 
@@ -88,7 +88,7 @@ def basins_figure(basin: pd.DataFrame, tolerance: float, x_star, stem) -> list:
         ax.set_title(f"{_label(name)}\n{100 * g.stable.mean():.0f} % stable", fontsize=8)
         ax.set_xlabel("initial ẋ [m/s]")
     axes[0, 0].set_ylabel("initial z [m]")
-    fig.suptitle("Basins of attraction, θ = θ̇ = 0 (green: stable)")
+    fig.suptitle("Basins of attraction, θ = θ̇ = 0 (green: stable)", y=1.06)
     return save(fig, stem)
 
 

@@ -28,6 +28,7 @@ from .controllers import (
     make,
     run,
     schedule,
+    speed_sequence,
     tracking_error,
 )
 from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, ConfigError, Model, Tolerances
@@ -81,21 +82,6 @@ class Simulation:
     controller: ControllerConfig | None = None
     targets: np.ndarray | None = None   # (k + 1, 2) embedded: the target of each apex
     design: object = None               # embedded: the controllers.Design
-
-
-def speed_sequence(where: str, value: str) -> np.ndarray:
-    """Speeds (m/s) written as "3 4 5 4" or "3,4,5,4": finite, in (0, 50], at most 1000."""
-    import re
-
-    parts = [p for p in re.split(r"[,\s]+", value.strip()) if p]
-    try:
-        speeds = np.array([float(p) for p in parts])
-    except ValueError:
-        raise ConfigError(f"{where} must be speeds in m/s like \"3 4 5 4\", got {value!r}") \
-            from None
-    if not 1 <= len(speeds) <= 1000 or not np.all((speeds > 0.0) & (speeds <= 50.0)):
-        raise ConfigError(f"{where} must hold 1 to 1000 speeds in (0, 50] m/s, got {value!r}")
-    return speeds
 
 
 def _targets(v: dict, cc: ControllerConfig, strides: int) -> np.ndarray:

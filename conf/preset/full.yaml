@@ -8,3 +8,4 @@ stages:
   fixed_points_embedded: {command: fixed-points, overrides: [model=embedded, search=embedded]}
   simulate: {command: simulate, overrides: []}
   basin: {command: basin, overrides: []}
+  control: {command: control, overrides: [n_jobs=2]}   # issue 11: 1,000 starts, 100 x 100 basins

@@ -1,0 +1,66 @@
+"""`tslip control`: the study's store, report section and headline numbers (issue 11 §4)."""
+
+import subprocess
+import sys
+
+import pandas as pd
+
+from tslip.control_study import headline, report_section
+from tslip.runs import RunFolder
+
+SMALL = ["controllers.deadbeat_approx_open=false", "controllers.deadbeat_numerical=false",
+         "controllers.mpc=false", "convergence.starts=6", "convergence.strides=8",
+         "basin.z.start=1.1", "basin.z.stop=1.5", "basin.z.step=0.2", "basin.xd.start=2.0",
+         "basin.xd.stop=6.0", "basin.xd.step=2.0", "basin.strides=8", "mismatch.starts=3",
+         "mismatch.strides=6", "timing.starts=1", "timing.strides=4",
+         "approximation.z.values=[1.3]", "approximation.xd.values=[3.0,4.0]",
+         "approximation.alpha_rel.values=[0.0]", "approximation.kv_d.values=[16000.0,20000.0]",
+         "approximation.kv.values=[20000.0]"]
+
+
+def tslip(*args):
+    return subprocess.run([sys.executable, "-m", "tslip", *args], capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_small_control_study(tmp_path):
+    out = tmp_path / "control"
+    res = tslip("control", *SMALL, f"out={out}", "--no-progress")
+    assert res.returncode == 0, res.stderr
+    frame = RunFolder(out, "control").read(order=None)
+    assert set(frame.controller) == {"lqr", "deadbeat_approx"}
+    assert set(frame.part) == {"convergence", "basin", "speed", "mismatch", "timing"}
+    conv = frame[frame.part == "convergence"]
+    assert conv.start.nunique() == 6 and conv.stride.max() == 8
+    basin = frame[frame.part == "basin"]
+    assert len(basin) == 2 * 3 * 3  # one row (the last apex) per start and controller
+    # X* = (1.2301, 4.1611) sits near the (1.3, 4.0) start: both controllers catch it
+    near = basin[(basin.z0.round(3) == 1.3) & (basin.xd0.round(3) == 4.0)]
+    assert (near.error_full < 0.01).all() and near.alive.all()
+    assert frame[frame.part == "timing"].decision_us.dropna().gt(0).all()
+    text, figures = report_section(out)
+    assert "| LQR (thesis design) |" in text and "| deadbeat, approximate map |" in text
+    assert "k_v,d ≠ k_v,c" in text
+    assert {p.name for p, _ in figures} == {"convergence.png", "basins.png", "speed.png"}
+    numbers = headline(out)
+    assert 0.0 <= numbers["control.lqr.basin_stable_fraction"] <= 1.0
+    assert numbers["control.deadbeat_approx.converged_fraction"] > 0.5
+    assert all(isinstance(v, (int, float, bool)) for v in numbers.values())
+    assert not any("decision_us" in k for k in numbers)
+    pe = pd.read_csv(out / "extras" / "approximation_pe.csv")
+    assert set(pe.switch) == {True, False}
+    # the same command again finds the study complete and resumes nothing
+    again = tslip("control", *SMALL, f"out={out}", "--no-progress")
+    assert again.returncode == 0, again.stderr
+
+
+def test_control_bad_input_exit_2(tmp_path):
+    for args in (["convergence.z=[1.6,1.1]"], ["speed.xd_sequence=3 12"],
+                 ["controllers.lqr=false", "controllers.deadbeat_approx=false",
+                  "controllers.deadbeat_approx_open=false",
+                  "controllers.deadbeat_numerical=false", "controllers.mpc=false"],
+                 ["controller=mpc"], ["tolerance=inf"]):
+        res = tslip("control", *args, f"out={tmp_path / 'x'}")
+        assert res.returncode == 2, (args, res.stderr)
+        assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
+    assert not (tmp_path / "x").exists()
