@@ -2,8 +2,9 @@
 
 numba checks only the source file of a cached function, but the kernels inline code from other
 modules (geometry, dynamics, integrator), so an edit there could leave stale machine code in
-the cache. At import, a hash of every tslip source file is compared with the one stamped in
-the cache directory; when they differ, tslip's cached kernels are deleted and compile anew.
+the cache. At import, a hash of the kernel modules' source (``KERNEL_MODULES``) is compared
+with the one stamped in the cache directory; when they differ, tslip's cached kernels are
+deleted and compile anew. Editing any other module recompiles nothing.
 """
 
 from __future__ import annotations
@@ -16,9 +17,14 @@ _HERE = Path(__file__).resolve().parent
 _STAMP = "tslip-source.sha256"
 
 
+#: The modules whose functions numba compiles (and inlines into each other).
+KERNEL_MODULES = ("_cache", "geometry", "dynamics", "integrator", "stride", "approximation",
+                  "neutral")
+
+
 def _source_hash() -> str:
     digest = hashlib.sha256()
-    for path in sorted(_HERE.glob("*.py")):
+    for path in sorted(_HERE / f"{name}.py" for name in KERNEL_MODULES):
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()

@@ -77,7 +77,8 @@ def plan_stages(cfg) -> tuple[Path, dict[str, tasks.Plan]]:
     for name, stage in preset["stages"].items():
         command = stage["command"]
         extra = [f"out={root / name}"]
-        if command in ("sweep", "fixed-points", "basin"):
+        if "n_jobs" in tasks.settings_of(command) and not any(
+                o.startswith("n_jobs=") for o in stage["overrides"]):
             extra.append(f"n_jobs={preset['n_jobs']}")
         try:
             plans[name] = tasks.plan(command, [*stage["overrides"], *extra])

@@ -18,7 +18,7 @@ from scipy.optimize import brentq
 
 from .dynamics import C_ALPHA, CONTROLS
 from .model import ConfigError, Model, Tolerances
-from .stride import FIELD, OK, PULL_AT_TOUCHDOWN, apex_map_batch, control_rows
+from .stride import FIELD, OK, apex_map_batch, control_rows
 
 #: Columns of the next apex state in the output of ``apex_map_batch``.
 APEX4 = [FIELD["apex_z"], FIELD["apex_xd"], FIELD["apex_theta"], FIELD["apex_thetadot"]]
@@ -41,8 +41,8 @@ def step(model: Model, X, U, tol: Tolerances, inputs: Sequence[str] = ("alpha", 
     alpha = ctrl[:, C_ALPHA]
     bad = ~((alpha > 0.0) & (alpha < math.pi)) | ~np.isfinite(ctrl).all(axis=1)
     ctrl[bad] = control_rows(model, 1)[0]
-    out, status = apex_map_batch(X, ctrl, model.physical(), tol)
-    reached = ((status == OK) | (status == PULL_AT_TOUCHDOWN)) & ~bad
+    out, _ = apex_map_batch(X, ctrl, model.physical(), tol)
+    reached = (out[:, FIELD["outcome"]] == OK) & ~bad  # the stride's own outcome
     duration = out[:, FIELD["t_descent"]] + out[:, FIELD["t_stance"]] + out[:, FIELD["t_ascent"]]
     return out[:, APEX4], reached, duration
 

@@ -147,7 +147,8 @@ def approximate_columns(inputs: dict, num: dict, model: Model,
                         touchdown_pitch: str = "touchdown") -> dict:
     """The approximate states and PEs of each method for points with numerical states.
 
-    ``inputs`` holds z_a, xd_a, theta_a, thetadot_a, alpha, kv (arrays, SI); ``num`` the
+    ``inputs`` holds z_a, xd_a, theta_a, thetadot_a, alpha, kv and optionally kv_d (arrays,
+    SI; no kv_d: the thesis' single stiffness); ``num`` the
     numerical states of ``NUM_STATES``. Returns {"approx_status", "approx_t_stance",
     "<method>_<state>", "pe_<q>_<method>"}. The sweep and the report (for the other
     touchdown reading) share it.
@@ -156,7 +157,7 @@ def approximate_columns(inputs: dict, num: dict, model: Model,
                             inputs["thetadot_a"]])
     alpha = np.where(np.isfinite(inputs["alpha"]), inputs["alpha"], 0.5 * np.pi)
     app, app_st = approximate_batch(apex, alpha, inputs["kv"], model.physical(),
-                                    touchdown_pitch=touchdown_pitch)
+                                    kv_d=inputs.get("kv_d"), touchdown_pitch=touchdown_pitch)
     t_s = app[:, field_index("t_stance")]
     cols = {"approx_status": np.asarray(APPROX_STATUS, dtype=object)[app_st],
             "approx_t_stance": t_s}

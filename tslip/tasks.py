@@ -45,3 +45,12 @@ def plan(command: str, overrides=()) -> Plan:
     config_name, module = COMMANDS[command]
     cfg = compose(config_name, list(overrides))
     return importlib.import_module(f".{module}", __package__).plan(cfg)
+
+
+def settings_of(command: str):
+    """The settings table of ``command`` (registered under its primary config's name)."""
+    from .settings import TABLES
+
+    config_name, module = COMMANDS[command]
+    importlib.import_module(f".{module}", __package__)
+    return TABLES[config_name].specs

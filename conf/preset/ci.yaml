@@ -15,4 +15,4 @@ stages:
   control:           # the embedded controllers beside the LQR (issue 11), a small version
     command: control
     overrides: [convergence.starts=50, basin.z.step=0.1, basin.xd.step=0.7, mismatch.starts=20,
-                timing.starts=2, timing.strides=10, n_jobs=2]
+                timing.starts=2, timing.strides=10]
