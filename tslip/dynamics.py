@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import hip_height_in_flight, inline, jit, leg_jacobians
+from .geometry import hip_height_in_flight, hip_position, inline, jit, leg_jacobians
 
 #: Columns of a controls row, the inputs of one stride, shared by every kernel and caller.
 #: ``kv`` is the template stiffness k_v (eq. 4.4); ``kv_d`` is the stiffness after the bottom
@@ -60,22 +60,24 @@ def param_vector(phys, ctrl, r0v=0.0):
 
 
 @inline
-def stance_accelerations(y, p, out, row):
-    """qddot of the stance EOM (eq. 2.2) into ``out[row, 3:]``, ydot into ``out[row]``;
-    returns the leg force F_r.
+def stance_terms(x, z, th, xd, zd, thd, p):
+    """Accelerations of the stance EOM (eq. 2.2) at one state, and the leg terms the events use.
 
-    One function for both the integrator and ``stance_forces``, compiled inline into its
-    callers (a separate call with array arguments costs more than the arithmetic).
+    Returns (xddot, zddot, thetaddot, F_r, r, rdot). ``p`` is the parameter vector (an
+    array, or a tuple in the kernels, so that the loop-invariant terms stay in registers).
+
+    The CPP torque gain c = -r_theta / psi_theta (geometry.cpp_torque_gain, eq. 3.1 / B.6)
+    enters through the scaled COM force direction G = psi_theta (D r + c D alpha), which needs
+    one division less than c itself: the COM force is F_r (D r + c D alpha) = (F_r / psi_theta) G.
     """
-    x, z, th, xd, zd, thd = y[0], y[1], y[2], y[3], y[4], y[5]
     r, rx, rz, rth, ax, az, psith = leg_jacobians(x, z, th, p[P_D])
-    c = -rth / psith  # CPP torque gain (geometry.cpp_torque_gain), eq. 3.1 / B.6
     tau_pd = p[P_KP] * (p[P_THREF] - th) - p[P_KD] * thd  # eq. 3.2
-    gx = rx + c * ax  # COM force per unit F_r
-    gz = rz + c * az
+    gx = psith * rx - rth * ax  # psi_theta x (COM force per unit F_r)
+    gz = psith * rz - rth * az
+    rdot = rx * xd + rz * zd + rth * thd
     if p[P_MODEL] == MODEL_CPP:
-        rdot = rx * xd + rz * zd + rth * thd
         fr = -p[P_K] * (r - p[P_R0]) - p[P_DAMP] * rdot  # eq. 2.3
+        f_g = fr / psith
     else:
         # Radial embedding (NOTES §2): the radial COM force F_v that makes
         # m (rddot_v - r_v thetadot_v^2) = F_v - m g cos(theta_v) with rddot_v = w0^2 (r0v - r_v).
@@ -86,16 +88,32 @@ def stance_accelerations(y, p, out, row):
         ang = x * zd - z * xd  # r_v^2 thetadot_v
         fv = p[P_KV] * (p[P_R0V] - rv2 * irv) - p[P_M] * ang * ang * irv * irv * irv \
             + p[P_M] * p[P_G] * ez
-        h = gx * ex + gz * ez  # F_v = F_r h + tau_pd (D alpha . e_r)
-        fr = (fv - tau_pd * (ax * ex + az * ez)) / h
+        # F_v = F_r (G . e_r) / psi_theta + tau_pd (D alpha . e_r)
+        f_g = (fv - tau_pd * (ax * ex + az * ez)) / (gx * ex + gz * ez)
+        fr = f_g * psith
     # Q = F_r D_q r + tau D_q psi (eq. A.3); M qddot = Q - (0, m g, 0) (eq. 2.2)
     inv_m = 1.0 / p[P_M]
-    out[row, 0] = xd
-    out[row, 1] = zd
-    out[row, 2] = thd
-    out[row, 3] = (fr * gx + tau_pd * ax) * inv_m
-    out[row, 4] = (fr * gz + tau_pd * az) * inv_m - p[P_G]
-    out[row, 5] = tau_pd * psith / p[P_J]
+    xdd = (f_g * gx + tau_pd * ax) * inv_m
+    zdd = (f_g * gz + tau_pd * az) * inv_m - p[P_G]
+    thdd = tau_pd * psith / p[P_J]
+    return xdd, zdd, thdd, fr, r, rdot
+
+
+@inline
+def stance_accelerations(y, p, out, row):
+    """qddot of the stance EOM (eq. 2.2) into ``out[row, 3:]``, ydot into ``out[row]``;
+    returns the leg force F_r.
+
+    One function for both the integrator and ``stance_forces``, compiled inline into its
+    callers (a separate call with array arguments costs more than the arithmetic).
+    """
+    xdd, zdd, thdd, fr, _, _ = stance_terms(y[0], y[1], y[2], y[3], y[4], y[5], p)
+    out[row, 0] = y[3]
+    out[row, 1] = y[4]
+    out[row, 2] = y[5]
+    out[row, 3] = xdd
+    out[row, 4] = zdd
+    out[row, 5] = thdd
     return fr
 
 
@@ -103,6 +121,29 @@ def stance_accelerations(y, p, out, row):
 def stance_rhs(t, y, p, out, row):
     """Right-hand side of the stance EOM (eq. 2.2), written into ``out[row]``."""
     stance_accelerations(y, p, out, row)
+
+
+#: Columns after the six of ydot that ``stance_rhs_events`` writes at the last stage.
+AUX_R, AUX_RDOT, AUX_ZHIP = 6, 7, 8
+N_AUX = 3
+
+
+@inline
+def stance_rhs_events(t, y, p, out, row):
+    """``stance_rhs``; at the step's last stage (row 12, the state y_new of DOP853) also the leg
+    length, its rate and the hip height into ``out[row, AUX_*]`` for the stance events, so that
+    they cost no second evaluation of the leg geometry. ``out`` needs 6 + N_AUX columns."""
+    xdd, zdd, thdd, _, r, rdot = stance_terms(y[0], y[1], y[2], y[3], y[4], y[5], p)
+    out[row, 0] = y[3]
+    out[row, 1] = y[4]
+    out[row, 2] = y[5]
+    out[row, 3] = xdd
+    out[row, 4] = zdd
+    out[row, 5] = thdd
+    if row == 12:
+        out[row, AUX_R] = r
+        out[row, AUX_RDOT] = rdot
+        out[row, AUX_ZHIP] = hip_position(y[0], y[1], y[2], p[P_D])[1]
 
 
 @jit

@@ -37,52 +37,70 @@ ERROR_EXPONENT = -1.0 / ORDER  # scipy: -1 / (error_estimator_order + 1)
 
 
 @jit
-def workspace(n):
-    """Arrays a loop needs: stages K (16, n), dense coefficients F (7, n), scratch (n,)."""
-    return np.empty((N_STAGES_EXTENDED, n)), np.empty((INTERPOLATOR_POWER, n)), np.empty(n)
+def workspace(n, n_extra=0):
+    """Arrays a loop needs: stages K (16, n + n_extra), dense coefficients F (7, n), scratch (n,).
+
+    ``n_extra`` columns of K after the n of dy/dt are for a right-hand side that also reports
+    other quantities at a stage (the integrator reads only the first n).
+    """
+    return np.empty((N_STAGES_EXTENDED, n + n_extra)), np.empty((INTERPOLATOR_POWER, n)), \
+        np.empty(n)
 
 
-def _stages(rhs, t, y, h, p, K, tmp, first, last):
-    """Stages first..last-1 of the extended tableau (compiled inline, see the overload)."""
+# The tableau is fixed, so its sums are compiled with the coefficients as literals and its
+# zero entries left out (DOP853 has 136 of them among the 312 used): about a third of the
+# multiply-adds of a step. Each sum keeps the order of the full one, starting from 0.0, so the
+# results are bit for bit those of the loops over the full arrays.
+def _sum(coef, rows, i="i"):
+    """Source lines accumulating sum_j coef[j] K[j, i] into ``acc`` (nonzero terms only)."""
+    lines = ["acc = 0.0"]
+    lines += [f"acc += {float(coef[j])!r} * K[{j}, {i}]" for j in rows if coef[j] != 0.0]
+    return lines
 
 
-@overload(_stages, inline="always", fastmath=FASTMATH)
-def _stages_impl(rhs, t, y, h, p, K, tmp, first, last):
-    # The right-hand side is bound as a constant, so numba inlines it into the stage loop:
-    # a call through a function argument costs more than the right-hand side itself.
-    fn = rhs.dispatcher
-
-    def impl(rhs, t, y, h, p, K, tmp, first, last):
-        n = y.size
-        for s in range(first, last):
-            for i in range(n):
-                acc = 0.0
-                for j in range(s):
-                    acc += A[s, j] * K[j, i]
-                tmp[i] = y[i] + h * acc
-            fn(t + C[s] * h, tmp, p, K, s)
-
-    return impl
+def _stage_lines(s, y="y", out="tmp", t="t + {c!r} * h"):
+    """Source of stage s: out = y + h sum_j A[s, j] K[j], then K[s] = rhs(t + C[s] h, out)."""
+    body = _sum(A[s], range(s)) + [f"{out}[i] = {y}[i] + h * acc"]
+    return (["for i in range(n):"] + ["    " + b for b in body]
+            + [f"fn({t.format(c=float(C[s]))}, {out}, p, K, {s})"])
 
 
-def _final(rhs, t, y, h, p, K, y_new):
-    """y_new and its right-hand side into K[12]."""
+def _compiled(name, args, lines, env):
+    """A function of ``args`` with body ``lines``, made from source (the tableau unrolled)."""
+    src = f"def {name}({', '.join(args)}):\n" + "".join(f"    {ln}\n" for ln in lines)
+    scope = dict(env)
+    exec(compile(src, f"<tslip.integrator.{name}>", "exec"), scope)  # noqa: S102
+    return scope[name]
 
 
-@overload(_final, inline="always", fastmath=FASTMATH)
-def _final_impl(rhs, t, y, h, p, K, y_new):
-    fn = rhs.dispatcher
+def _step_stages(rhs, t, y, f, h, p, K, y_new, tmp):
+    """K[0] = f, stages 1-11, y_new and K[12] = rhs(t + h, y_new) (compiled inline)."""
 
-    def impl(rhs, t, y, h, p, K, y_new):
-        n = y.size
-        for i in range(n):
-            acc = 0.0
-            for j in range(N_STAGES):
-                acc += B[j] * K[j, i]
-            y_new[i] = y[i] + h * acc
-        fn(t + h, y_new, p, K, N_STAGES)
 
-    return impl
+@overload(_step_stages, inline="always", fastmath=FASTMATH)
+def _step_stages_impl(rhs, t, y, f, h, p, K, y_new, tmp):
+    # The right-hand side is bound as a constant, so numba inlines it into the stages: a call
+    # through a function argument costs more than the right-hand side itself.
+    lines = ["n = y.size", "for i in range(n):", "    K[0, i] = f[i]"]
+    for s in range(1, N_STAGES):
+        lines += _stage_lines(s)
+    lines += ["for i in range(n):"] + ["    " + b for b in _sum(B, range(N_STAGES))]
+    lines += ["    y_new[i] = y[i] + h * acc", f"fn(t + h, y_new, p, K, {N_STAGES})"]
+    return _compiled("impl", ("rhs", "t", "y", "f", "h", "p", "K", "y_new", "tmp"), lines,
+                     {"fn": rhs.dispatcher})
+
+
+def _dense_stages(rhs, t, y, h, p, K, tmp):
+    """The three extra stages of the dense output, K[13..15] (compiled inline)."""
+
+
+@overload(_dense_stages, inline="always", fastmath=FASTMATH)
+def _dense_stages_impl(rhs, t, y, h, p, K, tmp):
+    lines = ["n = y.size"]
+    for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
+        lines += _stage_lines(s)
+    return _compiled("impl", ("rhs", "t", "y", "h", "p", "K", "tmp"), lines,
+                     {"fn": rhs.dispatcher})
 
 
 @jit
@@ -91,11 +109,18 @@ def rk_step(rhs, t, y, f, h, p, K, y_new, tmp):
 
     K[12] holds rhs(t + h, y_new) on return (the next step's f).
     """
-    n = y.size
-    for i in range(n):
-        K[0, i] = f[i]
-    _stages(rhs, t, y, h, p, K, tmp, 1, N_STAGES)
-    _final(rhs, t, y, h, p, K, y_new)
+    _step_stages(rhs, t, y, f, h, p, K, y_new, tmp)
+
+
+def _error_sums(K, i):
+    """(sum_j E5[j] K[j, i], sum_j E3[j] K[j, i]) over the nonzero weights (compiled inline)."""
+
+
+@overload(_error_sums, inline="always", fastmath=FASTMATH)
+def _error_sums_impl(K, i):
+    rows = range(N_STAGES + 1)
+    lines = _sum(E5, rows) + ["a5 = acc"] + _sum(E3, rows) + ["return a5, acc"]
+    return _compiled("impl", ("K", "i"), lines, {})
 
 
 @jit
@@ -106,11 +131,7 @@ def error_norm(K, h, y, y_new, rtol, atol):
     e3 = 0.0
     for i in range(n):
         scale = atol + rtol * max(abs(y[i]), abs(y_new[i]))
-        a5 = 0.0
-        a3 = 0.0
-        for j in range(N_STAGES + 1):
-            a5 += E5[j] * K[j, i]
-            a3 += E3[j] * K[j, i]
+        a5, a3 = _error_sums(K, i)
         e5 += (a5 / scale) ** 2
         e3 += (a3 / scale) ** 2
     if e5 == 0.0 and e3 == 0.0:
@@ -132,21 +153,32 @@ def step_factor(err, rejected):
     return max(MIN_FACTOR, SAFETY * err**ERROR_EXPONENT)
 
 
+def _dense_sums(K, i):
+    """sum_j D[r, j] K[j, i] for the four rows r of D (compiled inline)."""
+
+
+@overload(_dense_sums, inline="always", fastmath=FASTMATH)
+def _dense_sums_impl(K, i):
+    lines = []
+    for r in range(D.shape[0]):
+        lines += _sum(D[r], range(N_STAGES_EXTENDED)) + [f"d{r} = acc"]
+    lines += [f"return {', '.join(f'd{r}' for r in range(D.shape[0]))}"]
+    return _compiled("impl", ("K", "i"), lines, {})
+
+
 @jit
 def dense_build(rhs, t, y, y_new, h, p, K, F, tmp):
     """The 7th-order dense output of the accepted step [t, t + h] into F (3 extra stages)."""
     n = y.size
-    _stages(rhs, t, y, h, p, K, tmp, N_STAGES + 1, N_STAGES_EXTENDED)
+    _dense_stages(rhs, t, y, h, p, K, tmp)
     for i in range(n):
         dy = y_new[i] - y[i]
         F[0, i] = dy
         F[1, i] = h * K[0, i] - dy
         F[2, i] = 2.0 * dy - h * (K[N_STAGES, i] + K[0, i])
+        d = _dense_sums(K, i)
         for r in range(4):
-            acc = 0.0
-            for j in range(N_STAGES_EXTENDED):
-                acc += D[r, j] * K[j, i]
-            F[3 + r, i] = h * acc
+            F[3 + r, i] = h * d[r]
 
 
 @jit

@@ -21,7 +21,6 @@ from .geometry import (
     ascent,
     cartesian_to_virtual,
     grad_r,
-    hip_position,
     inline,
     jit,
     leg_length,
@@ -145,10 +144,16 @@ def _store_virtual(out, at, y):
 
 @jit
 def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
-    """Integrate one stance from touchdown state y (toe frame); fills out, returns status."""
+    """Integrate one stance from touchdown state y (toe frame); fills out, returns status.
+
+    The last stage of every step (K[12], the right-hand side at y_new) also carries the leg
+    length, its rate and the hip height (``dyn.stance_rhs_events``), so the per-step event
+    checks need no further evaluation of the leg geometry.
+    """
     K, F, tmp, y_new, f, g_old, g_new = ws
+    rhs = dyn.stance_rhs_events
     dyn.stance_rhs(0.0, y, p, K, 0)
-    f[:] = K[0]
+    f[:] = K[0, :6]
     nfev = 1
     for k in range(3):
         g_old[k] = _event_value(k, y, p, K)
@@ -166,7 +171,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
         if t >= t_max:
             break
         h = min(h, t_max - t)
-        rk_step(dyn.stance_rhs, t, y, f, h, p, K, y_new, tmp)
+        rk_step(rhs, t, y, f, h, p, K, y_new, tmp)
         nfev += N_STAGES
         err = error_norm(K, h, y, y_new, rtol, atol)
         fac = step_factor(err, rejected)
@@ -178,14 +183,15 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
                 break
             continue
         rejected = False
-        g_new[0] = _event_value(_EV_BOTTOM, y_new, p, K)
-        g_new[1] = _event_value(_EV_LEG, y_new, p, K)
+        rv_new = np.sqrt(y_new[0] * y_new[0] + y_new[1] * y_new[1])
+        g_new[0] = (y_new[0] * y_new[3] + y_new[1] * y_new[4]) / rv_new  # rdot_v
+        g_new[1] = K[N_STAGES, dyn.AUX_RDOT]
         g_new[2] = p[dyn.P_M] * (K[N_STAGES, 4] + p[dyn.P_G])  # vertical GRF from zddot
         hit_b = (not bottom) and g_old[0] < 0.0 <= g_new[0]
         hit_r = g_old[1] < 0.0 <= g_new[1]
         hit_lo = g_old[2] > 0.0 >= g_new[2]
         if hit_b or hit_r or hit_lo:
-            dense_build(dyn.stance_rhs, t, y, y_new, h, p, K, F, tmp)
+            dense_build(rhs, t, y, y_new, h, p, K, F, tmp)
             nfev += 3
             if hit_b:
                 s = _locate(_EV_BOTTOM, F, y, p, g_old[0], g_new[0], tmp, K)
@@ -205,7 +211,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
                     t = out[_F_TB]
                     y[:] = y_new
                     dyn.stance_rhs(t, y, p, K, 0)
-                    f[:] = K[0]
+                    f[:] = K[0, :6]
                     nfev += 1
                     for k in range(3):
                         g_old[k] = _event_value(k, y, p, K)
@@ -222,10 +228,9 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
                     _store_virtual(out, _LOV, tmp)
                     status = OK
                     break
-        rv_min = min(rv_min, np.sqrt(y_new[0] * y_new[0] + y_new[1] * y_new[1]))
-        r_min = min(r_min, leg_length(y_new[0], y_new[1], y_new[2], p[dyn.P_D]))
-        zh = hip_position(y_new[0], y_new[1], y_new[2], p[dyn.P_D])[1]
-        if y_new[1] <= 0.0 or zh <= 0.0:
+        rv_min = min(rv_min, rv_new)
+        r_min = min(r_min, K[N_STAGES, dyn.AUX_R])
+        if y_new[1] <= 0.0 or K[N_STAGES, dyn.AUX_ZHIP] <= 0.0:
             status = FALLS
             break
         t += h
@@ -245,7 +250,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
 @jit
 def make_workspace():
     """Scratch arrays of one stride, allocated once per batch."""
-    K, F, tmp = workspace(6)
+    K, F, tmp = workspace(6, dyn.N_AUX)  # K[12] also carries the event columns
     return K, F, tmp, np.empty(6), np.empty(6), np.empty(3), np.empty(3), np.empty(6), np.empty(
         dyn.N_PARAMS
     )
