@@ -1,18 +1,26 @@
 """The neutral touchdown angle alpha_n (eq. 6.2, NOTES §3).
 
 ``symmetric``: the alpha that makes the numerically integrated stance symmetric,
-theta_v,lo = -theta_v,td, for a given apex state and k_v, by bracketed root finding on the
-compiled apex map. Strides whose template leg pulls at touchdown count here: their stance is
+theta_v,lo = -theta_v,td, for a given apex state and k_v, by root finding on the compiled
+apex map. Strides whose template leg pulls at touchdown count here: their stance is
 well defined, and at the thesis' fixed point the symmetric stride sits on that boundary.
 ``fixed``: one angle for every point. A point with no neutral angle gets NaN (and its own
 status in the sweep).
+
+Each evaluation of the asymmetry is one stride, so the search is the cost. A point whose
+neighbours in the batch (the same inputs but for theta or k_v, solved earlier) have a neutral
+angle starts from their extrapolated root and slope and takes two or three secant steps
+(``_seeded``); one without such neighbours, or whose seeded search leaves the neighbourhood
+of the seed or meets a stride without a symmetric stance, takes the bracketed search
+(``neutral_angle``), which also decides that a point has no neutral angle. Both stop at the
+same tolerances, so the angle does not depend on the route beyond them.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import C_ALPHA, C_KV, P_M, P_R0
+from .dynamics import C_ALPHA, C_KV, C_KV_D, P_M, P_R0
 from .geometry import jit, natural_frequency
 from .integrator import illinois_update
 from .stride import (
@@ -35,11 +43,21 @@ XTOL = 1e-11
 FTOL = 1e-11
 ALPHA_MIN = np.deg2rad(60.0)
 ALPHA_MAX = np.deg2rad(170.0)
+#: The seeded secant gives up (and the bracketed search takes over) when it moves further than
+#: this from its seed (rad), or after SEEDED_ITERATIONS strides.
+SEEDED_RADIUS = 0.02
+SEEDED_ITERATIONS = 6
+#: Bound on |f'' / (2 f')| of the asymmetry near its root (measured: below 2.4 over the Table 6.1
+#: grid), for the secant's error estimate e_(k+1) ~ C e_k e_(k-1).
+CURVATURE = 5.0
+#: Columns of the predictor arrays: up to three earlier points and their extrapolation weights.
+N_NODES = 3
 
 
 @jit
-def _asymmetry(alpha, apex, ctrl, phys, rtol, atol, t_max, out, ws):
+def _asymmetry(alpha, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
     ctrl[C_ALPHA] = alpha
+    count[0] += 1
     status = apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws)
     if status != OK and status != LIFTOFF_DOWNWARD and status != PULL_AT_TOUCHDOWN:
         return np.nan
@@ -47,8 +65,9 @@ def _asymmetry(alpha, apex, ctrl, phys, rtol, atol, t_max, out, ws):
 
 
 @jit
-def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws):
-    """alpha with theta_v,lo + theta_v,td = 0 for one apex state, or NaN.
+def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
+    """alpha with theta_v,lo + theta_v,td = 0 for one apex state, or NaN; and the slope of the
+    asymmetry there (from the last two strides). ``count[0]`` counts the strides.
 
     The seed is the SLIP estimate theta_v,td ~ xd pi / (2 w0 r0); the bracket grows in steps
     of STEP rad downhill in |asymmetry|, then the Illinois method refines it (XTOL, FTOL).
@@ -56,17 +75,17 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     w0 = natural_frequency(ctrl[C_KV], phys[P_M])
     a0 = 0.5 * np.pi + apex[1] * np.pi / (2.0 * w0 * phys[P_R0])
     a0 = min(max(a0, ALPHA_MIN), ALPHA_MAX)
-    f0 = _asymmetry(a0, apex, ctrl, phys, rtol, atol, t_max, out, ws)
+    f0 = _asymmetry(a0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
     if np.isnan(f0):  # try a little to either side before giving up
         for da in (STEP, -STEP, 2 * STEP, -2 * STEP):
-            f0 = _asymmetry(a0 + da, apex, ctrl, phys, rtol, atol, t_max, out, ws)
+            f0 = _asymmetry(a0 + da, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
             if not np.isnan(f0):
                 a0 = a0 + da
                 break
         if np.isnan(f0):
-            return np.nan
+            return np.nan, np.nan
     if f0 == 0.0:
-        return a0
+        return a0, np.nan
     # the asymmetry grows with alpha: step against its sign until it changes
     direction = -1.0 if f0 > 0.0 else 1.0
     a1, f1 = a0, f0
@@ -74,10 +93,10 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     for _ in range(MAX_STEPS):
         a1 = a0 + direction * STEP
         if a1 < ALPHA_MIN or a1 > ALPHA_MAX:
-            return np.nan
-        f1 = _asymmetry(a1, apex, ctrl, phys, rtol, atol, t_max, out, ws)
+            return np.nan, np.nan
+        f1 = _asymmetry(a1, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
         if np.isnan(f1):
-            return np.nan
+            return np.nan, np.nan
         if (f1 > 0.0) != (f0 > 0.0) or f1 == 0.0:
             found = True
             break
@@ -87,8 +106,9 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws):
             continue
         a0, f0 = a1, f1
     if not found:
-        return np.nan
+        return np.nan, np.nan
     lo, hi, flo, fhi = a0, a1, f0, f1
+    xa, fa, xb, fb = a0, f0, a1, f1  # the last two strides, for the slope
     side = 0
     x = hi
     x_prev = np.inf
@@ -97,33 +117,175 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws):
         if abs(x - x_prev) < XTOL:
             break
         x_prev = x
-        fx = _asymmetry(x, apex, ctrl, phys, rtol, atol, t_max, out, ws)
+        fx = _asymmetry(x, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
         if np.isnan(fx):
-            return np.nan
+            return np.nan, np.nan
+        xa, fa, xb, fb = xb, fb, x, fx
         if abs(fx) < FTOL:
             break
         lo, hi, flo, fhi, side = illinois_update(lo, hi, flo, fhi, x, fx, side)
-    return x
+    return x, (fb - fa) / (xb - xa)
 
 
 @jit
-def _neutral_batch(apex, ctrl, phys, rtol, atol, t_max, alpha_n):
+def _seeded(a0, slope, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
+    """Secant iteration from a predicted root ``a0`` and slope; (alpha, slope) or NaN.
+
+    The first step is a Newton step with the predicted slope. A secant iterate
+    a_(k+1) is returned once its estimated error C |a_(k+1) - a_k| |a_(k+1) - a_(k-1)| is
+    below XTOL, or, as in ``neutral_angle``, once |asymmetry| < FTOL or alpha moves less than
+    XTOL. NaN (give up) when a stride has no symmetric stance, the iterate leaves
+    SEEDED_RADIUS around the seed, or SEEDED_ITERATIONS strides do not converge.
+    """
+    xa = a0
+    fa = _asymmetry(xa, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
+    if np.isnan(fa):
+        return np.nan, np.nan
+    if abs(fa) < FTOL:
+        return xa, slope
+    xb = xa - fa / slope
+    for _ in range(SEEDED_ITERATIONS - 1):
+        if not abs(xb - a0) <= SEEDED_RADIUS:
+            return np.nan, np.nan
+        fb = _asymmetry(xb, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
+        if np.isnan(fb):
+            return np.nan, np.nan
+        if abs(fb) < FTOL:
+            return xb, slope
+        slope = (fb - fa) / (xb - xa)
+        if not slope > 0.0:  # the asymmetry grows with alpha near a neutral angle
+            return np.nan, np.nan
+        x = xb - fb / slope
+        if abs(x - xb) < XTOL or CURVATURE * abs(x - xb) * abs(x - xa) < XTOL:
+            return x, slope
+        xa, fa, xb = xb, fb, x
+    return np.nan, np.nan
+
+
+@jit
+def _predict(nodes, weights, alpha_n, slope):
+    """Extrapolated root and slope from earlier points (index -1: no node); NaN if none."""
+    a = 0.0
+    s = 0.0
+    used = 0
+    for k in range(nodes.size):
+        j = nodes[k]
+        if j < 0:
+            continue
+        a += weights[k] * alpha_n[j]
+        s += weights[k] * slope[j]
+        used += 1
+    if used == 0:
+        return np.nan, np.nan
+    return a, s
+
+
+@jit
+def _neutral_batch(apex, ctrl, phys, rtol, atol, t_max, nodes, weights, alpha_n, slope, count):
     ws = make_workspace()
     out = np.empty(N_FIELDS)
     c = np.empty(ctrl.shape[1])
     for i in range(apex.shape[0]):
-        c[:] = ctrl[i]
-        alpha_n[i] = neutral_angle(apex[i], c, phys, rtol, atol, t_max, out, ws)
+        a = np.nan
+        for k in range(nodes.shape[1]):  # the predictors, best first
+            seed, s = _predict(nodes[i, k], weights[i, k], alpha_n, slope)
+            if np.isfinite(seed) and s > 0.0:
+                c[:] = ctrl[i]
+                a, s = _seeded(seed, s, apex[i], c, phys, rtol, atol, t_max, out, ws, count)
+                break
+        if not np.isfinite(a):
+            c[:] = ctrl[i]
+            a, s = neutral_angle(apex[i], c, phys, rtol, atol, t_max, out, ws, count)
+        alpha_n[i] = a
+        slope[i] = s
+
+
+def _lagrange(v, nodes):
+    """Weights of the polynomial through ``nodes`` (n, m) evaluated at v (n,); NaN where two
+    nodes coincide."""
+    n, m = nodes.shape
+    w = np.ones((n, m))
+    for k in range(m):
+        for j in range(m):
+            if j != k:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    w[:, k] *= (v - nodes[:, j]) / (nodes[:, k] - nodes[:, j])
+    return w
+
+
+def _predecessors(keys, v, order):
+    """For each row, the last ``order`` earlier rows with the same ``keys`` (-1 where fewer)."""
+    n = len(v)
+    _, group = np.unique(keys, axis=0, return_inverse=True)
+    group = group.ravel()
+    by_group = np.lexsort((np.arange(n), group))  # rows of each group in their batch order
+    prev = np.full((n, order), -1, dtype=np.int64)
+    for k in range(1, order + 1):
+        same = np.zeros(n, dtype=bool)
+        same[k:] = group[by_group[k:]] == group[by_group[:-k]]
+        prev[by_group[same], k - 1] = by_group[:-k][same[k:]]
+    return prev
+
+
+def _predictors(apex, controls):
+    """Up to two predictors of each point's root from earlier points of the batch, best first.
+
+    Over Table 6.1, alpha_n is nearly linear in theta (second differences ~1e-5 rad) and
+    smooth in k_v: the predictors are, in this order, a line through the two previous points
+    that differ only in theta, a parabola (else a line) through the previous ones that differ
+    only in k_v, and the nearest such point. Returns nodes (n, 2, N_NODES), -1 for none, and
+    their weights.
+    """
+    n = len(apex)
+    others = np.delete(controls, [C_ALPHA, C_KV, C_KV_D], axis=1)
+    theta, kv = apex[:, 2], controls[:, C_KV]
+    along_theta = _predecessors(np.column_stack([np.delete(apex, 2, axis=1), others,
+                                                 controls[:, [C_KV, C_KV_D]]]), theta, 2)
+    along_kv = _predecessors(np.column_stack([apex, others]), kv, N_NODES)
+    candidates = []  # (nodes, weights, usable), best first
+    for prev, v, order in ((along_theta, theta, 2), (along_kv, kv, 3), (along_kv, kv, 2),
+                           (along_theta, theta, 1), (along_kv, kv, 1)):
+        nodes = np.full((n, N_NODES), -1, dtype=np.int64)
+        nodes[:, :order] = prev[:, :order]
+        x = np.where(nodes[:, :order] >= 0, v[np.maximum(nodes[:, :order], 0)], np.nan)
+        w = np.zeros((n, N_NODES))
+        w[:, :order] = _lagrange(v, x) if order > 1 else 1.0
+        usable = np.all(nodes[:, :order] >= 0, axis=1) & np.all(np.isfinite(w), axis=1)
+        candidates.append((nodes, w, usable))
+    nodes = np.full((n, 2, N_NODES), -1, dtype=np.int64)
+    weights = np.zeros((n, 2, N_NODES))
+    filled = np.zeros(n, dtype=np.int64)
+    for cand_nodes, cand_w, usable in candidates:
+        for slot in (0, 1):
+            take = usable & (filled == slot)
+            nodes[take, slot] = cand_nodes[take]
+            weights[take, slot] = cand_w[take]
+            filled[take] += 1
+            usable = usable & ~take
+    return nodes, weights
+
+
+def neutral_search(apex, controls, phys, tol):
+    """``neutral_angles`` and the number of strides the search took."""
+    apex = np.ascontiguousarray(np.atleast_2d(apex), dtype=np.float64)
+    controls = np.ascontiguousarray(np.atleast_2d(controls), dtype=np.float64)
+    if controls.shape[0] != apex.shape[0]:
+        controls = np.ascontiguousarray(np.broadcast_to(controls, (len(apex),
+                                                                   controls.shape[1])))
+    nodes, weights = _predictors(apex, controls)
+    alpha_n = np.empty(apex.shape[0])
+    slope = np.empty(apex.shape[0])
+    count = np.zeros(1, dtype=np.int64)
+    _neutral_batch(apex, controls, np.asarray(phys, dtype=np.float64), tol.rtol, tol.atol,
+                   tol.t_max, nodes, weights, alpha_n, slope, count)
+    return alpha_n, int(count[0])
 
 
 def neutral_angles(apex, controls, phys, tol):
     """Symmetric neutral angles (rad, NaN where none) for arrays of apex states and controls.
 
-    ``controls`` rows as in ``tslip.stride.CONTROLS``; their alpha column is ignored.
+    ``controls`` rows as in ``tslip.stride.CONTROLS``; their alpha column is ignored. Points
+    that differ only in theta or k_v seed each other's search (module docstring), so a batch in
+    grid order is much cheaper than the same points one by one.
     """
-    apex = np.ascontiguousarray(np.atleast_2d(apex), dtype=np.float64)
-    controls = np.ascontiguousarray(np.atleast_2d(controls), dtype=np.float64)
-    alpha_n = np.empty(apex.shape[0])
-    _neutral_batch(apex, controls, np.asarray(phys, dtype=np.float64), tol.rtol, tol.atol,
-                   tol.t_max, alpha_n)
-    return alpha_n
+    return neutral_search(apex, controls, phys, tol)[0]
