@@ -1,20 +1,31 @@
-"""Benchmark: points/s of `tslip sweep` with n_jobs 1 and 2, and peak memory of the process tree.
+"""Benchmark: `tslip sweep` of this checkout against its baseline, and the neutral-angle search.
 
-    python experiments/bench_sweep.py [--repeats 3] [--full]
+    python experiments/bench_sweep.py [--repeats 3] [--baseline REV] [--full] [--ref STORE]
 
-It sweeps a 312,500-point subgrid of Table 6.1 (every 4th z, every 5th theta; all of
-xd, thetadot, alpha_rel and k_v) with each worker count, in fresh run folders, as a user
-would (`tslip sweep ... --no-progress`), and projects the full 5.25-million-point grid.
-``--full`` then runs `grid=table6_1 n_jobs=2` once and reports its wall time and peak memory.
+1. Neutral angles over the heads of a grid (default the full Table 6.1 grid, in its chunks):
+   strides of the seeded search (this checkout) and of the bracketed search on every head
+   alone (the baseline's algorithm), and the agreement of the angles.
+2. The sweep of a 312,500-point subgrid of Table 6.1 (every 4th z, every 5th theta; all of
+   xd, thetadot, alpha_rel and k_v) with n_jobs 1 and 2, for the baseline revision
+   (``git archive`` of REV, default the merge base with main) and this checkout, alternately,
+   in fresh run folders, as a user would (`tslip sweep ... --no-progress`): medians of
+   ``--repeats`` runs, peak memory of the process tree, store bytes per row, and the ratios.
+3. ``--full``: `grid=table6_1` with n_jobs 1 and 2 for both (once each): wall times, the
+   scaling 1 -> 2 workers, peak memory, store size; with ``--ref`` a store of the baseline
+   (e.g. /tmp/ref/full), the numerical states and statuses of ours against it.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import tempfile
 from pathlib import Path
+
+import numpy as np
+from bench_stride import baseline_rev, export_tree, tree_env
 
 from _measure import run_measured
 
@@ -23,58 +34,179 @@ SUBGRID_POINTS = 10 * 5 * 5 * 2 * 25 * 25
 FULL_POINTS = 5_250_000
 
 
-def run_sweep(args: list[str]) -> tuple[float, float, dict]:
+def run_sweep(args: list[str], env: dict, cwd: str) -> tuple[float, float, dict]:
     """(wall seconds, peak tree RSS in MiB, manifest summary) of one `tslip sweep` run."""
-    wall, peak = run_measured([sys.executable, "-m", "tslip", "sweep", *args, "--no-progress"])
+    import os
+
+    old = dict(os.environ)
+    os.environ.clear()
+    os.environ.update(env)
+    here = os.getcwd()
+    os.chdir(cwd)  # away from the checkout: PYTHONPATH (or the install) decides the tslip
+    try:
+        wall, peak = run_measured([sys.executable, "-m", "tslip", "sweep", *args,
+                                   "--no-progress"])
+    finally:
+        os.chdir(here)
+        os.environ.clear()
+        os.environ.update(old)
     run = next(a.split("=", 1)[1] for a in args if a.startswith("out="))
     summary = json.loads((Path(run) / "manifest.json").read_text())["summary"]
     return wall, peak, summary
 
 
+def store_bytes(out: str) -> int:
+    return sum(p.stat().st_size for p in Path(out, "data").glob("*.parquet"))
+
+
+def bench_neutral(grid_name: str) -> None:
+    """Strides and agreement of the seeded and the bracketed neutral-angle search."""
+    import time
+
+    from tslip import Model, Tolerances
+    from tslip.config import compose
+    from tslip.neutral import neutral_angle, neutral_search
+    from tslip.stride import N_FIELDS, control_rows, make_workspace
+    from tslip.sweep import settings_from
+
+    settings = settings_from(compose("sweep", [f"grid={grid_name}"]))
+    grid, tol, model = settings.grid, Tolerances(), Model()
+    phys = model.physical()
+    ours, base = [], []
+    n_ours = n_base = 0
+    t_ours = t_base = 0.0
+    ws, out, count = make_workspace(), np.empty(N_FIELDS), np.zeros(1, dtype=np.int64)
+    for start, stop in grid.chunks(settings.science.chunk_size):
+        cols = grid.points(start, stop)
+        heads = np.arange(0, stop - start, grid.block)
+        apex = np.column_stack([cols[k][heads] for k in ("z", "xd", "theta", "thetadot")])
+        ctrl = control_rows(model, len(heads), kv=cols["kv"][heads])
+        t0 = time.thread_time()
+        a, n = neutral_search(apex, ctrl, phys, tol)
+        t_ours += time.thread_time() - t0
+        ours.append(a)
+        n_ours += n
+        t0 = time.thread_time()
+        for i in range(len(heads)):
+            base.append(neutral_angle(apex[i], ctrl[i].copy(), phys, tol.rtol, tol.atol,
+                                      tol.t_max, out, ws, count)[0])
+        t_base += time.thread_time() - t0
+    n_base = int(count[0])
+    ours, base = np.concatenate(ours), np.array(base)
+    both = np.isfinite(ours) & np.isfinite(base)
+    print(f"\nneutral angles over grid={grid_name}: {len(ours):,} heads ({grid.size:,} points)")
+    print(f"  baseline (bracketed search per head): {n_base:,} strides, {t_base:.1f} s CPU")
+    print(f"  ours (seeded from the batch)        : {n_ours:,} strides, {t_ours:.1f} s CPU "
+          f"(target <= 0.7 M on table6_1)")
+    print(f"  ratio: {n_base / n_ours:.2f}x fewer strides, {t_base / t_ours:.2f}x less CPU")
+    print(f"  max |alpha_n ours - baseline| where both have one: "
+          f"{np.max(np.abs(ours[both] - base[both])):.1e} rad (target 1e-9)")
+    print(f"  no neutral angle: baseline {np.isnan(base).sum():,} heads, ours "
+          f"{np.isnan(ours).sum():,}; ours only: {np.sum(np.isnan(ours) & ~np.isnan(base))}, "
+          f"baseline only: {np.sum(np.isnan(base) & ~np.isnan(ours))} (heads where the "
+          f"bracketed search met a stride without a symmetric stance on its way to the root)")
+
+
+def compare_with_reference(out: str, ref: str) -> None:
+    """Numerical states and statuses of the store ``out`` against the store ``ref``."""
+    from tslip.sweep import NUM_STATES, load
+
+    cols = ["idx", "status", "alpha_n", *(f"num_{k}" for k in NUM_STATES)]
+    a, b = load(Path(out), cols), load(Path(ref), cols)
+    assert np.array_equal(a["idx"].to_numpy(), b["idx"].to_numpy())
+    same_status = a["status"].to_numpy() == b["status"].to_numpy()
+    keep = same_status & np.isfinite(b["alpha_n"].to_numpy())
+    print(f"\nagainst {ref}: {np.sum(~same_status):,} of {len(a):,} rows change status")
+    worst = []
+    for k in NUM_STATES:
+        x, y = a[f"num_{k}"].to_numpy()[keep], b[f"num_{k}"].to_numpy()[keep]
+        m = np.isfinite(x) & np.isfinite(y)
+        worst.append((float(np.max(np.abs(x[m] - y[m]) / np.maximum(np.abs(y[m]), 1.0))), k))
+    valid = (b["status"].to_numpy() == "valid") & same_status
+    v = []
+    for k in NUM_STATES:
+        x, y = a[f"num_{k}"].to_numpy()[valid], b[f"num_{k}"].to_numpy()[valid]
+        v.append(float(np.max(np.abs(x - y) / np.maximum(np.abs(y), 1.0))))
+    worst.sort(reverse=True)
+    print(f"  numerical states, max |ours - ref| / max(|ref|, 1): all rows {worst[0][0]:.1e} "
+          f"({worst[0][1]}), valid rows {max(v):.1e}   (target 1e-9)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--full", action="store_true", help="also run the full grid once")
-    ap.add_argument("--full-out", default="results/table6_1")
+    ap.add_argument("--baseline", default=None, help="git revision (default: merge base "
+                    "with main)")
+    ap.add_argument("--neutral-grid", default="table6_1", help="grid for the neutral-angle "
+                    "count ('' to skip)")
+    ap.add_argument("--no-subgrid", action="store_true", help="skip the subgrid sweeps")
+    ap.add_argument("--full", action="store_true", help="also sweep the full grid")
+    ap.add_argument("--ref", default=None, help="a baseline store to compare the full run with")
     args = ap.parse_args()
 
-    rates: dict[int, list[float]] = {1: [], 2: []}
-    steady: dict[int, list[float]] = {1: [], 2: []}
-    start: dict[int, list[float]] = {1: [], 2: []}
-    peaks: dict[int, float] = {1: 0.0, 2: 0.0}
+    rev = args.baseline or baseline_rev()
+    print(f"baseline: revision {rev[:12]}")
+    if args.neutral_grid:
+        bench_neutral(args.neutral_grid)
     with tempfile.TemporaryDirectory() as tmp:
-        for r in range(args.repeats):
-            for n_jobs in (1, 2):
-                # fixed cost: process start, imports, worker start-up, JIT cache load
-                t_fixed, _, _ = run_sweep(["grid=smoke", "chunk_size=24", f"n_jobs={n_jobs}",
-                                           f"out={tmp}/smoke-{n_jobs}-{r}"])
-                out = f"{tmp}/run-{n_jobs}-{r}"
-                wall, peak, _ = run_sweep([*SUBGRID, f"n_jobs={n_jobs}", f"out={out}"])
-                rates[n_jobs].append(SUBGRID_POINTS / wall)
-                steady[n_jobs].append(SUBGRID_POINTS / (wall - t_fixed))
-                start[n_jobs].append(t_fixed)
-                peaks[n_jobs] = max(peaks[n_jobs], peak)
-                print(f"  n_jobs={n_jobs} run {r + 1}: {wall:6.1f} s ({t_fixed:.1f} s fixed), "
-                      f"{SUBGRID_POINTS / wall:9,.0f} points/s, peak {peak:6.0f} MiB")
+        envs = {"baseline": tree_env(export_tree(rev, Path(tmp) / "baseline")),
+                "ours": tree_env(None)}
+        for env in envs.values():  # warm each numba cache once
+            run_sweep(["grid=smoke", f"out={tmp}/warm"], env, tmp)
+        if not args.no_subgrid:
+            subgrid(args, envs, tmp)
+        if args.full:
+            full(args, envs, tmp)
 
-    def med(d):
-        return {k: sorted(v)[len(v) // 2] for k, v in d.items()}
 
-    m_rate, m_steady, m_start = med(rates), med(steady), med(start)
-    print(f"\nsubgrid of {SUBGRID_POINTS:,} points, medians of {args.repeats}")
+def subgrid(args, envs, tmp) -> None:
+    walls = {(who, k): [] for who in envs for k in (1, 2)}
+    peaks = {key: 0.0 for key in walls}
+    size = {}
+    for r in range(args.repeats):
+        for n_jobs in (1, 2):
+            for who, env in envs.items():
+                out = f"{tmp}/run-{who}-{n_jobs}-{r}"
+                wall, peak, _ = run_sweep([*SUBGRID, f"n_jobs={n_jobs}", f"out={out}"], env, tmp)
+                walls[who, n_jobs].append(wall)
+                peaks[who, n_jobs] = max(peaks[who, n_jobs], peak)
+                size[who] = store_bytes(out) / SUBGRID_POINTS
+                print(f"  {who:8s} n_jobs={n_jobs} run {r + 1}: {wall:6.1f} s, "
+                      f"peak {peak:5.0f} MiB")
+    med = {k: float(np.median(v)) for k, v in walls.items()}
+    print(f"\nsubgrid of {SUBGRID_POINTS:,} points, medians of {args.repeats} runs")
     for k in (1, 2):
-        print(f"  n_jobs={k}: {m_rate[k]:9,.0f} points/s whole command, "
-              f"{m_steady[k]:9,.0f} points/s after the {m_start[k]:.1f} s fixed cost, "
-              f"peak memory {peaks[k]:6.0f} MiB")
-    print(f"  parallel efficiency 1 -> 2 workers: {m_rate[2] / m_rate[1]:.2f}x whole command, "
-          f"{m_steady[2] / m_steady[1]:.2f}x after the fixed cost (target >= 1.8x)")
-    projected = m_start[2] + FULL_POINTS / m_steady[2]
-    print(f"  projected full grid (5.25 M points) with n_jobs=2: {projected / 60:.1f} min "
-          f"(target <= 10 min)")
-    if args.full:
-        wall, peak, summary = run_sweep(["grid=table6_1", "n_jobs=2", f"out={args.full_out}"])
-        print(f"\nfull grid, n_jobs=2: {wall / 60:.1f} min wall, peak memory {peak:.0f} MiB")
-        print(json.dumps(summary, indent=2))
+        print(f"  n_jobs={k}: baseline {med['baseline', k]:6.1f} s, ours {med['ours', k]:6.1f} s,"
+              f" ratio {med['baseline', k] / med['ours', k]:.2f}x; peak memory baseline "
+              f"{peaks['baseline', k]:.0f} MiB, ours {peaks['ours', k]:.0f} MiB")
+    for who in envs:
+        print(f"  {who}: scaling 1 -> 2 workers {med[who, 1] / med[who, 2]:.2f}x; store "
+              f"{size[who]:.0f} bytes/row; projected full grid n_jobs=2 "
+              f"{med[who, 2] * FULL_POINTS / SUBGRID_POINTS:.0f} s")
+    print(f"  store size ratio baseline / ours: {size['baseline'] / size['ours']:.2f}x")
+
+
+def full(args, envs, tmp) -> None:
+    res = {}
+    for n_jobs in (1, 2):
+        for who, env in envs.items():
+            out = f"{tmp}/full-{who}-{n_jobs}"
+            wall, peak, summary = run_sweep(["grid=table6_1", f"n_jobs={n_jobs}", f"out={out}"],
+                                            env, tmp)
+            res[who, n_jobs] = (wall, peak, store_bytes(out))
+            print(f"  full grid {who:8s} n_jobs={n_jobs}: {wall:6.1f} s, peak {peak:5.0f} MiB,"
+                  f" store {store_bytes(out) / 1e9:.2f} GB "
+                  f"({store_bytes(out) / FULL_POINTS:.0f} bytes/row), valid {summary['valid']:,}")
+            if who == "ours" and n_jobs == 2 and args.ref:
+                compare_with_reference(out, args.ref)
+            shutil.rmtree(out, ignore_errors=True)  # 2-2.5 GB each
+    print("\nfull grid (target: n_jobs=2 <= 30 s, peak < 1.5 GiB, scaling >= 1.85x, "
+          "store <= 1.2 GB)")
+    for who in envs:
+        print(f"  {who}: n_jobs=2 {res[who, 2][0]:.1f} s, scaling 1 -> 2 workers "
+              f"{res[who, 1][0] / res[who, 2][0]:.2f}x, peak {res[who, 2][1]:.0f} MiB, store "
+              f"{res[who, 2][2] / 1e9:.2f} GB")
+    print(f"  ratio baseline / ours, n_jobs=2: {res['baseline', 2][0] / res['ours', 2][0]:.2f}x")
 
 
 if __name__ == "__main__":

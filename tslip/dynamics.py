@@ -100,6 +100,17 @@ def stance_terms(x, z, th, xd, zd, thd, p):
 
 
 @inline
+def _store_rhs(y, xdd, zdd, thdd, out, row):
+    """dy/dt = (xdot, zdot, thetadot, xddot, zddot, thetaddot) into ``out[row, :6]``."""
+    out[row, 0] = y[3]
+    out[row, 1] = y[4]
+    out[row, 2] = y[5]
+    out[row, 3] = xdd
+    out[row, 4] = zdd
+    out[row, 5] = thdd
+
+
+@inline
 def stance_accelerations(y, p, out, row):
     """qddot of the stance EOM (eq. 2.2) into ``out[row, 3:]``, ydot into ``out[row]``;
     returns the leg force F_r.
@@ -108,12 +119,7 @@ def stance_accelerations(y, p, out, row):
     callers (a separate call with array arguments costs more than the arithmetic).
     """
     xdd, zdd, thdd, fr, _, _ = stance_terms(y[0], y[1], y[2], y[3], y[4], y[5], p)
-    out[row, 0] = y[3]
-    out[row, 1] = y[4]
-    out[row, 2] = y[5]
-    out[row, 3] = xdd
-    out[row, 4] = zdd
-    out[row, 5] = thdd
+    _store_rhs(y, xdd, zdd, thdd, out, row)
     return fr
 
 
@@ -134,12 +140,7 @@ def stance_rhs_events(t, y, p, out, row):
     length, its rate and the hip height into ``out[row, AUX_*]`` for the stance events, so that
     they cost no second evaluation of the leg geometry. ``out`` needs 6 + N_AUX columns."""
     xdd, zdd, thdd, _, r, rdot = stance_terms(y[0], y[1], y[2], y[3], y[4], y[5], p)
-    out[row, 0] = y[3]
-    out[row, 1] = y[4]
-    out[row, 2] = y[5]
-    out[row, 3] = xdd
-    out[row, 4] = zdd
-    out[row, 5] = thdd
+    _store_rhs(y, xdd, zdd, thdd, out, row)
     if row == 12:
         out[row, AUX_R] = r
         out[row, AUX_RDOT] = rdot

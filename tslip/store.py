@@ -46,6 +46,25 @@ def _atomic(path: Path, write) -> None:
         raise
 
 
+#: Parquet writer settings. zstd; string columns (the statuses) dictionary-encoded; floating
+#: columns byte-stream-split, so that zstd sees their sign/exponent bytes apart from the
+#: mantissas (about 35 % smaller than snappy with dictionaries, and faster to write). The two
+#: encodings name Arrow type families, resolved per table by ``parquet_options``.
+PARQUET_OPTIONS = {"compression": "zstd", "compression_level": 3, "use_dictionary": "string",
+                   "use_byte_stream_split": "floating"}
+_TYPE_FAMILIES = {"string": lambda t: pa.types.is_string(t) or pa.types.is_large_string(t),
+                  "floating": pa.types.is_floating}
+
+
+def parquet_options(schema: pa.Schema) -> dict:
+    """``PARQUET_OPTIONS`` as ``pyarrow.parquet.write_table`` keywords for this schema."""
+    options = dict(PARQUET_OPTIONS)
+    for key in ("use_dictionary", "use_byte_stream_split"):
+        family = _TYPE_FAMILIES[options[key]]
+        options[key] = [f.name for f in schema if family(f.type)] or False
+    return options
+
+
 def write_table(frame: pd.DataFrame, path: Path, meta: dict | None = None) -> None:
     """Write ``frame`` atomically as CSV or Parquet (by suffix); Parquet keeps ``meta``."""
     path = Path(path)
@@ -55,7 +74,8 @@ def write_table(frame: pd.DataFrame, path: Path, meta: dict | None = None) -> No
             md = dict(table.schema.metadata or {})
             md[b"tslip"] = json.dumps(meta).encode()
             table = table.replace_schema_metadata(md)
-        _atomic(path, lambda tmp: pq.write_table(table, tmp))
+        options = parquet_options(table.schema)
+        _atomic(path, lambda tmp: pq.write_table(table, tmp, **options))
     elif path.suffix == ".csv":
         _atomic(path, lambda tmp: frame.to_csv(tmp, index=False))
     else:
