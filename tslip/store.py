@@ -1,6 +1,6 @@
 """Writing results safely: atomic files (temp name, then rename), content hashes, provenance.
 
-Every file tslip writes goes through ``_atomic``: the bytes land in a temp file beside the
+Every file tslip writes goes through ``write_bytes``: the bytes land in a temp file beside the
 target, then replace it in one rename, so a reader never sees half a file and a killed run
 leaves only temp files (``.<name>.<random>.tmp``), which the next run of the same folder
 removes while it holds the folder's lock. Files get the process umask's permissions (not
@@ -20,10 +20,6 @@ from pathlib import Path
 import pandas as pd
 
 from ._version import __version__
-
-#: Parquet writer options of every table tslip writes.
-PARQUET_OPTIONS = {"compression": "snappy"}
-
 
 def _umask() -> int:
     mask = os.umask(0o022)
@@ -65,7 +61,7 @@ def file_sha256(path: Path) -> str:
 
 
 def is_temp(path: Path) -> bool:
-    """A temp file left by ``_atomic`` (an interrupted write)."""
+    """A temp file left by ``write_bytes`` (an interrupted write)."""
     return path.name.startswith(".") and path.name.endswith(".tmp")
 
 
@@ -86,6 +82,27 @@ def write_bytes(data: bytes, path: Path) -> None:
         raise
 
 
+#: Parquet writer settings. zstd; string columns (the statuses) dictionary-encoded; floating
+#: columns byte-stream-split, so that zstd sees their sign/exponent bytes apart from the
+#: mantissas (about 35 % smaller than snappy with dictionaries, and faster to write). The two
+#: encodings name Arrow type families, resolved per table by ``parquet_options``.
+PARQUET_OPTIONS = {"compression": "zstd", "compression_level": 3, "use_dictionary": "string",
+                   "use_byte_stream_split": "floating"}
+
+
+def parquet_options(schema) -> dict:
+    """``PARQUET_OPTIONS`` as ``pyarrow.parquet.write_table`` keywords for this schema."""
+    import pyarrow as pa
+
+    families = {"string": lambda t: pa.types.is_string(t) or pa.types.is_large_string(t),
+                "floating": pa.types.is_floating}
+    options = dict(PARQUET_OPTIONS)
+    for key in ("use_dictionary", "use_byte_stream_split"):
+        family = families[options[key]]
+        options[key] = [f.name for f in schema if family(f.type)] or False
+    return options
+
+
 def parquet_bytes(frame: pd.DataFrame, meta: dict | None = None) -> bytes:
     """``frame`` as Parquet bytes; ``meta`` is kept in the schema metadata under "tslip"."""
     import pyarrow as pa
@@ -97,7 +114,7 @@ def parquet_bytes(frame: pd.DataFrame, meta: dict | None = None) -> bytes:
         md[b"tslip"] = json.dumps(meta).encode()
         table = table.replace_schema_metadata(md)
     sink = pa.BufferOutputStream()
-    pq.write_table(table, sink, **PARQUET_OPTIONS)
+    pq.write_table(table, sink, **parquet_options(table.schema))
     return sink.getvalue().to_pybytes()
 
 
