@@ -21,6 +21,7 @@ import pandas as pd
 
 from ._version import __version__
 
+
 def _umask() -> int:
     mask = os.umask(0o022)
     os.umask(mask)
