@@ -21,6 +21,8 @@ def example(name, tmp_path):
     from omegaconf import OmegaConf
 
     table = TABLES[name]
+    if table.example is not None:
+        return dict(table.example)
     cfg = OmegaConf.to_container(C.compose(table.config), resolve=True)
     for part in filter(None, table.node.split(".")):
         cfg = cfg[part]
@@ -29,6 +31,9 @@ def example(name, tmp_path):
             cfg[key] = str(tmp_path)
         if spec.kind == "out" and cfg.get(key) is not None:
             cfg[key] = str(tmp_path / "out")
+    if name == "report":  # its run folder must hold a sweep's manifest
+        (tmp_path / "manifest.json").write_text(
+            '{"kind": "sweep", "config_hash": "0", "chunks": [], "complete": true}')
     return cfg
 
 

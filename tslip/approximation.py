@@ -29,11 +29,9 @@ from __future__ import annotations
 import numpy as np
 
 from .geometry import cartesian_to_virtual, jit, natural_frequency, virtual_to_cartesian
-from .methods import METHODS, SPECS
+from .methods import METHODS, SPECS, TOUCHDOWN_PITCH
 
 N_METHODS = len(METHODS)
-#: Readings of the touchdown pitch (module docstring).
-TOUCHDOWN_PITCH = ("touchdown", "apex")
 #: Approximation statuses (t_lo is shared by the methods, so one status per point).
 APPROX_STATUS = ("ok", "no_touchdown", "approx_no_liftoff")
 APPROX_OK, APPROX_NO_TOUCHDOWN, APPROX_NO_LIFTOFF = range(3)

@@ -17,42 +17,13 @@ import numpy as np
 import pandas as pd
 
 from . import store
-from .control import GAIT_SETTINGS, Gait, GaitConfig, gait_from, relative_error, simulate
-from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, Model, Tolerances
+from .control import Gait, GaitConfig, gait_from, relative_error, simulate
+from .model import Model, Tolerances
 from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
-from .settings import (
-    Interval,
-    Spec,
-    axis,
-    check_table,
-    group,
-    real,
-    register,
-    vector,
-    whole,
-)
+from .settings import check_table
 
 KIND = "basin"
 ROWS_PER_CHUNK = 10
-CASE = vector(2, Interval(-3600.0, 3600.0), "deg, deg/s", optional=True,
-              help="(theta_deg, thetadot_deg) of one panel; null drops it")
-BASIN_SETTINGS = register("basin", {
-    "model": group(MODEL_SETTINGS),
-    "integrator": group(TOLERANCE_SETTINGS),
-    "gait": group(GAIT_SETTINGS),
-    "z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
-    "xd": axis(Interval(-20.0, 20.0), "m/s", max_count=10_000),
-    "cases": group({"a": CASE, "b": CASE, "c": CASE}),
-    "duration": real(0.0, 3600.0, "s", closed_low=False, help="running time per start"),
-    "tolerance": real(0.0, 1.0, closed_low=False, closed_high=False),
-    "examples": whole(0, 100, help="example apex paths per panel"),
-    "n_jobs": whole(1, 512),
-    "out": Spec("out"),
-}, config="basin", cross=(
-    lambda v: None if any(c is not None for c in v["cases"].values()) else "cases is empty",
-    lambda v: None if all(abs(c[0]) < 89.0 for c in v["cases"].values() if c is not None)
-    else "cases: theta_deg must lie in (-89, 89)",
-))
 
 
 @dataclass(frozen=True)

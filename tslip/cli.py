@@ -8,8 +8,6 @@ reason, exit code 1. A usage error of the command line itself is one line, exit 
 
 from __future__ import annotations
 
-import json
-import math
 import sys
 from contextlib import contextmanager
 from enum import Enum
@@ -47,13 +45,13 @@ def _bad_input_exits_2():
         _fail(f"cannot write {where}: {exc.strerror or exc}", 1)
 
 
-def _task(command: str, overrides, no_progress: bool = True) -> None:
+def _task(command: str, overrides, no_progress: bool = True, **options) -> None:
     """Plan ``command`` (every setting checked), run it, print its lines."""
     from . import tasks
     from .progress import default_meter
 
     with _bad_input_exits_2():
-        plan = tasks.plan(command, overrides or [])
+        plan = tasks.plan(command, overrides or [], **options)
         result = plan.run(default_meter(not no_progress, plan.meter))
     for line in plan.lines(result):
         typer.echo(line)
@@ -82,66 +80,10 @@ def stride(
     out: Optional[Path] = typer.Option(None, help="Batch output table (.csv or .parquet)."),
 ) -> None:
     """One stride of the numerical apex-to-apex map, or a table of them (--points/--out)."""
-    from . import config
-    from . import points as pts
-    from .store import provenance, read_table, write_table
-
-    with _bad_input_exits_2():
-        cfg = config.compose("stride", [f"model={model.value}", *(overrides or [])])
-        base = config.model_from(cfg)
-        tol = config.tolerances_from(cfg)
-        if points is not None:
-            if out is None or out.suffix not in (".csv", ".parquet"):
-                raise ConfigError("--points needs --out ending in .csv or .parquet")
-            if not points.is_file():
-                raise ConfigError(f"no such points file: {points}")
-            try:
-                frame = read_table(points)
-            except Exception as exc:
-                raise ConfigError(f"cannot read {points}: {exc}") from None
-            models = {base.name: base}
-            other = "cpp" if base.name == "embedded" else "embedded"
-            models[other] = config.model_from(
-                config.compose("stride", [f"model={other}", *(overrides or [])]))
-            apex, ctrl = pts.prepare(frame, models)
-        else:
-            if z is None or xd is None or alpha_deg is None:
-                raise ConfigError("a single stride needs --z, --xd and --alpha-deg")
-            from dataclasses import replace
-
-            if kv is not None and base.name == "cpp":
-                raise ConfigError("--kv is the embedded model's virtual stiffness; the cpp "
-                                  "model takes --damping, --kp and --kd")
-            given = {"kv": kv, "damping": damping, "kp": kp, "kd": kd}
-            base = replace(base, **{k: v for k, v in given.items() if v is not None})
-            alpha = math.radians(alpha_deg)
-            apex = [pts.check_apex(base, z, xd, math.radians(theta_deg),
-                                   math.radians(thetadot_deg), alpha)]
-            from .stride import controls_for
-
-            ctrl = controls_for(base, alpha)[None, :]
-
-    import numpy as np
-
-    apex = np.asarray(apex, dtype=float)
-    res, status = pts.run(apex, ctrl, base, tol)
-    approx = pts.approximate_points(apex, ctrl, base)
-    if points is not None:
-        table = frame.reset_index(drop=True).join(pts.flat(res, status, approx))
-        from omegaconf import OmegaConf
-
-        meta = provenance(OmegaConf.to_container(cfg, resolve=True))
-        write_table(table, out, meta)
-        typer.echo(f"wrote {len(table)} strides to {out}")
-        return
-    record = {"model": base.name, "numerical": pts.nested(res[0], status[0])}
-    if base.name == "embedded":
-        for method in pts.METHODS:
-            record[method] = pts.nested_approx(approx[0][0], approx[1][0], method)
-    if as_json:
-        typer.echo(json.dumps(record))
-        return
-    _print_stride(record)
+    point = {"z": z, "xd": xd, "theta_deg": theta_deg, "thetadot_deg": thetadot_deg,
+             "alpha_deg": alpha_deg, "kv": kv, "damping": damping, "kp": kp, "kd": kd}
+    _task("stride", [f"model={model.value}", *(overrides or [])], user_overrides=overrides or [],
+          point=point, points=points, out=out, as_json=as_json)
 
 
 NO_PROGRESS = typer.Option(False, "--no-progress", help="No progress bar.")
@@ -212,10 +154,10 @@ def reproduce(
     with _bad_input_exits_2():
         expected = rp.check_expected(expect)
         if write_expected is not None:
-            from .settings import writable_folder
+            from .settings import writable_file
 
-            writable_folder("--write-expected", str(write_expected.parent))
-            old = rp.check_expected(write_expected) if write_expected.is_file() else None
+            writable_file("--write-expected", str(write_expected))
+            old = rp.check_expected(write_expected) if write_expected.exists() else None
         root, plans = rp.plan_stages(config.compose("reproduce", overrides or []))
         root, numbers, _ = rp.reproduce(root, plans, typer.echo)
         for line in rp.summary_lines(root, numbers):
@@ -233,29 +175,6 @@ def reproduce(
                 typer.echo(f"  {line}", err=True)
             raise typer.Exit(code=1)
         typer.echo(f"headline numbers match {expect}")
-
-
-def _print_stride(record: dict) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    num = record["numerical"]
-    table = Table(title=f"{record['model']} stride: {num['status']}")
-    table.add_column("event")
-    names = ("x", "z", "xd", "zd", "theta", "thetadot")
-    for n in names:
-        table.add_column(n, justify="right")
-    rows = [(g, num[g]) for g in ("touchdown", "bottom", "liftoff", "apex")]
-    for method in ("none", "saranli", "arslan"):
-        if method in record:
-            rows += [(f"{g} ({method})", record[method][g]) for g in ("liftoff", "apex")]
-    for label, vals in rows:
-        table.add_row(label, *("" if vals.get(n) is None else f"{vals[n]:.6f}" for n in names))
-    console = Console()
-    console.print(table)
-    for key in ("t_descent", "t_stance", "t_ascent", "compression_v", "compression"):
-        v = num[key]
-        console.print(f"{key:>14}: {'-' if v is None else f'{v:.6f}'}")
 
 
 def run() -> None:

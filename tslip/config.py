@@ -30,15 +30,38 @@ def compose(name: str, overrides: list[str] | tuple[str, ...] = ()) -> DictConfi
     from hydra import initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
-    GlobalHydra.instance().clear()
-    try:
+    def hydra(overrides: list[str]) -> DictConfig:
+        GlobalHydra.instance().clear()
         with initialize_config_dir(config_dir=str(config_dir()), version_base=None):
-            cfg = hydra_compose(config_name=name, overrides=list(overrides))
+            return hydra_compose(config_name=name, overrides=overrides)
+
+    try:
+        cfg = hydra(list(overrides))
     except Exception as exc:  # hydra and omegaconf raise many types; all are config errors
-        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ConfigError(f"bad configuration: {message}") from None
+        raise ConfigError(f"bad configuration: {_culprit(hydra, list(overrides), exc)}") \
+            from None
     OmegaConf.set_readonly(cfg, True)
     return cfg
+
+
+def _culprit(hydra, overrides: list[str], exc: Exception) -> str:
+    """Hydra's message, naming the first override that breaks the composition."""
+    message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    for i, override in enumerate(overrides):
+        try:
+            hydra(overrides[:i + 1])
+        except Exception:  # noqa: BLE001
+            return message if override in message else f"{override}: {message}"
+    return message
+
+
+def plain(cfg: DictConfig) -> dict:
+    """A composed config as plain containers, interpolations resolved (a bad one is a
+    ``ConfigError``)."""
+    try:
+        return OmegaConf.to_container(cfg, resolve=True)
+    except Exception as exc:  # noqa: BLE001 - omegaconf's interpolation errors
+        raise ConfigError(f"bad configuration: {str(exc).strip().splitlines()[0]}") from None
 
 
 def model_from(cfg: DictConfig) -> Model:
@@ -49,13 +72,3 @@ def model_from(cfg: DictConfig) -> Model:
 def tolerances_from(cfg: DictConfig) -> Tolerances:
     """The validated integrator ``Tolerances`` of a composed config."""
     return Tolerances.from_mapping(OmegaConf.to_container(cfg.integrator, resolve=True))
-
-
-def jobs_and_out(raw: dict) -> tuple[int, Path]:
-    """The ``n_jobs`` (a whole number >= 1) and ``out`` folder of a composed config."""
-    n_jobs = raw.get("n_jobs", 1)
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
-        raise ConfigError(f"n_jobs must be a whole number >= 1, got {n_jobs!r}")
-    if not raw.get("out"):
-        raise ConfigError("out must name a folder")
-    return n_jobs, Path(str(raw["out"]))

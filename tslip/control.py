@@ -18,22 +18,7 @@ from scipy.linalg import solve_discrete_are
 
 from .model import ConfigError, Model, Tolerances
 from .return_map import central_jacobian, fixed_speed, step
-from .settings import POSITIVE, check_table, group, positive, real, register, vector
-
-#: The PD + LQR gait controller's settings (``conf/gait``), declared as data.
-GAIT_SETTINGS = register("gait", {
-    "pd": group({"kp": real(0.0, 1e7, "N m/rad"), "kd": real(0.0, 1e6, "N m s/rad")}),
-    "fixed_point": group({
-        "z": positive("m", high=100.0, help="X* = (z, xd*, 0, 0)"),
-        "alpha_deg": real(90.0, 180.0, "deg", closed_low=False, closed_high=False),
-        "damping": real(-1e5, 1e5, "N s/m")}),
-    "lqr": group({"Q": vector(2, POSITIVE, help="state weights on (z, xd)"),
-                  "R": real(0.0, 1e6, help="input weight; 0 is the exact deadbeat")}),
-    "linearization": group({
-        "step_x": real(0.0, 0.1, closed_low=False), "step_alpha": real(0.0, 0.1, closed_low=False),
-        "step_d": real(0.0, 100.0, closed_low=False), "rtol": real(1e-14, 1e-3),
-        "atol": real(0.0, 1e-3, closed_low=False)}),
-}, config="simulate", node="gait")
+from .settings import check_table  # the gait table: tslip.tables.GAIT_SETTINGS
 
 
 @dataclass(frozen=True)

@@ -19,51 +19,14 @@ import numpy as np
 import pandas as pd
 
 from . import store
-from .control import GAIT_SETTINGS, closed_loop_jacobian, design, gait_from
-from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, Model, Tolerances
+from .control import closed_loop_jacobian, design, gait_from
+from .model import ConfigError, Model, Tolerances
 from .return_map import line_roots, next_apex, spectral_radius, state_jacobian
 from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
-from .settings import (
-    ConfigError,
-    Interval,
-    Spec,
-    axis,
-    check_table,
-    group,
-    positive,
-    real,
-    register,
-    whole,
-)
+from .settings import check_table
 from .stride import PULL_AT_TOUCHDOWN, apex_map_batch, controls_for
 
 KIND = "fixed-points"
-#: The search ranges (section 3.4.1), declared as data.
-SEARCH_SETTINGS = register("search", {
-    "z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
-    "xd": axis(Interval(0.0, 50.0, closed_low=False), "m/s", max_count=10_000),
-    "theta_deg": axis(Interval(-89.0, 89.0), "deg", max_count=10_000),
-    "alpha_deg": axis(Interval(90.0, 180.0, closed_low=False, closed_high=False), "deg",
-                      max_count=10_000),
-    "kv": axis(Interval(0.0, 1e5, closed_low=False), "kN/m", max_count=1_000),
-}, config="fixed_points", node="search")
-JACOBIAN_SETTINGS = register("jacobian", {
-    "step": real(0.0, 0.1, closed_low=False, closed_high=False, help="central-difference step"),
-    "rtol": real(1e-14, 1e-3),
-    "atol": real(0.0, 1e-3, closed_low=False),
-}, config="fixed_points", node="jacobian")
-
-
-FIXED_POINTS_SETTINGS = register("fixed_points", {
-    "model": group(MODEL_SETTINGS),
-    "integrator": group(TOLERANCE_SETTINGS),
-    "search": group(SEARCH_SETTINGS),
-    "gait": group(GAIT_SETTINGS),
-    "threshold": positive(high=1.0, help="M of eq. 3.8: keep X when ||X - F(X)|| < M"),
-    "jacobian": group(JACOBIAN_SETTINGS),
-    "n_jobs": whole(1, 512),
-    "out": Spec("out"),
-}, config="fixed_points")
 COLUMNS = (["idx", "model", "alpha", "alpha_deg", "z", "xd", "theta", "theta_deg",
             "thetadot", "kv", "residual", "pull_at_touchdown", "lambda_max", "lambda_max_zx",
             "lambda_min_zx"]

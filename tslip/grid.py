@@ -12,8 +12,6 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-import numpy as np
-
 from .settings import Interval, axis_count, check, register
 from .settings import axis as axis_spec
 
@@ -46,7 +44,9 @@ class Axis:
     name: str
     values: tuple[float, ...]
 
-    def si(self) -> np.ndarray:
+    def si(self):
+        import numpy as np  # here, so that checking a grid config loads no numpy
+
         return np.asarray(self.values) * AXIS_SPEC[self.name][1]
 
 
@@ -74,8 +74,10 @@ class Grid:
         """Points sharing one neutral angle (the alpha_rel axis)."""
         return self.shape[-1]
 
-    def points(self, start: int, stop: int) -> dict[str, np.ndarray]:
+    def points(self, start: int, stop: int) -> dict:
         """Columns of flat indices [start, stop): ``idx`` and each axis in SI units."""
+        import numpy as np
+
         idx = np.arange(start, stop, dtype=np.int64)
         sub = np.unravel_index(idx, self.shape)
         cols = {"idx": idx}

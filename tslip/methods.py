@@ -29,3 +29,5 @@ METHODS: tuple[str, ...] = tuple(m.name for m in SPECS)
 BY_NAME: dict[str, Method] = {m.name: m for m in SPECS}
 LABELS: dict[str, str] = {m.name: m.label for m in SPECS}
 COLOURS: dict[str, str] = {m.name: m.colour for m in SPECS}
+#: Which pitch places the toe at the approximate touchdown (``approximation.touchdown_pitch``).
+TOUCHDOWN_PITCH = ("touchdown", "apex")

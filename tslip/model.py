@@ -10,9 +10,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
-import numpy as np
-
-from .settings import ConfigError, Interval, check, choice, positive, real, register
+from .settings import ConfigError, Interval, check, choice, real, register
 
 __all__ = ["MODELS", "MODEL_CODE", "ConfigError", "Interval", "Model", "Tolerances",
            "MODEL_SETTINGS", "TOLERANCE_SETTINGS", "validate"]
@@ -21,21 +19,22 @@ MODELS = ("cpp", "embedded")
 MODEL_CODE = {"cpp": 0, "embedded": 1}
 
 #: Every model parameter with its unit and the range it can be integrated in (Table 2.2,
-#: chapters 3-4). The upper bounds are physical, far beyond a runner, so that no finite input
-#: reaches a kernel that cannot integrate it.
+#: chapters 3-4). The bounds are physical, far beyond a runner on either side (a 10 g to 10 t
+#: body, gravity from a comet's to 10 g), so that no finite input reaches a kernel that cannot
+#: integrate it: every stride inside them ends with a status, in microseconds.
 MODEL_SETTINGS = register("model", {
     "name": choice(*MODELS, help="cpp: chapter 3; embedded: chapter 4"),
-    "m": positive("kg", high=1e4, help="body mass"),
-    "J": positive("kg m^2", high=1e4, help="pitch inertia"),
-    "g": positive("m/s^2", high=100.0, help="gravity"),
+    "m": real(0.01, 1e4, "kg", help="body mass"),
+    "J": real(1e-6, 1e4, "kg m^2", help="pitch inertia"),
+    "g": real(0.01, 100.0, "m/s^2", help="gravity"),
     "d_hip": real(0.0, 10.0, "m", help="hip-COM distance"),
-    "r0": positive("m", high=10.0, help="leg rest length"),
-    "k": positive("N/m", high=1e8, help="leg stiffness"),
+    "r0": real(0.01, 10.0, "m", help="leg rest length"),
+    "k": real(1.0, 1e8, "N/m", help="leg stiffness"),
     "damping": real(-1e5, 1e5, "N s/m", help="leg damping d (eq. 2.3)"),
     "kp": real(0.0, 1e7, "N m/rad", help="PD pitch gain (eq. 3.2)"),
     "kd": real(0.0, 1e6, "N m s/rad", help="PD pitch damping (eq. 3.2)"),
     "theta_ref": real(-math.pi / 2, math.pi / 2, "rad", help="PD pitch reference"),
-    "kv": positive("N/m", high=1e8, help="virtual stiffness k_v (eq. 4.4)"),
+    "kv": real(1.0, 1e8, "N/m", help="virtual stiffness k_v (eq. 4.4)"),
 }, config="stride", node="model", cross=(
     lambda p: None if p["r0"] > p["d_hip"] else "model.r0 must be larger than model.d_hip",))
 
@@ -106,8 +105,10 @@ class Model:
     def code(self) -> int:
         return MODEL_CODE[self.name]
 
-    def physical(self) -> np.ndarray:
+    def physical(self):
         """The physical parameter vector (m, J, g, d_hip, r0, k) used by the kernels."""
+        import numpy as np  # here, so that checking settings loads no numpy
+
         return np.array([self.m, self.J, self.g, self.d_hip, self.r0, self.k], dtype=np.float64)
 
     @classmethod

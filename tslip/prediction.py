@@ -12,7 +12,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .settings import check, choice, flag, real, register, text
+from .settings import check
+from .tables import VALIDITY_SETTINGS
 
 #: The quantities of Table 6.2, in its row order.
 QUANTITIES = ("p_lo", "pdot_lo", "p_a", "z_a", "E_a", "t_s")
@@ -42,20 +43,6 @@ _OUTCOME_FAILURE = {
     "integration_failed": "integration_failed",
     "liftoff_downward": "excluded_zd_lo",
 }
-
-#: The validity rules of a reading (section 6.1, NOTES §3); ``conf/validity/`` holds the
-#: presets ``thesis`` (the three rules of 6.1 only) and ``physical`` (also the pulling leg).
-VALIDITY_SETTINGS = register("validity", {
-    "name": text(help="the reading's name, shown in the report"),
-    "min_apex_z": real(0.0, 100.0, "m", help="exclude a next apex below this height"),
-    "max_compression": real(0.0, 1.0, closed_low=False, optional=True,
-                            help="exclude a larger maximum compression; null: no such rule"),
-    "compression": choice("virtual", "physical",
-                          help="virtual: (r0v - min r_v) / r0v; physical: (r0 - min r) / r0"),
-    "exclude_pull_at_touchdown": flag(help="exclude strides whose template leg pulls at "
-                                           "touchdown (F_r < 0), which no real leg can do"),
-}, config="sweep", node="validity")
-
 
 @dataclass(frozen=True)
 class Validity:

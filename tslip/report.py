@@ -25,7 +25,7 @@ from .approximation import METHODS
 from .model import ConfigError, Model, Tolerances
 from .prediction import LABELS, QUANTITIES, SWEEP_STATUS
 from .runs import MANIFEST, RunFolder
-from .settings import Spec, check_table, flag, group, register
+from .settings import check_table
 from .store import write_json, write_table, write_text
 from .sweep import KIND
 
@@ -422,17 +422,6 @@ def _write_html(rep: Report, manifest: dict, md: str, counts: dict) -> None:
         parts.append(f"<h2>{html.escape(title)}</h2><p>Skipped: {html.escape(why)}</p>")
     parts.append("</body></html>")
     write_text("\n".join(parts), rep.out / "report.html")
-
-
-_RUN = Spec("text", optional=True, help="a run folder; null: the sibling folder of that name")
-REPORT_SETTINGS = register("report", {
-    "run": Spec("dir", help="the sweep's out="),
-    "out": Spec("out", optional=True, help="default: <run>/report"),
-    "fig6_6_run": _RUN,
-    "runs": group({k: _RUN for k in ("fixed_points_cpp", "fixed_points_embedded", "simulate",
-                                     "basin")}),
-    "partial": flag(help="report what an incomplete store holds, with a banner"),
-}, config="report")
 
 
 def plan(cfg):

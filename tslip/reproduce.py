@@ -13,10 +13,9 @@ import math
 import resource
 import time
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-
-import numpy as np
 
 from . import store, tasks
 from .runs import RunFolder
@@ -32,18 +31,22 @@ from .settings import (
     whole,
 )
 
-STAGE_SETTINGS = {"command": choice(*(c for c in tasks.COMMANDS if c != "report")),
+STAGE_SETTINGS = {"command": choice(*tasks.STAGES),
                   "overrides": Spec("overrides", help="Hydra overrides of that command")}
 PRESET_SETTINGS = {"name": text(help="results/<name>/ by default"),
                    "n_jobs": whole(1, 512, help="workers of every stage that has n_jobs"),
                    "stages": mapping(STAGE_SETTINGS, help="stage name -> command, overrides")}
-REPRODUCE_SETTINGS = register("reproduce", {
-    "preset": group(PRESET_SETTINGS),
-    "out": Spec("out", optional=True, help="default: results/<preset name>"),
-}, config="reproduce")
 #: Stages the report reads by name (the sweep and its Fig. 6.6 sweep are required).
 REQUIRED_STAGES = ("sweep", "fig6_6", "fixed_points_cpp", "fixed_points_embedded", "simulate",
                    "basin")
+REPRODUCE_SETTINGS = register("reproduce", {
+    "preset": group(PRESET_SETTINGS),
+    "out": Spec("out", optional=True, help="default: results/<preset name>"),
+}, config="reproduce", cross=(
+    lambda v: None if all(s in v["preset"]["stages"] for s in REQUIRED_STAGES) else
+    "preset.stages lacks " + ", ".join(s for s in REQUIRED_STAGES
+                                       if s not in v["preset"]["stages"])
+    + " (the report needs them)",))
 
 
 @dataclass
@@ -64,26 +67,33 @@ def _peak_mib() -> float:
 
 def plan_stages(cfg) -> tuple[Path, dict[str, tasks.Plan]]:
     """Validate the preset and plan every stage (nothing is written): (root, plans)."""
-    from omegaconf import OmegaConf
+    from .config import plain
 
-    raw = OmegaConf.to_container(cfg, resolve=True)
-    v = check_table("reproduce", raw)
+    v = check_table("reproduce", plain(cfg), where="")
     preset = v["preset"]
-    missing = [s for s in REQUIRED_STAGES if s not in preset["stages"]]
-    if missing:
-        raise ConfigError(f"preset.stages lacks {', '.join(missing)} (the report needs them)")
     root = v["out"] if v["out"] is not None else Path("results") / preset["name"]
-    plans = {}
+    checked = {}  # every stage's settings first, before any stage's module loads
     for name, stage in preset["stages"].items():
         command = stage["command"]
         extra = [f"out={root / name}"]
         if command in ("sweep", "fixed-points", "basin"):
             extra.append(f"n_jobs={preset['n_jobs']}")
-        try:
-            plans[name] = tasks.plan(command, [*stage["overrides"], *extra])
-        except ConfigError as exc:
-            raise ConfigError(f"stage {name}: {exc}") from None
+        with _stage(name):
+            checked[name] = (command, tasks.check(command, [*stage["overrides"], *extra]))
+    plans = {}
+    for name, (command, cfg) in checked.items():
+        with _stage(name):
+            plans[name] = tasks.plan(command, cfg=cfg)
     return root, plans
+
+
+@contextmanager
+def _stage(name: str):
+    """A bad setting of a stage names the stage."""
+    try:
+        yield
+    except ConfigError as exc:
+        raise ConfigError(f"stage {name}: {exc}") from None
 
 
 def check_expected(path: Path | None) -> dict | None:
@@ -95,11 +105,16 @@ def check_expected(path: Path | None) -> dict | None:
     except FileNotFoundError:
         raise ConfigError(f"no such expected file: {path}") from None
     except (OSError, ValueError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path} is not a readable JSON file: {exc}") from None
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"{path} is not a readable JSON file: {reason}") from None
     numbers = expected.get("numbers") if isinstance(expected, dict) else None
-    if not isinstance(numbers, dict) or not all(
-            isinstance(s, dict) and isinstance(s.get("value"), (int, float))
-            and isinstance(s.get("abs", 0.0), (int, float)) for s in numbers.values()):
+
+    def finite(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    if not isinstance(numbers, dict) or not numbers or not all(
+            isinstance(s, dict) and finite(s.get("value")) and finite(s.get("abs", 0.0))
+            and s.get("abs", 0.0) >= 0 for s in numbers.values()):
         raise ConfigError(f"{path} is not an expected-numbers file (needs numbers: "
                           "{name: {value, abs}})")
     return expected
@@ -107,6 +122,7 @@ def check_expected(path: Path | None) -> dict | None:
 
 def headline(root: Path) -> dict:
     """The headline numbers of a reproduction, from its stores."""
+    import numpy as np
     import pandas as pd
 
     from .basin import KIND as BASIN

@@ -103,8 +103,10 @@ class RunFolder:
             manifest = json.loads(path.read_text())
         except (OSError, ValueError, UnicodeDecodeError):
             raise ConfigError(f"{path} is unreadable or not JSON") from None
-        if not isinstance(manifest, dict) or not isinstance(manifest.get("chunks", []), list):
-            raise ConfigError(f"{path} is not a tslip manifest")
+        chunks = manifest.get("chunks", []) if isinstance(manifest, dict) else None
+        if not isinstance(chunks, list) or not all(
+                isinstance(e, dict) and isinstance(e.get("file"), str) for e in chunks):
+            raise ConfigError(f"{path} is not a tslip manifest (needs a list of chunk records)")
         return manifest
 
     def require(self, kind: str | None = None) -> dict:

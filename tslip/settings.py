@@ -1,7 +1,8 @@
 """Settings declared as data: one ``Spec`` per setting, one ``check`` for every table.
 
-Every settings object of tslip (model, integrator, grid, sweep, fixed-point search, gait,
-basin, simulate, report, reproduce) declares a table ``{key: Spec}``. ``check`` walks a plain
+Every settings object of tslip (model, integrator, grid, a stride's point, sweep, fixed-point
+search, gait, basin, simulate, report, reproduce) declares a table ``{key: Spec}``; the
+commands' tables live in ``tslip.tables``, which loads no kernel. ``check`` walks a plain
 mapping (a composed Hydra config node) against it and returns the converted values, or
 raises ``ConfigError`` with a one-line message naming the key: an unknown or missing key, a
 wrong type, NaN or infinity, a value outside its interval, an unknown choice, an empty list.
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +39,16 @@ class Interval:
         lo_ok = v >= self.low if self.closed_low else v > self.low
         hi_ok = v <= self.high if self.closed_high else v < self.high
         return lo_ok and hi_ok
+
+    def mask(self, values):
+        """Element-wise ``contains`` of a numpy array (False for NaN and infinities)."""
+        import numpy as np
+
+        v = np.asarray(values, dtype=np.float64)
+        with np.errstate(invalid="ignore"):
+            lo_ok = v >= self.low if self.closed_low else v > self.low
+            hi_ok = v <= self.high if self.closed_high else v < self.high
+        return np.isfinite(v) & lo_ok & hi_ok
 
     def describe(self) -> str:
         lo = "[" if self.closed_low else "("
@@ -189,7 +201,12 @@ def axis_count(spec) -> int:
 
 
 def writable_folder(where: str, value) -> Path:
-    """An output folder that exists as a folder, or that can be created; checked before work."""
+    """An output folder that exists as a folder, or that can be created; checked before work.
+
+    The check makes (and removes at once) a probe folder in the nearest existing ancestor, so
+    that what stops a write (permissions, a read-only or special file system, a full inode
+    table) is found before any work, whoever runs it (root passes every permission check).
+    """
     if not isinstance(value, str) or not value.strip() or value.strip().lower() in ("null",
                                                                                      "none"):
         raise ConfigError(f"{where} must name a folder, got {value!r}")
@@ -203,8 +220,21 @@ def writable_folder(where: str, value) -> Path:
         probe = probe.parent
     if probe.exists() and not probe.is_dir():
         raise ConfigError(f"{where}: {path} cannot be made, {probe} is a file")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise ConfigError(f"{where}: {probe} is not writable")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".tslip-probe-", dir=probe))
+    except OSError as exc:
+        raise ConfigError(f"{where}: {probe} is not writable ({exc.strerror or exc})") from None
+    return path
+
+
+def writable_file(where: str, value) -> Path:
+    """An output file: not an existing folder, in a folder that exists or can be made."""
+    if not isinstance(value, str) or not value.strip():
+        raise ConfigError(f"{where} must name a file, got {value!r}")
+    path = Path(value)
+    if path.is_dir():
+        raise ConfigError(f"{where}: {path} is a folder, not a file")
+    writable_folder(where, str(path.parent))
     return path
 
 
@@ -274,7 +304,8 @@ def check_value(where: str, value, spec: Spec):
 
 
 def check(node: Mapping, table: Mapping, where: str = "") -> dict:
-    """Check a mapping against a table; returns the converted values in table order."""
+    """Check a mapping against a table, then the cross rules of a registered table (wherever
+    it is nested); returns the converted values in table order."""
     if not isinstance(node, Mapping):
         raise ConfigError(f"{where or 'config'} must be a group of settings")
     prefix = f"{where}." if where else ""
@@ -285,7 +316,12 @@ def check(node: Mapping, table: Mapping, where: str = "") -> dict:
     missing = [k for k, spec in table.items() if k not in node and not spec.optional]
     if missing:
         raise ConfigError(f"missing setting(s) {', '.join(prefix + k for k in missing)}")
-    return {k: check_value(prefix + k, node.get(k), spec) for k, spec in table.items()}
+    values = {k: check_value(prefix + k, node.get(k), spec) for k, spec in table.items()}
+    for rule in _CROSS.get(id(table), ()):
+        message = rule(values)
+        if message:
+            raise ConfigError(message)
+    return values
 
 
 @dataclass(frozen=True)
@@ -297,36 +333,34 @@ class Table:
     config: str | None = None  # primary config whose node holds a valid example
     node: str = ""             # dotted path of that node inside the composed config
     cross: tuple[Callable[[dict], str | None], ...] = field(default=())
+    example: Mapping | None = None  # a valid example, for a table no config holds
 
 
 #: Every settings table of tslip, for the common test (filled by the modules declaring them).
 TABLES: dict[str, Table] = {}
+_CROSS: dict[int, tuple] = {}  # id(specs) -> cross rules, so that a nested table keeps them
 
 
 def register(name: str, specs: Mapping, config: str | None = None, node: str = "",
-             cross=()) -> Mapping:
+             cross=(), example: Mapping | None = None) -> Mapping:
     """Register ``specs`` as table ``name``; returns it unchanged.
 
-    ``cross`` holds rules over the checked values, each returning an error message or None.
+    ``cross`` holds rules over the checked values, each returning an error message or None
+    (or raising ``ConfigError``).
     """
-    TABLES[name] = Table(name, specs, config, node, tuple(cross))
+    TABLES[name] = Table(name, specs, config, node, tuple(cross), example)
+    _CROSS[id(specs)] = tuple(cross)
     return specs
 
 
 def check_table(name: str, node: Mapping, where: str | None = None) -> dict:
-    """``check`` against registered table ``name``, then its cross rules."""
-    table = TABLES[name]
-    values = check(node, table.specs, name if where is None else where)
-    for rule in table.cross:
-        message = rule(values)
-        if message:
-            raise ConfigError(message)
-    return values
+    """``check`` against registered table ``name`` (and its cross rules)."""
+    table = TABLES[name] if name in TABLES else all_tables()[name]
+    return check(node, table.specs, name if where is None else where)
 
 
 #: The modules that declare tables (imported by ``all_tables`` for the common test).
-DECLARING = ("tslip.model", "tslip.grid", "tslip.sweep", "tslip.fixed_points", "tslip.control",
-             "tslip.basin", "tslip.simulation", "tslip.report", "tslip.reproduce")
+DECLARING = ("tslip.model", "tslip.grid", "tslip.tables", "tslip.reproduce")
 
 
 def all_tables() -> dict[str, Table]:

@@ -10,25 +10,10 @@ import numpy as np
 import pandas as pd
 
 from . import store
-from .control import GAIT_SETTINGS, GaitConfig, gait_from, relative_error, simulate
-from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, Model, Tolerances
+from .control import GaitConfig, gait_from, relative_error, simulate
+from .model import Model, Tolerances
 from .points import check_apex
-from .settings import Spec, check_table, group, positive, real, register, whole
-
-SIMULATE_SETTINGS = register("simulate", {
-    "model": group(MODEL_SETTINGS),
-    "integrator": group(TOLERANCE_SETTINGS),
-    "gait": group(GAIT_SETTINGS),
-    "x0": group({"z": positive("m", high=100.0), "xd": real(-50.0, 50.0, "m/s"),
-                 "theta_deg": real(-89.0, 89.0, "deg"),
-                 "thetadot_deg": real(-3600.0, 3600.0, "deg/s")}),
-    "strides": whole(1, 10_000, optional=True, help="run this many strides, or"),
-    "duration": real(0.0, 3600.0, "s", closed_low=False, optional=True,
-                     help="this many seconds"),
-    "out": Spec("out"),
-}, config="simulate", cross=(
-    lambda v: None if (v["strides"] is None) != (v["duration"] is None) else
-    "give exactly one of strides and duration (set the other to null)",))
+from .settings import check_table
 
 
 @dataclass(frozen=True)

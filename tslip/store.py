@@ -16,10 +16,12 @@ import os
 import subprocess
 import tempfile
 from pathlib import Path
-
-import pandas as pd
+from typing import TYPE_CHECKING
 
 from ._version import __version__
+
+if TYPE_CHECKING:  # pandas loads with the first table, not with the store
+    import pandas as pd
 
 #: Parquet writer options of every table tslip writes.
 PARQUET_OPTIONS = {"compression": "snappy"}
@@ -89,9 +91,15 @@ def write_bytes(data: bytes, path: Path) -> None:
 def parquet_bytes(frame: pd.DataFrame, meta: dict | None = None) -> bytes:
     """``frame`` as Parquet bytes; ``meta`` is kept in the schema metadata under "tslip"."""
     import pyarrow as pa
+
+    return arrow_parquet_bytes(pa.Table.from_pandas(frame, preserve_index=False), meta)
+
+
+def arrow_parquet_bytes(table, meta: dict | None = None) -> bytes:
+    """A pyarrow Table as Parquet bytes; ``meta`` goes into the schema metadata."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
-    table = pa.Table.from_pandas(frame, preserve_index=False)
     if meta is not None:
         md = dict(table.schema.metadata or {})
         md[b"tslip"] = json.dumps(meta).encode()
@@ -101,22 +109,38 @@ def parquet_bytes(frame: pd.DataFrame, meta: dict | None = None) -> bytes:
     return sink.getvalue().to_pybytes()
 
 
-def write_table(frame: pd.DataFrame, path: Path, meta: dict | None = None) -> dict:
-    """Write ``frame`` atomically as CSV or Parquet (by suffix); Parquet keeps ``meta``.
+def write_table(frame, path: Path, meta: dict | None = None) -> dict:
+    """Write ``frame`` (a pandas DataFrame or a pyarrow Table) atomically as CSV or Parquet (by
+    suffix); Parquet keeps ``meta``. A pyarrow Table is written by pyarrow's own writers, a
+    DataFrame's CSV by pandas.
 
     Returns the record of what was written: rows, bytes and sha256 of the file.
     """
     path = Path(path)
+    arrow = not hasattr(frame, "to_csv")
     if path.suffix == ".parquet":
-        data = parquet_bytes(frame, meta)
+        data = arrow_parquet_bytes(frame, meta) if arrow else parquet_bytes(frame, meta)
     elif path.suffix == ".csv":
-        buf = io.StringIO()
-        frame.to_csv(buf, index=False)
-        data = buf.getvalue().encode()
+        if arrow:
+            data = arrow_csv_bytes(frame)
+        else:
+            buf = io.StringIO()
+            frame.to_csv(buf, index=False)
+            data = buf.getvalue().encode()
     else:
         raise ValueError(f"output must end in .csv or .parquet: {path}")
     write_bytes(data, path)
     return {"rows": len(frame), "bytes": len(data), "sha256": sha256(data)}
+
+
+def arrow_csv_bytes(table) -> bytes:
+    """A pyarrow Table as CSV bytes (pyarrow's writer: shortest round-trip floats)."""
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    sink = pa.BufferOutputStream()
+    pcsv.write_csv(table, sink)
+    return sink.getvalue().to_pybytes()
 
 
 def write_json(obj, path: Path) -> None:
@@ -126,6 +150,8 @@ def write_json(obj, path: Path) -> None:
 
 def read_table(path: Path) -> pd.DataFrame:
     """Read a CSV or Parquet table."""
+    import pandas as pd
+
     path = Path(path)
     if path.suffix == ".parquet":
         return pd.read_parquet(path)

@@ -1,6 +1,6 @@
 """`tslip sweep`: the numerical ground truth and the approximations over a grid (chapter 6).
 
-Top-down: settings (the composed config, checked against ``SWEEP_SETTINGS``) -> grid chunks
+Top-down: settings (the composed config, checked against ``tables.SWEEP_SETTINGS``) -> grid chunks
 -> ``compute_chunk`` in a joblib pool (loky here, or a Dask cluster) via the one run driver
 (``tslip.runs.run_chunks``) -> one verified Parquet file per chunk -> manifest. A chunk is a
 pure function of the config and its index range, so results do not depend on the worker
@@ -17,66 +17,20 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .approximation import APPROX_STATUS, TOUCHDOWN_PITCH, approximate_batch, field_index
+from .approximation import APPROX_STATUS, approximate_batch, field_index
 from .dynamics import C_ALPHA
 from .geometry import natural_frequency
-from .grid import GRID_SETTINGS, Grid, grid_size
+from .grid import Grid
 from .methods import METHODS
-from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, Model, Tolerances
+from .model import Model, Tolerances
 from .neutral import neutral_angles
-from .prediction import (
-    QUANTITIES,
-    SWEEP_STATUS,
-    VALIDITY_SETTINGS,
-    Validity,
-    prediction_errors,
-    sweep_status,
-)
+from .prediction import QUANTITIES, SWEEP_STATUS, Validity, prediction_errors, sweep_status
 from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
-from .settings import (
-    ConfigError,
-    Spec,
-    check_table,
-    choice,
-    group,
-    real,
-    register,
-    text,
-    whole,
-)
+from .settings import check_table
 from .store import provenance
 from .stride import FIELD, STATUS, apex_map_batch, control_rows
 
 KIND = "sweep"
-NEUTRAL_SETTINGS = register("neutral", {
-    "definition": choice("symmetric", "fixed", help="symmetric: theta_v,lo = -theta_v,td "
-                                                    "(NOTES §3); fixed: fixed_deg"),
-    "fixed_deg": real(0.0, 180.0, "deg", closed_low=False, closed_high=False),
-}, config="sweep", node="neutral")
-APPROXIMATION_SETTINGS = register("approximation", {
-    "touchdown_pitch": choice(*TOUCHDOWN_PITCH, help="the pitch that places the toe"),
-}, config="sweep", node="approximation")
-#: Every setting of `tslip sweep`, declared as data.
-SWEEP_SETTINGS = register("sweep", {
-    "model": group(MODEL_SETTINGS),
-    "integrator": group(TOLERANCE_SETTINGS),
-    "grid": group(GRID_SETTINGS),
-    "validity": group(VALIDITY_SETTINGS),
-    "approximation": group(APPROXIMATION_SETTINGS),
-    "neutral": group(NEUTRAL_SETTINGS),
-    "n_jobs": whole(1, 512, help="worker processes (capped at the CPUs and the chunks)"),
-    "chunk_size": whole(1, 10_000_000, help="points per Parquet file"),
-    "max_points": whole(1, 10**10, help="refuse a larger grid"),
-    "out": Spec("out", help="the run folder"),
-    "backend": choice("loky", "dask"),
-    "scheduler": text(help="with backend=dask: local or tcp://HOST:PORT"),
-}, config="sweep", cross=(
-    lambda v: None if v["model"]["name"] == "embedded" else
-    "the sweep compares the approximations of the embedded model: use model=embedded",
-    lambda v: None if v["backend"] != "dask" or v["scheduler"] == "local"
-    or v["scheduler"].startswith("tcp://") else
-    f"scheduler must be local or tcp://HOST:PORT, got {v['scheduler']!r}",
-))
 NUM_STATES = ("lo_x", "lo_z", "lo_xd", "lo_zd", "lo_theta", "lo_thetadot", "apex_x", "apex_z",
               "apex_xd", "apex_theta", "apex_thetadot", "td_x", "td_z", "td_xd", "td_zd",
               "td_theta", "td_thetadot", "td_thv", "lo_thv", "t_stance", "t_descent",
@@ -129,10 +83,6 @@ def settings_from(cfg) -> Settings:
 
     raw = OmegaConf.to_container(cfg, resolve=True)
     v = check_table("sweep", raw)
-    points = grid_size(raw["grid"])
-    if points > v["max_points"]:
-        raise ConfigError(f"the grid has {points:,} points, more than max_points = "
-                          f"{v['max_points']:,}; coarsen it or raise max_points")
     model = {k: val for k, val in v["model"].items() if k != "kv"}
     science = Science(model=model, integrator=v["integrator"], grid=raw["grid"],
                       neutral=v["neutral"], validity=v["validity"],

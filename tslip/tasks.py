@@ -1,10 +1,12 @@
 """One task per command: a composed config becomes a validated ``Plan``, which then runs.
 
 ``plan(command, overrides)`` composes the command's primary config (``conf/<name>.yaml``)
-with Hydra overrides and hands it to that command's module, whose ``plan(cfg)`` checks every
-setting against its table (``tslip.settings``) and refuses a bad one before anything is
-written. ``cli.py`` runs one plan; ``reproduce.py`` plans every stage of a preset first and
-then runs them, so both go through the same code.
+with Hydra overrides and checks it against the command's settings table (``tslip.tables``,
+same name) before the command's module is imported: a bad setting is refused before any
+kernel, numpy or pandas loads. The module's ``plan(cfg)`` then makes the checks that need its
+own code (the run folder against the config's hash, the apex above the touchdown height) and
+returns the ``Plan``; nothing has been written yet. ``cli.py`` runs one plan;
+``reproduce.py`` checks every stage first, then plans and runs them, through the same code.
 """
 
 from __future__ import annotations
@@ -14,14 +16,18 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-#: command -> (primary config, module with ``plan(cfg)``)
+#: command -> (primary config, which is also the name of its settings table; module with
+#: ``plan(cfg, **options)``)
 COMMANDS = {
+    "stride": ("stride", "points"),
     "sweep": ("sweep", "sweep"),
     "fixed-points": ("fixed_points", "fixed_points"),
     "simulate": ("simulate", "simulation"),
     "basin": ("basin", "basin"),
     "report": ("report", "report"),
 }
+#: The commands a ``reproduce`` stage may run.
+STAGES = ("sweep", "fixed-points", "simulate", "basin")
 
 
 @dataclass
@@ -29,7 +35,7 @@ class Plan:
     """A validated command, ready to run: nothing has been written yet."""
 
     command: str
-    out: Path
+    out: Path | None
     run: Callable[..., dict]            # run(progress meter or None) -> result
     done: Callable[[], bool]            # complete already, for this very config
     lines: Callable[[dict], list[str]]  # what the command prints about its result
@@ -37,10 +43,20 @@ class Plan:
     resolved: dict = field(default_factory=dict)
 
 
-def plan(command: str, overrides=()) -> Plan:
-    """The validated plan of ``command`` with Hydra ``overrides``."""
-    from .config import compose
+def check(command: str, overrides=()):
+    """The composed config of ``command``, checked against its table (no kernel loads)."""
+    from .config import compose, plain
+    from .settings import check_table
 
-    config_name, module = COMMANDS[command]
+    config_name, _ = COMMANDS[command]
     cfg = compose(config_name, list(overrides))
-    return importlib.import_module(f".{module}", __package__).plan(cfg)
+    check_table(config_name, plain(cfg), where="")
+    return cfg
+
+
+def plan(command: str, overrides=(), cfg=None, **options) -> Plan:
+    """The validated plan of ``command`` with Hydra ``overrides`` (or a ``cfg`` from
+    ``check``); ``options`` go to the module's ``plan`` (the stride's command-line options)."""
+    cfg = check(command, overrides) if cfg is None else cfg
+    module = importlib.import_module(f".{COMMANDS[command][1]}", __package__)
+    return module.plan(cfg, **options)

@@ -1,0 +1,132 @@
+"""Benchmark: the marginal cost per row of `tslip stride --points`, beside solve_ivp per stride.
+
+    python experiments/bench_batch.py [--rows 2000 20000] [--repeats 5]
+
+Two random point tables (both models, apex states across the Table 6.1 ranges, alpha within
++-0.3 rad of 113 deg) are written as CSV. `tslip stride --points IN --out OUT.csv` runs on
+each, alternately, ``repeats`` times in fresh processes; the marginal cost per row is the
+difference of the median wall times over the difference of the row counts, so the start-up
+and the kernels' cache load cancel and what is left is reading, checking, integrating, the
+three approximations and writing, per row. In the same run: the compiled kernels alone per
+row (in process), and scipy's solve_ivp per stride (``tslip.reference.apex_map_scipy`` at the
+same tolerances as the compiled integrator), with the ratios.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+
+def table(n: int, seed: int = 7) -> pd.DataFrame:
+    rng = np.random.default_rng(seed)
+    model = np.where(rng.random(n) < 0.8, "embedded", "cpp")
+    return pd.DataFrame({
+        "model": model,
+        "z": rng.uniform(1.1, 2.0, n), "xd": rng.uniform(0.0, 8.0, n),
+        "theta_deg": rng.uniform(-10, 10, n), "thetadot_deg": rng.choice([0.0, 15.0], n),
+        "alpha_deg": np.degrees(np.deg2rad(113.0) + rng.uniform(-0.3, 0.3, n)),
+        "kv": np.where(model == "embedded", rng.uniform(8e3, 32e3, n), np.nan),
+        "damping": np.nan, "kp": np.nan, "kd": np.nan,
+    })
+
+
+def wall(cmd: list[str]) -> float:
+    t0 = time.perf_counter()
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        raise SystemExit(f"{' '.join(cmd)} failed: {res.stderr}")
+    return time.perf_counter() - t0
+
+
+def kernels_per_row(frame: pd.DataFrame, repeats: int) -> float:
+    """Seconds per row of the numerical map and the approximations alone (in process)."""
+    import pyarrow as pa
+
+    from tslip import Model
+    from tslip.model import Tolerances
+    from tslip.points import approximate_points, arrow_columns, prepare, run
+
+    base = Model()
+    apex, ctrl = prepare(arrow_columns(pa.Table.from_pandas(frame)),
+                         {"embedded": base, "cpp": Model(name="cpp")})
+    run(apex[:10], ctrl[:10], base, Tolerances())  # load the kernels
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        run(apex, ctrl, base, Tolerances())
+        approximate_points(apex, ctrl, base)
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts) / len(frame)
+
+
+def solve_ivp_per_stride(frame: pd.DataFrame, n: int) -> float:
+    from tslip import Model
+    from tslip.model import Tolerances
+    from tslip.reference import apex_map_scipy
+    from tslip.stride import controls_for
+
+    tol = Tolerances()
+    ts = []
+    for rec in frame.head(n).itertuples():
+        model = Model(name=rec.model, **({"kv": rec.kv} if rec.model == "embedded" else {}))
+        apex = [rec.z, rec.xd, np.radians(rec.theta_deg), np.radians(rec.thetadot_deg)]
+        ctrl = controls_for(model, np.radians(rec.alpha_deg))
+        t0 = time.perf_counter()
+        apex_map_scipy(apex, ctrl, model.physical(), rtol=tol.rtol, atol=tol.atol)
+        ts.append(time.perf_counter() - t0)
+    return statistics.median(ts)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rows", type=int, nargs=2, default=(2000, 20000))
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--scipy-strides", type=int, default=40)
+    args = ap.parse_args()
+    small, large = args.rows
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        cmds = {}
+        for n in (small, large):
+            table(n).to_csv(tmp / f"in{n}.csv", index=False)
+            cmds[n] = [sys.executable, "-m", "tslip", "stride", "--points",
+                       str(tmp / f"in{n}.csv"), "--out", str(tmp / f"out{n}.csv")]
+        wall(cmds[small])  # warm-up: the kernels' cache
+        times: dict[int, list[float]] = {small: [], large: []}
+        for _ in range(args.repeats):
+            for n in (small, large):
+                times[n].append(wall(cmds[n]))
+        out = pd.read_csv(tmp / f"out{large}.csv")
+        assert len(out) == large and (out.numerical_status == "ok").mean() > 0.5
+    med = {n: statistics.median(t) for n, t in times.items()}
+    marginal = (med[large] - med[small]) / (large - small)
+    frame = table(large)
+    kernel = kernels_per_row(frame, args.repeats)
+    scipy_stride = solve_ivp_per_stride(frame, args.scipy_strides)
+    print(f"tslip stride --points, median of {args.repeats} runs each:")
+    for n in (small, large):
+        print(f"  {n:>7,} rows: {med[n]:7.3f} s  (runs: "
+              f"{', '.join(f'{t:.3f}' for t in times[n])})")
+    print(f"marginal cost per row (CSV in, check, map, approximations, CSV out): "
+          f"{marginal * 1e6:7.2f} us")
+    print(f"fixed cost (start-up, cache load):                                 "
+          f"{(med[small] - marginal * small):7.3f} s")
+    print(f"kernels alone per row (numerical map + 3 approximations, in process): "
+          f"{kernel * 1e6:7.2f} us")
+    print(f"solve_ivp per stride (DOP853, same rtol/atol, {args.scipy_strides} strides):      "
+          f"{scipy_stride * 1e6:7.1f} us")
+    print(f"ratio solve_ivp / batch marginal: {scipy_stride / marginal:7.1f}x; "
+          f"batch marginal / kernels alone: {marginal / kernel:5.2f}x")
+
+
+if __name__ == "__main__":
+    main()

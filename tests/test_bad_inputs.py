@@ -1,0 +1,399 @@
+"""Bad input, end to end through the command line (issue 10, section 2).
+
+Every case runs ``python -m tslip ...`` in a subprocess, in a folder of its own that holds the
+input files it needs. A bad input must exit with code 2 and exactly one line on stderr that
+names the offending setting, with no traceback, and nothing may be written: the folder's
+tree (names, sizes and hashes) is the same after the run as before, and no out= is created.
+
+The cases run two at a time in a thread pool (one fixture), and each case is then its own
+test, so a failure names its case. Bad input is refused before any kernel loads, so a case
+costs about as much as the command line's start-up.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+ROOT = os.geteuid() == 0  # permission bits do not stop root: such cases are skipped
+GOOD_ROW = {"model": "embedded", "z": "1.2301", "xd": "4.1611", "theta_deg": "0",
+            "thetadot_deg": "0", "alpha_deg": "113", "kv": "", "damping": "", "kp": "",
+            "kd": ""}
+
+
+def csv(*rows: dict, header: list[str] | None = None) -> str:
+    """A points table: ``rows`` are changes to the good row (a value None drops the column)."""
+    full = [{**GOOD_ROW, **r} for r in rows] or [GOOD_ROW]
+    cols = header or [c for c in GOOD_ROW if all(r.get(c, "") is not None for r in full)]
+    lines = [",".join(cols)] + [",".join(str(r.get(c) or "") for c in cols) for r in full]
+    return "\n".join(lines) + "\n"
+
+
+def manifest(**kw) -> str:
+    return json.dumps({"kind": "sweep", "config_hash": "0" * 16, "chunks": [],
+                       "complete": True, **kw})
+
+
+@dataclass
+class Case:
+    """One bad input: the command line, the files it needs, a word the message must hold."""
+
+    name: str
+    args: list[str]
+    needle: str
+    files: dict[str, str | bytes | None] = field(default_factory=dict)  # None: a folder
+    root_skips: bool = False  # needs permission bits that root ignores
+    chmod: dict[str, int] = field(default_factory=dict)
+
+
+def single(*extra: str, z="1.2", xd="3.0", alpha="110") -> list[str]:
+    """A single stride with the given options; ``extra`` comes last and may repeat one."""
+    return ["stride", "--z", z, "--xd", xd, "--alpha-deg", alpha, *extra]
+
+
+def batch(name: str, needle: str, content: str | bytes, *extra: str, src="in.csv",
+          out="out.csv") -> Case:
+    return Case(f"points-{name}", ["stride", "--points", src, "--out", out, *extra], needle,
+                {src: content})
+
+
+NUMBERS = {"abc": "abc", "nan": "nan", "inf": "inf", "-inf": "-inf", "huge": "1e300"}
+
+CASES: list[Case] = []
+add = CASES.append
+
+# --- tslip stride, one stride ----------------------------------------------------------------
+for opt, labels in [("--z", "abc nan inf huge"), ("--xd", "-inf huge nan"),
+                    ("--theta-deg", "abc inf"), ("--thetadot-deg", "nan huge"),
+                    ("--alpha-deg", "abc nan -inf"), ("--kv", "abc nan inf"),
+                    ("--damping", "inf"), ("--kp", "nan"), ("--kd", "huge")]:
+    for label in labels.split():
+        needle = opt if label == "abc" else opt.lstrip("-").split("-deg")[0].replace("-", "")
+        add(Case(f"stride{opt}={label}", single(opt, NUMBERS[label]), needle))
+for opt, value, needle in [
+    ("--z", "-1", "z"), ("--z", "0.5", "touchdown height"), ("--z", "1e10", "z"),
+    ("--xd", "1e10", "xd"), ("--xd", "-1e10", "xd"), ("--theta-deg", "90", "theta"),
+    ("--thetadot-deg", "1e10", "thetadot"), ("--alpha-deg", "0", "alpha"),
+    ("--alpha-deg", "180", "alpha"), ("--alpha-deg", "-30", "alpha"), ("--kv", "0", "kv"),
+    ("--kv", "-1", "kv"), ("--kv", "1e20", "kv"), ("--kp", "-1", "kp"), ("--kd", "-5", "kd"),
+    ("--damping", "1e20", "damping"), ("--model", "bogus", "--model"),
+]:
+    add(Case(f"stride{opt}={value}", single(opt, value), needle))
+for override, needle in [
+    ("model.g=1e20", "model.g"), ("model.g=0", "model.g"), ("model.g=-9.8", "model.g"),
+    ("model.g=nan", "model.g"), ("model.m=0", "model.m"), ("model.m=1e-300", "model.m"),
+    ("model.J=1e-300", "model.J"), ("model.r0=0.05", "model.r0"), ("model.k=0", "model.k"),
+    ("model.theta_ref=10", "model.theta_ref"), ("model.name=foo", "model.name"),
+    ("model=foo", "model"), ("+foo=1", "foo"), ("model.foo=1", "model.foo"),
+    ("integrator.rtol=abc", "integrator.rtol"), ("integrator.rtol=0", "integrator.rtol"),
+    ("integrator.t_max=inf", "integrator.t_max"), ("integrator=nosuch", "integrator"),
+    ("model.m=[1,2]", "model.m"), ("model=null", "model"), ("foo", "foo"),
+]:
+    add(Case(f"stride-{override}", single(override), needle))
+add(Case("stride-no-alpha", ["stride", "--z", "1.2", "--xd", "3"], "alpha-deg"))
+add(Case("stride-cpp-kv", single("--model", "cpp", "--kv", "9000"), "--kv"))
+add(Case("stride-unknown-option", single("--bogus", "1"), "--bogus"))
+add(Case("stride-out-without-points", single("--out", "x.csv"), "--out"))
+
+# --- tslip stride --points -------------------------------------------------------------------
+GOOD = csv()
+for name, needle, content in [
+    ("missing-column", "kd", csv({"kd": None})),
+    ("no-rows", "no rows", ",".join(GOOD_ROW) + "\n"),
+    ("empty-file", "in.csv", ""),
+    ("binary", "in.csv", b"\x00\xff\x00PK\x03\x04" * 20),
+    ("duplicate-column", "repeats", ",".join([*GOOD_ROW, "z"]) + "\n"
+     + ",".join([*GOOD_ROW.values(), "1.3"]) + "\n"),
+    ("z-text", "z", csv({}, {"z": "high"})),
+    ("z-missing", "z", csv({"z": ""})),
+    ("z-inf", "z", csv({"z": "inf"})),
+    ("z-nan", "z", csv({}, {"z": "nan"})),
+    ("z-huge", "z", csv({"z": "1e10"})),
+    ("z-low", "touchdown height", csv({}, {}, {"z": "0.5"})),
+    ("xd-huge", "xd", csv({"xd": "1e10"})),
+    ("xd-minus-inf", "xd", csv({"xd": "-inf"})),
+    ("theta-90", "theta", csv({"theta_deg": "90"})),
+    ("thetadot-huge", "thetadot", csv({"thetadot_deg": "1e12"})),
+    ("alpha-200", "alpha", csv({"alpha_deg": "200"})),
+    ("alpha-text", "alpha", csv({"alpha_deg": "x"})),
+    ("model-unknown", "model", csv({"model": "slip"})),
+    ("model-empty", "model", csv({"model": ""})),
+    ("kv-on-cpp", "kv", csv({"model": "cpp", "kv": "15000"})),
+    ("kv-negative", "kv", csv({"kv": "-5"})),
+    ("kv-huge", "kv", csv({"kv": "1e20"})),
+    ("kv-text", "kv", csv({"kv": "stiff"})),
+    ("damping-inf", "damping", csv({"model": "cpp", "damping": "inf"})),
+    ("kp-negative", "kp", csv({"kp": "-1"})),
+    ("ragged-row", "in.csv", ",".join(GOOD_ROW) + "\nembedded,1.2\n1,2,3,4,5,6,7,8,9,10,11,12\n"),
+]:
+    add(batch(name, needle, content))
+add(batch("row-number", "row 3", csv({}, {}, {"xd": "abc"})))
+add(batch("column-name", "alpha_deg", csv({}, {"alpha_deg": "nan"})))
+add(batch("out-suffix", "--out", GOOD, out="out.txt"))
+add(batch("in-suffix", "in.txt", GOOD, src="in.txt"))
+add(batch("out-under-a-file", "in.csv", GOOD, out="in.csv/out.csv"))
+add(batch("out-is-a-folder", "--out", GOOD, out="."))
+add(Case("points-out-is-a-folder-named-csv", ["stride", "--points", "in.csv", "--out",
+                                              "d.csv"], "d.csv", {"in.csv": GOOD, "d.csv": None}))
+add(batch("parquet-garbage", "in.parquet", b"PAR1 not really", src="in.parquet"))
+add(batch("model-override", "model.g", GOOD, "model.g=1e20"))
+add(batch("unknown-override", "foo", GOOD, "+foo=1"))
+add(Case("points-no-such-file", ["stride", "--points", "nope.csv", "--out", "o.csv"],
+         "nope.csv"))
+add(Case("points-is-a-folder", ["stride", "--points", "d", "--out", "o.csv"], "d",
+         {"d": None}))
+add(Case("points-without-out", ["stride", "--points", "in.csv"], "--out", {"in.csv": GOOD}))
+add(Case("points-unreadable", ["stride", "--points", "in.csv", "--out", "o.csv"], "in.csv",
+         {"in.csv": GOOD}, root_skips=True, chmod={"in.csv": 0o000}))
+
+# --- tslip sweep -----------------------------------------------------------------------------
+SWEEP = [
+    ("+foo=1", "foo"), ("n_jobs=true", "n_jobs"), ("n_jobs=0", "n_jobs"),
+    ("n_jobs=abc", "n_jobs"), ("n_jobs=1.5", "n_jobs"), ("n_jobs=100000", "n_jobs"),
+    ("out=", "out"), ("out=null", "out"), ("out=in.csv", "out"),
+    ("out=in.csv/below", "out"), ("out=/dev/null", "out"), ("out=/proc/tslip", "out"),
+    ("grid.z.step=1e-9", "grid.z"), ("grid.z.step=0", "grid.z"),
+    ("grid.z.step=nan", "grid.z"), ("grid.z.stop=inf", "grid.z"),
+    ("grid.z.start=6", "grid.z"), ("grid.z={values:[]}", "grid.z"),
+    ("grid.z={values:[abc]}", "grid.z"), ("grid.z={values:[1.2,1.2]}", "grid.z"),
+    ("grid.z=abc", "grid.z"), ("grid.z=null", "grid.z"),
+    ("grid.kv.start=0", "grid.kv"), ("grid.theta.stop=90", "grid.theta"),
+    ("grid.xd.stop=1e10", "grid.xd"), ("grid.alpha_rel.start=-3", "grid.alpha_rel"),
+    ("+grid.foo=1", "grid.foo"), ("grid=nosuch", "grid"),
+    ("grid.z.step=1e-9 grid.xd.step=1e-9", "grid"), ("max_points=10", "max_points"),
+    ("chunk_size=0", "chunk_size"),
+    ("model=cpp", "model"), ("model.kv=abc", "model.kv"),
+    ("model.g=1e20", "model.g"), ("model.m=-1", "model.m"), ("model.r0=0.01", "model.r0"),
+    ("backend=foo", "backend"), ("backend=dask scheduler=foo", "scheduler"),
+    ("scheduler=", "scheduler"), ("validity=nosuch", "validity"),
+    ("validity.max_compression=2", "validity.max_compression"),
+    ("validity.compression=foo", "validity.compression"),
+    ("validity.exclude_pull_at_touchdown=maybe", "validity.exclude_pull_at_touchdown"),
+    ("neutral.definition=foo", "neutral.definition"),
+    ("neutral.fixed_deg=200", "neutral.fixed_deg"),
+    ("approximation.touchdown_pitch=foo", "approximation.touchdown_pitch"),
+    ("integrator.rtol=abc", "integrator.rtol"), ("integrator.t_max=-1", "integrator.t_max"),
+    ("n_jobs=12 grid.z.step=1e-9", "grid.z"), ("out=d", "d"),
+]
+for words, needle in SWEEP:
+    add(Case(f"sweep-{words}", ["sweep", *words.split(" "), "--no-progress"], needle,
+             {"in.csv": GOOD, "d/notes.txt": "not a run"}))
+add(Case("sweep-out-read-only", ["sweep", "out=ro/run"], "ro", {"ro": None}, root_skips=True,
+         chmod={"ro": 0o555}))
+add(Case("sweep-other-config", ["sweep", "out=run", "grid=smoke"], "run",
+         {"run/manifest.json": manifest(config_hash="f" * 16)}))
+add(Case("sweep-bad-manifest", ["sweep", "out=run"], "manifest",
+         {"run/manifest.json": "{not json"}))
+add(Case("sweep-bad-option", ["sweep", "--bogus"], "--bogus"))
+
+# --- tslip fixed-points ----------------------------------------------------------------------
+FIXED = [
+    ("threshold=abc", "threshold"), ("threshold=0", "threshold"), ("threshold=-1", "threshold"),
+    ("threshold=nan", "threshold"), ("threshold=inf", "threshold"),
+    ("jacobian.rtol=abc", "jacobian.rtol"), ("jacobian.rtol=0", "jacobian.rtol"),
+    ("jacobian.step=0", "jacobian.step"), ("jacobian.atol=inf", "jacobian.atol"),
+    ("+jacobian.foo=1", "jacobian.foo"), ("search.z.step=0", "search.z"),
+    ("search.z.step=1e-9", "search.z"), ("search.xd.start=8", "search.xd"),
+    ("search.alpha_deg={values:[80]}", "search.alpha_deg"),
+    ("search.alpha_deg={values:[]}", "search.alpha_deg"),
+    ("search.theta_deg={values:[nan]}", "search.theta_deg"),
+    ("search.kv={values:[0]}", "search.kv"), ("search=nosuch", "search"),
+    ("gait.lqr.R=-1", "gait.lqr.R"), ("gait.lqr.Q=[1]", "gait.lqr.Q"),
+    ("gait.lqr.Q=[1,nan]", "gait.lqr.Q"), ("gait.pd.kp=abc", "gait.pd.kp"),
+    ("gait.fixed_point.alpha_deg=200", "gait.fixed_point.alpha_deg"),
+    ("gait.linearization.step_x=0", "gait.linearization.step_x"),
+    ("n_jobs=0", "n_jobs"), ("n_jobs=true", "n_jobs"), ("out=", "out"), ("out=null", "out"),
+    ("out=in.csv", "out"), ("+foo=1", "foo"), ("model=nosuch", "model"),
+    ("model.d_hip=2", "model"), ("model.kp=-1", "model.kp"), ("model.damping=inf", "model.damping"),
+    ("integrator.atol=0", "integrator.atol"),
+]
+for words, needle in FIXED:
+    add(Case(f"fixed-points-{words}", ["fixed-points", *words.split(" "), "--no-progress"],
+             needle, {"in.csv": GOOD}))
+
+# --- tslip simulate --------------------------------------------------------------------------
+SIMULATE = [
+    ("x0.z=abc", "x0.z"), ("x0.z=0.5", "touchdown height"), ("x0.z=nan", "x0.z"),
+    ("x0.z=-1", "x0.z"), ("x0.xd=inf", "x0.xd"), ("x0.xd=1e10", "x0.xd"),
+    ("x0.theta_deg=90", "x0.theta_deg"), ("x0.thetadot_deg=1e10", "x0.thetadot_deg"),
+    ("+x0.foo=1", "x0.foo"), ("strides=0", "strides"), ("strides=abc", "strides"),
+    ("strides=1.5", "strides"), ("strides=null", "strides"), ("duration=5", "duration"),
+    ("strides=null duration=inf", "duration"), ("strides=null duration=-1", "duration"),
+    ("strides=null duration=nan", "duration"), ("strides=1e9", "strides"),
+    ("gait.fixed_point.alpha_deg=200", "gait.fixed_point.alpha_deg"),
+    ("gait.fixed_point.z=-1", "gait.fixed_point.z"), ("gait.lqr.R=abc", "gait.lqr.R"),
+    ("gait.linearization.step_x=0", "gait.linearization.step_x"), ("gait=nosuch", "gait"),
+    ("out=", "out"), ("out=null", "out"), ("out=in.csv", "out"), ("out=in.csv/x", "out"),
+    ("+foo=1", "foo"), ("model.J=0", "model.J"), ("model.g=1e20", "model.g"),
+]
+for words, needle in SIMULATE:
+    add(Case(f"simulate-{words}", ["simulate", *words.split(" ")], needle, {"in.csv": GOOD}))
+
+# --- tslip basin -----------------------------------------------------------------------------
+BASIN = [
+    ("cases.a=[abc,0]", "cases.a"), ("duration=inf", "duration"), ("cases.a=[nan,0]", "cases.a"),
+    ("cases.a=[0,inf]", "cases.a"), ("examples=abc", "examples"), ("examples=-1", "examples"),
+    ("examples=1000", "examples"), ("cases.a=[90,0]", "cases"), ("cases.a=[1,2,3]", "cases.a"),
+    ("cases.a=abc", "cases.a"), ("cases.a=null cases.b=null cases.c=null", "cases"),
+    ("+cases.d=[0,0]", "cases.d"), ("z.step=0", "z"), ("z.step=1e-9", "z"),
+    ("xd.start=5 xd.stop=1", "xd"), ("xd={values:[]}", "xd"), ("tolerance=0", "tolerance"),
+    ("tolerance=1", "tolerance"), ("tolerance=nan", "tolerance"), ("duration=0", "duration"),
+    ("duration=abc", "duration"), ("duration=1e9", "duration"), ("n_jobs=abc", "n_jobs"),
+    ("n_jobs=true", "n_jobs"), ("out=", "out"), ("out=null", "out"), ("out=in.csv", "out"),
+    ("gait.lqr.R=abc", "gait.lqr.R"), ("model.k=0", "model.k"), ("+foo=1", "foo"),
+]
+for words, needle in BASIN:
+    add(Case(f"basin-{words}", ["basin", *words.split(" "), "--no-progress"], needle,
+             {"in.csv": GOOD}))
+
+# --- tslip report ----------------------------------------------------------------------------
+RUN_FILES = {
+    "bad-json": {"r/manifest.json": "{not json"},
+    "list": {"r/manifest.json": "[1, 2]"},
+    "no-chunks": {"r/manifest.json": json.dumps({"kind": "sweep"})},
+    "chunks-not-list": {"r/manifest.json": manifest(chunks=5)},
+    "chunk-entry": {"r/manifest.json": manifest(chunks=[7])},
+    "incomplete": {"r/manifest.json": manifest(complete=False, chunks=[{"file": "data/c"}])},
+    "other-kind": {"r/manifest.json": manifest(kind="basin")},
+    "empty": {"r/manifest.json": manifest()},
+    "missing-chunk": {"r/manifest.json": manifest(chunks=[
+        {"file": "data/chunk-000000.parquet", "rows": 1, "bytes": 4, "sha256": "0" * 64}])},
+    "binary": {"r/manifest.json": b"\xff\xfe\x00\x00"},
+    "no-manifest": {"r/data/chunk-000000.parquet": "x"},
+}
+for label, files in RUN_FILES.items():
+    needle = "incomplete" if label == "incomplete" else "r"
+    add(Case(f"report-manifest-{label}", ["report", "run=r"], needle, files))
+for words, needle in [
+    ("run=nosuch", "nosuch"), ("run=in.csv", "in.csv"), ("run=", "run"), ("run=null", "run"),
+    ("+foo=1", "foo"), ("run=r", "incomplete"), ("partial=abc", "partial"),
+    ("+runs.foo=1", "runs.foo"),
+    ("runs=abc", "runs"), ("out=in.csv", "out"), ("out=in.csv/x", "out"),
+    ("fig6_6_run=3", "fig6_6_run"),
+]:
+    add(Case(f"report-{words}", ["report", "run=r", *words.split(" ")], needle,
+             {"in.csv": GOOD, **RUN_FILES["incomplete"]}))
+
+# --- tslip reproduce -------------------------------------------------------------------------
+EXPECTED_OK = json.dumps({"numbers": {"valid": {"value": 1, "abs": 0}}})
+for label, content, needle in [
+    ("not-json", "this is not json", "e.json"),
+    ("a-list", "[1, 2]", "e.json"),
+    ("no-numbers", json.dumps({"numbers": 3}), "e.json"),
+    ("text-value", json.dumps({"numbers": {"valid": {"value": "x"}}}), "e.json"),
+    ("binary", b"\x80\x81\x82", "e.json"),
+    ("nan-tolerance", '{"numbers": {"valid": {"value": 1, "abs": NaN}}}', "e.json"),
+]:
+    add(Case(f"reproduce-expect-{label}", ["reproduce", "--expect", "e.json", "out=o"], needle,
+             {"e.json": content}))
+add(Case("reproduce-expect-missing", ["reproduce", "--expect", "nope.json", "out=o"],
+         "nope.json"))
+add(Case("reproduce-expect-folder", ["reproduce", "--expect", "d", "out=o"], "d", {"d": None}))
+add(Case("reproduce-write-expected-under-file",
+         ["reproduce", "--write-expected", "in.csv/e.json", "out=o"], "in.csv",
+         {"in.csv": GOOD}))
+add(Case("reproduce-write-expected-folder", ["reproduce", "--write-expected", "d", "out=o"],
+         "d", {"d": None}))
+add(Case("reproduce-write-expected-malformed", ["reproduce", "--write-expected", "e.json",
+                                                "out=o"], "e.json", {"e.json": "{bad"}))
+for words, needle in [
+    ("preset=nosuch", "preset"), ("preset.n_jobs=0", "preset.n_jobs"),
+    ("preset.n_jobs=abc", "preset.n_jobs"), ("preset.stages.sweep.command=foo", "command"),
+    ("preset.stages.sweep.overrides=[n_jobs=abc]", "n_jobs"),
+    ("preset.stages.basin.overrides=[duration=inf]", "duration"),
+    ("preset.stages.simulate.overrides=[x0.z=abc]", "x0.z"),
+    ("preset.stages.sweep.overrides=[grid.z.step=1e-9]", "grid.z"),
+    ("~preset.stages.sweep", "sweep"), ("preset.stages.sweep=abc", "preset.stages.sweep"),
+    ("preset.name=", "preset.name"), ("+foo=1", "foo"), ("+preset.foo=1", "preset.foo"),
+    ("out=in.csv", "out"), ("out=in.csv/x", "out"),
+]:
+    add(Case(f"reproduce-{words}", ["reproduce", *words.split(" ")], needle, {"in.csv": GOOD}))
+
+# --- the command line itself -----------------------------------------------------------------
+for args, needle in [(["nosuch"], "nosuch"), (["stride", "--z"], "--z"),
+                     (["sweep", "--no-progress=3"], "--no-progress")]:
+    add(Case("cli-" + "-".join(args), args, needle))
+
+
+def _tree(root: Path) -> dict:
+    """Every path below ``root`` with its size and content hash (folders: None)."""
+    tree = {}
+    for p in sorted(root.rglob("*")):
+        rel = str(p.relative_to(root))
+        if p.is_dir():
+            tree[rel] = None
+        else:
+            try:
+                tree[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
+            except PermissionError:
+                tree[rel] = "unreadable"
+    return tree
+
+
+def _prepare(case: Case, where: Path) -> None:
+    where.mkdir(parents=True)
+    for rel, content in case.files.items():
+        path = where / rel
+        if content is None:
+            path.mkdir(parents=True, exist_ok=True)
+            continue
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if isinstance(content, bytes):
+            path.write_bytes(content)
+        else:
+            path.write_text(content)
+    for rel, mode in case.chmod.items():
+        os.chmod(where / rel, mode)
+
+
+def _run(case: Case, where: Path) -> dict:
+    _prepare(case, where)
+    before = _tree(where)
+    env = {**os.environ, "COLUMNS": "100"}
+    try:
+        res = subprocess.run([sys.executable, "-m", "tslip", *case.args], cwd=where, env=env,
+                             capture_output=True, text=True, timeout=60)
+        code, err = res.returncode, res.stderr
+    except subprocess.TimeoutExpired:
+        code, err = "hang", ""
+    after = _tree(where)
+    for rel in case.chmod:
+        os.chmod(where / rel, 0o755)
+    return {"code": code, "stderr": err, "before": before, "after": after}
+
+
+@pytest.fixture(scope="module")
+def results(tmp_path_factory):
+    """Every case's outcome, run two at a time."""
+    base = tmp_path_factory.mktemp("bad-inputs")
+    todo = [c for c in CASES if not (c.root_skips and ROOT)]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        outcomes = pool.map(lambda ic: _run(ic[1], base / f"case-{ic[0]:03d}"), enumerate(todo))
+        return {c.name: r for c, r in zip(todo, outcomes)}
+
+
+def test_the_cases_have_distinct_names():
+    names = [c.name for c in CASES]
+    assert len(set(names)) == len(names) >= 250
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(case, results):
+    if case.root_skips and ROOT:
+        pytest.skip("running as root: permission bits do not stop the writes")
+    r = results[case.name]
+    lines = r["stderr"].strip().splitlines()
+    assert "Traceback" not in r["stderr"]
+    assert r["code"] == 2, r["stderr"][-2000:]
+    assert len(lines) == 1, r["stderr"]
+    assert lines[0].startswith("error: ")
+    assert case.needle.lower() in lines[0].lower(), lines[0]
+    assert r["after"] == r["before"], "files were written"

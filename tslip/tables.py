@@ -1,0 +1,216 @@
+"""Every command's settings table, declared as data, in a module that loads no kernel.
+
+``tslip.tasks`` checks a command's composed config against its table here before it imports
+the command's module, so a bad input is refused in the time the command line takes to start
+(no numpy, pandas, scipy or numba is loaded): one line on stderr, exit code 2, nothing
+written. The model, integrator and grid tables live beside their classes (``tslip.model``,
+``tslip.grid``), which are light too. Cross rules (checks over several settings) sit with
+their table, so each rule is in one place.
+"""
+
+from __future__ import annotations
+
+import math
+
+from .grid import AXES, GRID_SETTINGS
+from .methods import TOUCHDOWN_PITCH
+from .model import MODEL_SETTINGS, MODELS, TOLERANCE_SETTINGS
+from .settings import (
+    POSITIVE,
+    Interval,
+    Spec,
+    axis,
+    choice,
+    flag,
+    group,
+    positive,
+    real,
+    register,
+    text,
+    vector,
+    whole,
+)
+
+N_JOBS = whole(1, 512, help="worker processes (capped at the CPUs and the chunks)")
+OUT = Spec("out", help="the output folder")
+
+# --- tslip stride ----------------------------------------------------------------------------
+#: One stride's apex state and touchdown angle (the single form's options and the columns of
+#: a --points table), with the ranges the stride can be integrated in. kv, damping, kp and kd
+#: are the model's (empty: its default).
+POINT_SETTINGS = register("point", {
+    "model": choice(*MODELS),
+    "z": positive("m", high=100.0, help="apex height"),
+    "xd": real(-50.0, 50.0, "m/s", help="apex forward speed"),
+    "theta_deg": real(-89.0, 89.0, "deg", help="apex pitch"),
+    "thetadot_deg": real(-3600.0, 3600.0, "deg/s", help="apex pitch rate"),
+    "alpha_deg": real(0.0, 180.0, "deg", closed_low=False, closed_high=False,
+                      help="touchdown leg angle"),
+    **{k: Spec("real", MODEL_SETTINGS[k].interval, MODEL_SETTINGS[k].unit, optional=True,
+               help=f"model.{k}; empty: the model's")
+       for k in ("kv", "damping", "kp", "kd")},
+}, config="stride", example={"model": "embedded", "z": 1.2301, "xd": 4.1611, "theta_deg": 0.0,
+                             "thetadot_deg": 0.0, "alpha_deg": 113.0})
+#: The settings a point may give only to the embedded model.
+EMBEDDED_ONLY = ("kv",)
+STRIDE_SETTINGS = register("stride", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+}, config="stride")
+
+# --- tslip sweep -----------------------------------------------------------------------------
+#: The validity rules of a reading (section 6.1, NOTES §3); ``conf/validity/`` holds the
+#: presets ``thesis`` (the three rules of 6.1 only) and ``physical`` (also the pulling leg).
+VALIDITY_SETTINGS = register("validity", {
+    "name": text(help="the reading's name, shown in the report"),
+    "min_apex_z": real(0.0, 100.0, "m", help="exclude a next apex below this height"),
+    "max_compression": real(0.0, 1.0, closed_low=False, optional=True,
+                            help="exclude a larger maximum compression; null: no such rule"),
+    "compression": choice("virtual", "physical",
+                          help="virtual: (r0v - min r_v) / r0v; physical: (r0 - min r) / r0"),
+    "exclude_pull_at_touchdown": flag(help="exclude strides whose template leg pulls at "
+                                           "touchdown (F_r < 0), which no real leg can do"),
+}, config="sweep", node="validity")
+NEUTRAL_SETTINGS = register("neutral", {
+    "definition": choice("symmetric", "fixed", help="symmetric: theta_v,lo = -theta_v,td "
+                                                    "(NOTES §3); fixed: fixed_deg"),
+    "fixed_deg": real(0.0, 180.0, "deg", closed_low=False, closed_high=False),
+}, config="sweep", node="neutral")
+APPROXIMATION_SETTINGS = register("approximation", {
+    "touchdown_pitch": choice(*TOUCHDOWN_PITCH, help="the pitch that places the toe"),
+}, config="sweep", node="approximation")
+
+
+def _grid_points(v: dict) -> str | None:
+    points = math.prod(len(v["grid"][a]) for a in AXES)
+    if points > v["max_points"]:
+        return (f"the grid has {points:,} points, more than max_points = "
+                f"{v['max_points']:,}; coarsen it or raise max_points")
+    return None
+
+
+#: Every setting of `tslip sweep`.
+SWEEP_SETTINGS = register("sweep", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+    "grid": group(GRID_SETTINGS),
+    "validity": group(VALIDITY_SETTINGS),
+    "approximation": group(APPROXIMATION_SETTINGS),
+    "neutral": group(NEUTRAL_SETTINGS),
+    "n_jobs": N_JOBS,
+    "chunk_size": whole(1, 10_000_000, help="points per Parquet file"),
+    "max_points": whole(1, 10**10, help="refuse a larger grid"),
+    "out": Spec("out", help="the run folder"),
+    "backend": choice("loky", "dask"),
+    "scheduler": text(help="with backend=dask: local or tcp://HOST:PORT"),
+}, config="sweep", cross=(
+    lambda v: None if v["model"]["name"] == "embedded" else
+    "the sweep compares the approximations of the embedded model: use model=embedded",
+    lambda v: None if v["backend"] != "dask" or v["scheduler"] == "local"
+    or v["scheduler"].startswith("tcp://") else
+    f"scheduler must be local or tcp://HOST:PORT, got {v['scheduler']!r}",
+    _grid_points,
+))
+
+# --- the gait controller (fixed-points, simulate, basin) --------------------------------------
+#: The PD + LQR gait controller's settings (``conf/gait``).
+GAIT_SETTINGS = register("gait", {
+    "pd": group({"kp": real(0.0, 1e7, "N m/rad"), "kd": real(0.0, 1e6, "N m s/rad")}),
+    "fixed_point": group({
+        "z": positive("m", high=100.0, help="X* = (z, xd*, 0, 0)"),
+        "alpha_deg": real(90.0, 180.0, "deg", closed_low=False, closed_high=False),
+        "damping": real(-1e5, 1e5, "N s/m")}),
+    "lqr": group({"Q": vector(2, POSITIVE, help="state weights on (z, xd)"),
+                  "R": real(0.0, 1e6, help="input weight; 0 is the exact deadbeat")}),
+    "linearization": group({
+        "step_x": real(0.0, 0.1, closed_low=False), "step_alpha": real(0.0, 0.1, closed_low=False),
+        "step_d": real(0.0, 100.0, closed_low=False), "rtol": real(1e-14, 1e-3),
+        "atol": real(0.0, 1e-3, closed_low=False)}),
+}, config="simulate", node="gait")
+
+# --- tslip fixed-points ----------------------------------------------------------------------
+#: The search ranges (section 3.4.1).
+SEARCH_SETTINGS = register("search", {
+    "z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
+    "xd": axis(Interval(0.0, 50.0, closed_low=False), "m/s", max_count=10_000),
+    "theta_deg": axis(Interval(-89.0, 89.0), "deg", max_count=10_000),
+    "alpha_deg": axis(Interval(90.0, 180.0, closed_low=False, closed_high=False), "deg",
+                      max_count=10_000),
+    "kv": axis(Interval(0.0, 1e5, closed_low=False), "kN/m", max_count=1_000),
+}, config="fixed_points", node="search")
+JACOBIAN_SETTINGS = register("jacobian", {
+    "step": real(0.0, 0.1, closed_low=False, closed_high=False, help="central-difference step"),
+    "rtol": real(1e-14, 1e-3),
+    "atol": real(0.0, 1e-3, closed_low=False),
+}, config="fixed_points", node="jacobian")
+FIXED_POINTS_SETTINGS = register("fixed_points", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+    "search": group(SEARCH_SETTINGS),
+    "gait": group(GAIT_SETTINGS),
+    "threshold": positive(high=1.0, help="M of eq. 3.8: keep X when ||X - F(X)|| < M"),
+    "jacobian": group(JACOBIAN_SETTINGS),
+    "n_jobs": N_JOBS,
+    "out": OUT,
+}, config="fixed_points")
+
+# --- tslip basin -----------------------------------------------------------------------------
+CASE = vector(2, Interval(-3600.0, 3600.0), "deg, deg/s", optional=True,
+              help="(theta_deg, thetadot_deg) of one panel; null drops it")
+BASIN_SETTINGS = register("basin", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+    "gait": group(GAIT_SETTINGS),
+    "z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
+    "xd": axis(Interval(-20.0, 20.0), "m/s", max_count=10_000),
+    "cases": group({"a": CASE, "b": CASE, "c": CASE}),
+    "duration": real(0.0, 3600.0, "s", closed_low=False, help="running time per start"),
+    "tolerance": real(0.0, 1.0, closed_low=False, closed_high=False),
+    "examples": whole(0, 100, help="example apex paths per panel"),
+    "n_jobs": N_JOBS,
+    "out": OUT,
+}, config="basin", cross=(
+    lambda v: None if any(c is not None for c in v["cases"].values()) else "cases is empty",
+    lambda v: None if all(abs(c[0]) < 89.0 for c in v["cases"].values() if c is not None)
+    else "cases: theta_deg must lie in (-89, 89)",
+))
+
+# --- tslip simulate --------------------------------------------------------------------------
+SIMULATE_SETTINGS = register("simulate", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+    "gait": group(GAIT_SETTINGS),
+    "x0": group({"z": POINT_SETTINGS["z"], "xd": POINT_SETTINGS["xd"],
+                 "theta_deg": POINT_SETTINGS["theta_deg"],
+                 "thetadot_deg": POINT_SETTINGS["thetadot_deg"]}),
+    "strides": whole(1, 10_000, optional=True, help="run this many strides, or"),
+    "duration": real(0.0, 3600.0, "s", closed_low=False, optional=True,
+                     help="this many seconds"),
+    "out": OUT,
+}, config="simulate", cross=(
+    lambda v: None if (v["strides"] is None) != (v["duration"] is None) else
+    "give exactly one of strides and duration (set the other to null)",))
+
+# --- tslip report ----------------------------------------------------------------------------
+_RUN = Spec("text", optional=True, help="a run folder; null: the sibling folder of that name")
+
+
+def _sweep_run(v: dict) -> str | None:
+    """The run folder holds a sweep's manifest, complete unless ``partial``."""
+    from .runs import RunFolder
+
+    folder = RunFolder(v["run"], "sweep")
+    manifest = folder.require()
+    if not manifest.get("complete") and not v["partial"]:
+        return folder.incomplete_message(manifest)
+    return None
+
+
+REPORT_SETTINGS = register("report", {
+    "run": Spec("dir", help="the sweep's out="),
+    "out": Spec("out", optional=True, help="default: <run>/report"),
+    "fig6_6_run": _RUN,
+    "runs": group({k: _RUN for k in ("fixed_points_cpp", "fixed_points_embedded", "simulate",
+                                     "basin")}),
+    "partial": flag(help="report what an incomplete store holds, with a banner"),
+}, config="report", cross=(_sweep_run,))
