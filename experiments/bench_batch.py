@@ -1,20 +1,23 @@
 """Benchmark: the marginal cost per row of `tslip stride --points`, beside solve_ivp per stride.
 
-    python experiments/bench_batch.py [--rows 2000 20000] [--repeats 5]
+    python experiments/bench_batch.py [--rows 2000 50000] [--repeats 5]
 
 Two random point tables (both models, apex states across the Table 6.1 ranges, alpha within
-+-0.3 rad of 113 deg) are written as CSV. `tslip stride --points IN --out OUT.csv` runs on
-each, alternately, ``repeats`` times in fresh processes; the marginal cost per row is the
-difference of the median wall times over the difference of the row counts, so the start-up
-and the kernels' cache load cancel and what is left is reading, checking, integrating, the
-three approximations and writing, per row. In the same run: the compiled kernels alone per
-row (in process), and scipy's solve_ivp per stride (``tslip.reference.apex_map_scipy`` at the
-same tolerances as the compiled integrator), with the ratios.
++-0.3 rad of 113 deg) are written as CSV. `tslip stride --points IN --out OUT` runs on each,
+into CSV and into Parquet, interleaved, ``repeats`` times in fresh processes. The marginal
+cost per row is the difference of the medians over the difference of the row counts, so the
+start-up and the kernels' cache load cancel and what is left is reading, checking,
+integrating, the three approximations and writing, per row. It is given in CPU time (user +
+sys of the process, which a shared machine disturbs least) and in wall time. In the same
+run: the compiled kernels alone per row (in process), and scipy's solve_ivp per stride
+(``tslip.reference.apex_map_scipy`` at the same tolerances as the compiled integrator), with
+the ratios.
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
 import subprocess
 import sys
@@ -39,12 +42,14 @@ def table(n: int, seed: int = 7) -> pd.DataFrame:
     })
 
 
-def wall(cmd: list[str]) -> float:
-    t0 = time.perf_counter()
+def timed(cmd: list[str]) -> tuple[float, float]:
+    """(CPU seconds, wall seconds) of one run of ``cmd``."""
+    r0, t0 = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
     res = subprocess.run(cmd, capture_output=True, text=True)
+    wall, r1 = time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_CHILDREN)
     if res.returncode != 0:
         raise SystemExit(f"{' '.join(cmd)} failed: {res.stderr}")
-    return time.perf_counter() - t0
+    return r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime, wall
 
 
 def kernels_per_row(frame: pd.DataFrame, repeats: int) -> float:
@@ -88,45 +93,50 @@ def solve_ivp_per_stride(frame: pd.DataFrame, n: int) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rows", type=int, nargs=2, default=(2000, 20000))
+    ap.add_argument("--rows", type=int, nargs=2, default=(2000, 50000))
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--scipy-strides", type=int, default=40)
     args = ap.parse_args()
     small, large = args.rows
+    sizes, kinds = (small, large), ("csv", "parquet")
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         cmds = {}
-        for n in (small, large):
+        for n in sizes:
             table(n).to_csv(tmp / f"in{n}.csv", index=False)
-            cmds[n] = [sys.executable, "-m", "tslip", "stride", "--points",
-                       str(tmp / f"in{n}.csv"), "--out", str(tmp / f"out{n}.csv")]
-        wall(cmds[small])  # warm-up: the kernels' cache
-        times: dict[int, list[float]] = {small: [], large: []}
-        for _ in range(args.repeats):
-            for n in (small, large):
-                times[n].append(wall(cmds[n]))
+            for kind in kinds:
+                cmds[n, kind] = [sys.executable, "-m", "tslip", "stride", "--points",
+                                 str(tmp / f"in{n}.csv"), "--out", str(tmp / f"out{n}.{kind}")]
+        timed(cmds[small, "csv"])  # warm-up: the kernels' cache
+        runs: dict = {key: [] for key in cmds}
+        for _ in range(args.repeats):  # interleaved, so that a drift of the machine cancels
+            for key in cmds:
+                runs[key].append(timed(cmds[key]))
         out = pd.read_csv(tmp / f"out{large}.csv")
         assert len(out) == large and (out.numerical_status == "ok").mean() > 0.5
-    med = {n: statistics.median(t) for n, t in times.items()}
-    marginal = (med[large] - med[small]) / (large - small)
+    med = {(*key, clock): statistics.median(r[i] for r in rs)
+           for key, rs in runs.items() for i, clock in enumerate(("cpu", "wall"))}
+    marginal = {(kind, clock): (med[large, kind, clock] - med[small, kind, clock])
+                / (large - small) for kind in kinds for clock in ("cpu", "wall")}
     frame = table(large)
     kernel = kernels_per_row(frame, args.repeats)
     scipy_stride = solve_ivp_per_stride(frame, args.scipy_strides)
-    print(f"tslip stride --points, median of {args.repeats} runs each:")
-    for n in (small, large):
-        print(f"  {n:>7,} rows: {med[n]:7.3f} s  (runs: "
-              f"{', '.join(f'{t:.3f}' for t in times[n])})")
-    print(f"marginal cost per row (CSV in, check, map, approximations, CSV out): "
-          f"{marginal * 1e6:7.2f} us")
-    print(f"fixed cost (start-up, cache load):                                 "
-          f"{(med[small] - marginal * small):7.3f} s")
-    print(f"kernels alone per row (numerical map + 3 approximations, in process): "
-          f"{kernel * 1e6:7.2f} us")
-    print(f"solve_ivp per stride (DOP853, same rtol/atol, {args.scipy_strides} strides):      "
-          f"{scipy_stride * 1e6:7.1f} us")
-    print(f"ratio solve_ivp / batch marginal: {scipy_stride / marginal:7.1f}x; "
-          f"batch marginal / kernels alone: {marginal / kernel:5.2f}x")
-
+    print(f"tslip stride --points IN.csv --out OUT, median of {args.repeats} runs each:")
+    for key, rs in runs.items():
+        print(f"  {key[0]:>7,} rows -> .{key[1]:<8} cpu {med[(*key, 'cpu')]:6.2f} s, wall "
+              f"{med[(*key, 'wall')]:6.2f} s (wall runs: {', '.join(f'{r[1]:.2f}' for r in rs)})")
+    for kind in kinds:
+        print(f"marginal cost per row, CSV in -> {kind:<7} out: "
+              f"cpu {marginal[kind, 'cpu'] * 1e6:6.2f} us, "
+              f"wall {marginal[kind, 'wall'] * 1e6:6.2f} us")
+    print(f"kernels alone per row (numerical map + 3 approximations, in process, wall): "
+          f"{kernel * 1e6:6.2f} us")
+    print(f"solve_ivp per stride (DOP853, same rtol/atol, {args.scipy_strides} strides, wall): "
+          f"{scipy_stride * 1e6:8.1f} us")
+    for kind in kinds:
+        print(f"ratio solve_ivp / batch marginal ({kind}, cpu): "
+              f"{scipy_stride / marginal[kind, 'cpu']:6.1f}x; batch marginal / kernels alone: "
+              f"{marginal[kind, 'cpu'] / kernel:5.2f}x")
 
 if __name__ == "__main__":
     main()

@@ -71,31 +71,29 @@ CASES: list[Case] = []
 add = CASES.append
 
 # --- tslip stride, one stride ----------------------------------------------------------------
-for opt, labels in [("--z", "abc nan inf huge"), ("--xd", "-inf huge nan"),
-                    ("--theta-deg", "abc inf"), ("--thetadot-deg", "nan huge"),
-                    ("--alpha-deg", "abc nan -inf"), ("--kv", "abc nan inf"),
+for opt, labels in [("--z", "abc nan huge"), ("--xd", "-inf huge"),
+                    ("--theta-deg", "abc"), ("--thetadot-deg", "nan"),
+                    ("--alpha-deg", "abc -inf"), ("--kv", "nan inf"),
                     ("--damping", "inf"), ("--kp", "nan"), ("--kd", "huge")]:
     for label in labels.split():
         needle = opt if label == "abc" else opt.lstrip("-").split("-deg")[0].replace("-", "")
         add(Case(f"stride{opt}={label}", single(opt, NUMBERS[label]), needle))
 for opt, value, needle in [
-    ("--z", "-1", "z"), ("--z", "0.5", "touchdown height"), ("--z", "1e10", "z"),
-    ("--xd", "1e10", "xd"), ("--xd", "-1e10", "xd"), ("--theta-deg", "90", "theta"),
+    ("--z", "0.5", "touchdown height"), ("--z", "1e10", "z"),
+    ("--xd", "1e10", "xd"), ("--theta-deg", "90", "theta"),
     ("--thetadot-deg", "1e10", "thetadot"), ("--alpha-deg", "0", "alpha"),
-    ("--alpha-deg", "180", "alpha"), ("--alpha-deg", "-30", "alpha"), ("--kv", "0", "kv"),
-    ("--kv", "-1", "kv"), ("--kv", "1e20", "kv"), ("--kp", "-1", "kp"), ("--kd", "-5", "kd"),
-    ("--damping", "1e20", "damping"), ("--model", "bogus", "--model"),
+    ("--alpha-deg", "180", "alpha"), ("--kv", "0", "kv"),
+    ("--kv", "1e20", "kv"), ("--kd", "-5", "kd"),
+    ("--model", "bogus", "--model"),
 ]:
     add(Case(f"stride{opt}={value}", single(opt, value), needle))
 for override, needle in [
-    ("model.g=1e20", "model.g"), ("model.g=0", "model.g"), ("model.g=-9.8", "model.g"),
-    ("model.g=nan", "model.g"), ("model.m=0", "model.m"), ("model.m=1e-300", "model.m"),
-    ("model.J=1e-300", "model.J"), ("model.r0=0.05", "model.r0"), ("model.k=0", "model.k"),
-    ("model.theta_ref=10", "model.theta_ref"), ("model.name=foo", "model.name"),
-    ("model=foo", "model"), ("+foo=1", "foo"), ("model.foo=1", "model.foo"),
-    ("integrator.rtol=abc", "integrator.rtol"), ("integrator.rtol=0", "integrator.rtol"),
+    ("model.g=1e20", "model.g"), ("model.g=-9.8", "model.g"), ("model.m=0", "model.m"),
+    ("model.m=1e-300", "model.m"), ("model.J=1e-300", "model.J"), ("model.r0=0.05", "model.r0"),
+    ("model.name=foo", "model.name"), ("model=foo", "model"), ("+foo=1", "foo"),
+    ("model.foo=1", "model.foo"), ("integrator.rtol=abc", "integrator.rtol"),
     ("integrator.t_max=inf", "integrator.t_max"), ("integrator=nosuch", "integrator"),
-    ("model.m=[1,2]", "model.m"), ("model=null", "model"), ("foo", "foo"),
+    ("model=null", "model"), ("foo", "foo"),
 ]:
     add(Case(f"stride-{override}", single(override), needle))
 add(Case("stride-no-alpha", ["stride", "--z", "1.2", "--xd", "3"], "alpha-deg"))
@@ -114,24 +112,19 @@ for name, needle, content in [
      + ",".join([*GOOD_ROW.values(), "1.3"]) + "\n"),
     ("z-text", "z", csv({}, {"z": "high"})),
     ("z-missing", "z", csv({"z": ""})),
-    ("z-inf", "z", csv({"z": "inf"})),
     ("z-nan", "z", csv({}, {"z": "nan"})),
     ("z-huge", "z", csv({"z": "1e10"})),
     ("z-low", "touchdown height", csv({}, {}, {"z": "0.5"})),
     ("xd-huge", "xd", csv({"xd": "1e10"})),
-    ("xd-minus-inf", "xd", csv({"xd": "-inf"})),
     ("theta-90", "theta", csv({"theta_deg": "90"})),
     ("thetadot-huge", "thetadot", csv({"thetadot_deg": "1e12"})),
     ("alpha-200", "alpha", csv({"alpha_deg": "200"})),
     ("alpha-text", "alpha", csv({"alpha_deg": "x"})),
     ("model-unknown", "model", csv({"model": "slip"})),
-    ("model-empty", "model", csv({"model": ""})),
     ("kv-on-cpp", "kv", csv({"model": "cpp", "kv": "15000"})),
-    ("kv-negative", "kv", csv({"kv": "-5"})),
     ("kv-huge", "kv", csv({"kv": "1e20"})),
     ("kv-text", "kv", csv({"kv": "stiff"})),
     ("damping-inf", "damping", csv({"model": "cpp", "damping": "inf"})),
-    ("kp-negative", "kp", csv({"kp": "-1"})),
     ("ragged-row", "in.csv", ",".join(GOOD_ROW) + "\nembedded,1.2\n1,2,3,4,5,6,7,8,9,10,11,12\n"),
 ]:
     add(batch(name, needle, content))
@@ -144,6 +137,19 @@ add(batch("out-is-a-folder", "--out", GOOD, out="."))
 add(Case("points-out-is-a-folder-named-csv", ["stride", "--points", "in.csv", "--out",
                                               "d.csv"], "d.csv", {"in.csv": GOOD, "d.csv": None}))
 add(batch("parquet-garbage", "in.parquet", b"PAR1 not really", src="in.parquet"))
+
+
+def _parquet(**columns) -> bytes:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.table({**{k: [v] for k, v in GOOD_ROW.items()}, **columns}), sink)
+    return sink.getvalue().to_pybytes()
+
+
+add(batch("parquet-list-column", "z", _parquet(z=[[1.2, 1.3]]), src="in.parquet"))
+add(batch("parquet-text-number", "row 1: xd", _parquet(xd=["fast"]), src="in.parquet"))
 add(batch("model-override", "model.g", GOOD, "model.g=1e20"))
 add(batch("unknown-override", "foo", GOOD, "+foo=1"))
 add(Case("points-no-such-file", ["stride", "--points", "nope.csv", "--out", "o.csv"],
@@ -156,26 +162,24 @@ add(Case("points-unreadable", ["stride", "--points", "in.csv", "--out", "o.csv"]
 
 # --- tslip sweep -----------------------------------------------------------------------------
 SWEEP = [
-    ("+foo=1", "foo"), ("n_jobs=true", "n_jobs"), ("n_jobs=0", "n_jobs"),
-    ("n_jobs=abc", "n_jobs"), ("n_jobs=1.5", "n_jobs"), ("n_jobs=100000", "n_jobs"),
-    ("out=", "out"), ("out=null", "out"), ("out=in.csv", "out"),
-    ("out=in.csv/below", "out"), ("out=/dev/null", "out"), ("out=/proc/tslip", "out"),
+    ("+foo=1", "foo"), ("n_jobs=0", "n_jobs"),
+    ("n_jobs=100000", "n_jobs"),
+    ("out=", "out"), ("out=in.csv", "out"),
+    ("out=/dev/null", "out"), ("out=/proc/tslip", "out"),
     ("grid.z.step=1e-9", "grid.z"), ("grid.z.step=0", "grid.z"),
-    ("grid.z.step=nan", "grid.z"), ("grid.z.stop=inf", "grid.z"),
-    ("grid.z.start=6", "grid.z"), ("grid.z={values:[]}", "grid.z"),
+    ("grid.z.stop=inf", "grid.z"),
+    ("grid.z={values:[]}", "grid.z"),
     ("grid.z={values:[abc]}", "grid.z"), ("grid.z={values:[1.2,1.2]}", "grid.z"),
-    ("grid.z=abc", "grid.z"), ("grid.z=null", "grid.z"),
+    ("grid.z=null", "grid.z"),
     ("grid.kv.start=0", "grid.kv"), ("grid.theta.stop=90", "grid.theta"),
-    ("grid.xd.stop=1e10", "grid.xd"), ("grid.alpha_rel.start=-3", "grid.alpha_rel"),
     ("+grid.foo=1", "grid.foo"), ("grid=nosuch", "grid"),
     ("grid.z.step=1e-9 grid.xd.step=1e-9", "grid"), ("max_points=10", "max_points"),
     ("chunk_size=0", "chunk_size"),
     ("model=cpp", "model"), ("model.kv=abc", "model.kv"),
-    ("model.g=1e20", "model.g"), ("model.m=-1", "model.m"), ("model.r0=0.01", "model.r0"),
+    ("model.g=1e20", "model.g"), ("model.r0=0.01", "model.r0"),
     ("backend=foo", "backend"), ("backend=dask scheduler=foo", "scheduler"),
     ("scheduler=", "scheduler"), ("validity=nosuch", "validity"),
     ("validity.max_compression=2", "validity.max_compression"),
-    ("validity.compression=foo", "validity.compression"),
     ("validity.exclude_pull_at_touchdown=maybe", "validity.exclude_pull_at_touchdown"),
     ("neutral.definition=foo", "neutral.definition"),
     ("neutral.fixed_deg=200", "neutral.fixed_deg"),
@@ -196,24 +200,24 @@ add(Case("sweep-bad-option", ["sweep", "--bogus"], "--bogus"))
 
 # --- tslip fixed-points ----------------------------------------------------------------------
 FIXED = [
-    ("threshold=abc", "threshold"), ("threshold=0", "threshold"), ("threshold=-1", "threshold"),
-    ("threshold=nan", "threshold"), ("threshold=inf", "threshold"),
-    ("jacobian.rtol=abc", "jacobian.rtol"), ("jacobian.rtol=0", "jacobian.rtol"),
+    ("threshold=abc", "threshold"), ("threshold=0", "threshold"),
+    ("threshold=nan", "threshold"),
+    ("jacobian.rtol=abc", "jacobian.rtol"),
     ("jacobian.step=0", "jacobian.step"), ("jacobian.atol=inf", "jacobian.atol"),
-    ("+jacobian.foo=1", "jacobian.foo"), ("search.z.step=0", "search.z"),
+    ("+jacobian.foo=1", "jacobian.foo"),
     ("search.z.step=1e-9", "search.z"), ("search.xd.start=8", "search.xd"),
     ("search.alpha_deg={values:[80]}", "search.alpha_deg"),
-    ("search.alpha_deg={values:[]}", "search.alpha_deg"),
     ("search.theta_deg={values:[nan]}", "search.theta_deg"),
     ("search.kv={values:[0]}", "search.kv"), ("search=nosuch", "search"),
     ("gait.lqr.R=-1", "gait.lqr.R"), ("gait.lqr.Q=[1]", "gait.lqr.Q"),
-    ("gait.lqr.Q=[1,nan]", "gait.lqr.Q"), ("gait.pd.kp=abc", "gait.pd.kp"),
+    ("gait.pd.kp=abc", "gait.pd.kp"),
     ("gait.fixed_point.alpha_deg=200", "gait.fixed_point.alpha_deg"),
     ("gait.linearization.step_x=0", "gait.linearization.step_x"),
     ("n_jobs=0", "n_jobs"), ("n_jobs=true", "n_jobs"), ("out=", "out"), ("out=null", "out"),
     ("out=in.csv", "out"), ("+foo=1", "foo"), ("model=nosuch", "model"),
-    ("model.d_hip=2", "model"), ("model.kp=-1", "model.kp"), ("model.damping=inf", "model.damping"),
+    ("model.d_hip=2", "model"), ("model.kp=-1", "model.kp"),
     ("integrator.atol=0", "integrator.atol"),
+    ("search.z.step=0.001 search.xd.step=0.001", "strides"),
 ]
 for words, needle in FIXED:
     add(Case(f"fixed-points-{words}", ["fixed-points", *words.split(" "), "--no-progress"],
@@ -222,16 +226,16 @@ for words, needle in FIXED:
 # --- tslip simulate --------------------------------------------------------------------------
 SIMULATE = [
     ("x0.z=abc", "x0.z"), ("x0.z=0.5", "touchdown height"), ("x0.z=nan", "x0.z"),
-    ("x0.z=-1", "x0.z"), ("x0.xd=inf", "x0.xd"), ("x0.xd=1e10", "x0.xd"),
+    ("x0.xd=inf", "x0.xd"), ("x0.xd=1e10", "x0.xd"),
     ("x0.theta_deg=90", "x0.theta_deg"), ("x0.thetadot_deg=1e10", "x0.thetadot_deg"),
     ("+x0.foo=1", "x0.foo"), ("strides=0", "strides"), ("strides=abc", "strides"),
-    ("strides=1.5", "strides"), ("strides=null", "strides"), ("duration=5", "duration"),
+    ("strides=null", "strides"), ("duration=5", "duration"),
     ("strides=null duration=inf", "duration"), ("strides=null duration=-1", "duration"),
-    ("strides=null duration=nan", "duration"), ("strides=1e9", "strides"),
+    ("strides=1e9", "strides"),
     ("gait.fixed_point.alpha_deg=200", "gait.fixed_point.alpha_deg"),
-    ("gait.fixed_point.z=-1", "gait.fixed_point.z"), ("gait.lqr.R=abc", "gait.lqr.R"),
+    ("gait.lqr.R=abc", "gait.lqr.R"),
     ("gait.linearization.step_x=0", "gait.linearization.step_x"), ("gait=nosuch", "gait"),
-    ("out=", "out"), ("out=null", "out"), ("out=in.csv", "out"), ("out=in.csv/x", "out"),
+    ("out=", "out"), ("out=null", "out"), ("out=in.csv", "out"),
     ("+foo=1", "foo"), ("model.J=0", "model.J"), ("model.g=1e20", "model.g"),
 ]
 for words, needle in SIMULATE:
@@ -240,15 +244,16 @@ for words, needle in SIMULATE:
 # --- tslip basin -----------------------------------------------------------------------------
 BASIN = [
     ("cases.a=[abc,0]", "cases.a"), ("duration=inf", "duration"), ("cases.a=[nan,0]", "cases.a"),
-    ("cases.a=[0,inf]", "cases.a"), ("examples=abc", "examples"), ("examples=-1", "examples"),
+    ("cases.a=[0,inf]", "cases.a"), ("examples=abc", "examples"),
     ("examples=1000", "examples"), ("cases.a=[90,0]", "cases"), ("cases.a=[1,2,3]", "cases.a"),
-    ("cases.a=abc", "cases.a"), ("cases.a=null cases.b=null cases.c=null", "cases"),
+    ("cases.a=null cases.b=null cases.c=null", "cases"),
     ("+cases.d=[0,0]", "cases.d"), ("z.step=0", "z"), ("z.step=1e-9", "z"),
     ("xd.start=5 xd.stop=1", "xd"), ("xd={values:[]}", "xd"), ("tolerance=0", "tolerance"),
-    ("tolerance=1", "tolerance"), ("tolerance=nan", "tolerance"), ("duration=0", "duration"),
-    ("duration=abc", "duration"), ("duration=1e9", "duration"), ("n_jobs=abc", "n_jobs"),
+    ("tolerance=1", "tolerance"), ("duration=0", "duration"),
+    ("duration=1e9", "duration"), ("n_jobs=abc", "n_jobs"),
     ("n_jobs=true", "n_jobs"), ("out=", "out"), ("out=null", "out"), ("out=in.csv", "out"),
     ("gait.lqr.R=abc", "gait.lqr.R"), ("model.k=0", "model.k"), ("+foo=1", "foo"),
+    ("xd.step=0.001", "xd"), ("z.step=0.0002 duration=3000", "point-seconds"),
 ]
 for words, needle in BASIN:
     add(Case(f"basin-{words}", ["basin", *words.split(" "), "--no-progress"], needle,

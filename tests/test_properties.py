@@ -18,6 +18,7 @@ from tslip.settings import ConfigError, Interval, axis_count, axis_values
 
 SETTINGS = settings(max_examples=300, deadline=None)  # the first call compiles (numba)
 EPS = np.finfo(float).eps
+TINY = 1e-300  # below this, subnormal round-off
 
 
 def reals(low, high):
@@ -35,7 +36,7 @@ def test_cartesian_to_virtual_and_back(x, z, xd, zd):
     size, speed = math.hypot(x, z), math.hypot(xd, zd)
     scale = speed * (1.0 + size / z)  # rv thvd c carries the conditioning of 1 / r
     for got, want, s in zip(back, (x, z, xd, zd), (size, size, scale, scale)):
-        assert abs(got - want) <= 16 * EPS * (s + abs(want))
+        assert abs(got - want) <= 16 * EPS * (s + abs(want)) + TINY
 
 
 @SETTINGS
@@ -46,8 +47,8 @@ def test_virtual_to_cartesian_and_back(rv, rvd, thv, thvd):
     speed = abs(rvd) + rv * abs(thvd)
     assert rv2 == pytest.approx(rv, rel=8 * EPS)
     assert thv2 == pytest.approx(thv, abs=8 * EPS)
-    assert abs(rvd2 - rvd) <= 16 * EPS * speed
-    assert abs(thvd2 - thvd) <= 16 * EPS * speed / rv
+    assert abs(rvd2 - rvd) <= 16 * EPS * speed + TINY
+    assert abs(thvd2 - thvd) <= 16 * EPS * speed / rv + TINY
 
 
 @SETTINGS

@@ -25,10 +25,10 @@ from __future__ import annotations
 
 import importlib
 
-from ._version import __version__  # noqa: F401  (in __all__)
-
-#: Public name -> the module that defines it (imported on first access).
+#: Public name -> the module that defines it (imported on first access; even the version,
+#: whose lookup in the installed metadata costs a command's start-up 30 ms).
 _EXPORTS = {
+    "__version__": "_version",
     "Model": "model", "Tolerances": "model", "ConfigError": "settings",
     "apex_map": "stride", "apex_map_batch": "stride", "controls_for": "stride",
     "control_rows": "stride", "STATUS": "stride", "FIELDS": "stride", "CONTROLS": "dynamics",
@@ -40,7 +40,7 @@ _EXPORTS = {
 }
 _MODULES = ("geometry",)
 
-__all__ = sorted([*_EXPORTS, *_MODULES, "__version__"])
+__all__ = sorted([*_EXPORTS, *_MODULES])
 
 
 def __getattr__(name: str):

@@ -79,8 +79,14 @@ def arrow_columns(table) -> dict:
     import pyarrow as pa
     import pyarrow.compute as pc
 
-    cols = {"model": np.asarray(table.column("model").cast(pa.string()).to_pylist(),
-                                dtype=object)}
+    def text(name: str) -> np.ndarray:
+        try:
+            return np.asarray(table.column(name).cast(pa.string()).to_pylist(), dtype=object)
+        except pa.ArrowException:
+            raise ConfigError(f"column {name} holds {table.column(name).type} values, not "
+                              "numbers or text") from None
+
+    cols = {"model": text("model")}
     for name in NUMERIC:
         col = table.column(name)
         if pa.types.is_floating(col.type) or pa.types.is_integer(col.type) \
@@ -89,17 +95,17 @@ def arrow_columns(table) -> dict:
             empty = col.is_null().to_numpy(zero_copy_only=False) | np.isnan(values)
             cols[name] = (values, empty, np.zeros(len(values), dtype=bool))
             continue
-        text = np.asarray(col.cast(pa.string()).to_pylist(), dtype=object)
-        empty = np.array([t is None or not t.strip() for t in text], dtype=bool)
-        values = np.full(len(text), math.nan)
-        number = np.zeros(len(text), dtype=bool)
+        cells = text(name)
+        empty = np.array([t is None or not t.strip() for t in cells], dtype=bool)
+        values = np.full(len(cells), math.nan)
+        number = np.zeros(len(cells), dtype=bool)
         for i in np.flatnonzero(~empty):
             try:
-                values[i], number[i] = float(text[i]), True
+                values[i], number[i] = float(cells[i]), True
             except ValueError:
                 pass
         cols[name] = (values, empty | (number & np.isnan(values)), ~empty & ~number)
-        cols[f"{name}:text"] = text
+        cols[f"{name}:text"] = cells
     return cols
 
 
@@ -122,9 +128,8 @@ def _cell_codes(cols: dict):
     model = cols["model"]
     n = len(model)
     codes = np.zeros((n, len(INPUT_COLUMNS)), dtype=np.int8)
-    known = np.isin(model, MODELS)
-    codes[:, 0] = np.where(known, 0, np.where([m is None or not str(m).strip() for m in model],
-                                              MISSING, NOT_A_MODEL))
+    for i in np.flatnonzero(~np.isin(model, MODELS)):  # rows with no known model name
+        codes[i, 0] = MISSING if model[i] is None or not str(model[i]).strip() else NOT_A_MODEL
     for j, name in enumerate(NUMERIC, start=1):
         values, empty, text = cols[name]
         spec = POINT_SETTINGS[name]

@@ -167,7 +167,7 @@ def axis_values(where: str, spec, interval: Interval, unit: str = "",
             raise ConfigError(f"{where}.step must be positive, got {step:g}")
         if stop < start:
             raise ConfigError(f"{where} is inverted: stop {stop:g} < start {start:g}")
-        count = math.floor((stop - start) / step + 1e-9) + 1
+        count = _range_count(start, stop, step)
         if count > max_count:
             raise ConfigError(f"{where} has {count:,} values, more than the {max_count:,} "
                               f"allowed: use a larger step")
@@ -196,8 +196,15 @@ def axis_count(spec) -> int:
     if isinstance(spec, Mapping) and set(spec) == {"values"}:
         spec = spec["values"]
     if isinstance(spec, Mapping):
-        return math.floor((spec["stop"] - spec["start"]) / spec["step"] + 1e-9) + 1
+        return _range_count(spec["start"], spec["stop"], spec["step"])
     return len(spec)
+
+
+def _range_count(start: float, stop: float, step: float) -> int:
+    """Values of start:step:stop; a stop within round-off of a value counts it (the slack is
+    the rounding error of stop - start, in steps)."""
+    slack = 1e-9 + 8 * 2.0**-52 * max(abs(start), abs(stop)) / step
+    return math.floor((stop - start) / step + slack) + 1
 
 
 def writable_folder(where: str, value) -> Path:

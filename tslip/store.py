@@ -18,8 +18,6 @@ import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ._version import __version__
-
 if TYPE_CHECKING:  # pandas loads with the first table, not with the store
     import pandas as pd
 
@@ -51,6 +49,8 @@ def git_revision() -> str:
 
 def provenance(resolved_config: dict) -> dict:
     """What every result records: the resolved config, the package version, the git revision."""
+    from ._version import __version__
+
     return {"config": resolved_config, "tslip_version": __version__, "git_revision": git_revision()}
 
 
@@ -83,8 +83,10 @@ def write_bytes(data: bytes, path: Path) -> None:
             fh.write(data)
         os.chmod(tmp, _FILE_MODE)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.filename in (None, tmp):  # name the target
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
         raise
 
 
@@ -134,13 +136,23 @@ def write_table(frame, path: Path, meta: dict | None = None) -> dict:
 
 
 def arrow_csv_bytes(table) -> bytes:
-    """A pyarrow Table as CSV bytes (pyarrow's writer: shortest round-trip floats)."""
+    """A pyarrow Table as CSV bytes (pyarrow's writer: shortest round-trip floats).
+
+    Unquoted first (about twice as fast: no scan of every cell for a comma or a quote); a
+    table with a text cell that needs quotes is written again with quotes where needed.
+    """
     import pyarrow as pa
     import pyarrow.csv as pcsv
 
-    sink = pa.BufferOutputStream()
-    pcsv.write_csv(table, sink)
-    return sink.getvalue().to_pybytes()
+    for quoting in ("none", "needed"):
+        sink = pa.BufferOutputStream()
+        try:
+            pcsv.write_csv(table, sink, pcsv.WriteOptions(quoting_style=quoting,
+                                                          batch_size=8192))
+        except pa.ArrowInvalid:
+            continue
+        return sink.getvalue().to_pybytes()
+    raise AssertionError("unreachable: quoting 'needed' writes any table")
 
 
 def write_json(obj, path: Path) -> None:

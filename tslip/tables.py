@@ -129,6 +129,16 @@ GAIT_SETTINGS = register("gait", {
 }, config="simulate", node="gait")
 
 # --- tslip fixed-points ----------------------------------------------------------------------
+#: Most strides a fixed-point scan may take (z x xd x theta x alpha x k_v): about 10 min on
+#: one core. The thesis' searches take 0.06 M (cpp) and 0.5 M (embedded).
+MAX_SEARCH_STRIDES = 50_000_000
+
+
+def _at_most(what: str, count: int, cap: int, unit: str, fix: str) -> str | None:
+    return None if count <= cap else (f"{what} {count:,} {unit}, more than the {cap:,} "
+                                       f"allowed: {fix}")
+
+
 #: The search ranges (section 3.4.1).
 SEARCH_SETTINGS = register("search", {
     "z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
@@ -152,9 +162,17 @@ FIXED_POINTS_SETTINGS = register("fixed_points", {
     "jacobian": group(JACOBIAN_SETTINGS),
     "n_jobs": N_JOBS,
     "out": OUT,
-}, config="fixed_points")
+}, config="fixed_points", cross=(
+    lambda v: _at_most("the search scans", math.prod(len(a) for a in v["search"].values()),
+                       MAX_SEARCH_STRIDES, "strides", "coarsen search"),))
 
 # --- tslip basin -----------------------------------------------------------------------------
+#: Most running time of a basin study, summed over its initial states (about 3e8 strides,
+#: an hour on one core; Fig. 3.9's study is 0.9 M point-seconds).
+MAX_BASIN_SECONDS = 100_000_000
+#: Most xd values: a chunk of 10 z rows keeps every apex of its runs (up to 10,000 strides
+#: each), 3.2 MB per xd value.
+MAX_BASIN_SPEEDS = 500
 CASE = vector(2, Interval(-3600.0, 3600.0), "deg, deg/s", optional=True,
               help="(theta_deg, thetadot_deg) of one panel; null drops it")
 BASIN_SETTINGS = register("basin", {
@@ -162,7 +180,7 @@ BASIN_SETTINGS = register("basin", {
     "integrator": group(TOLERANCE_SETTINGS),
     "gait": group(GAIT_SETTINGS),
     "z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
-    "xd": axis(Interval(-20.0, 20.0), "m/s", max_count=10_000),
+    "xd": axis(Interval(-20.0, 20.0), "m/s", max_count=MAX_BASIN_SPEEDS),
     "cases": group({"a": CASE, "b": CASE, "c": CASE}),
     "duration": real(0.0, 3600.0, "s", closed_low=False, help="running time per start"),
     "tolerance": real(0.0, 1.0, closed_low=False, closed_high=False),
@@ -173,6 +191,9 @@ BASIN_SETTINGS = register("basin", {
     lambda v: None if any(c is not None for c in v["cases"].values()) else "cases is empty",
     lambda v: None if all(abs(c[0]) < 89.0 for c in v["cases"].values() if c is not None)
     else "cases: theta_deg must lie in (-89, 89)",
+    lambda v: _at_most("the basin runs", round(len(v["z"]) * len(v["xd"]) * v["duration"] * sum(
+        c is not None for c in v["cases"].values())), MAX_BASIN_SECONDS,
+        "point-seconds (points x duration)", "coarsen z or xd, or shorten duration"),
 ))
 
 # --- tslip simulate --------------------------------------------------------------------------
