@@ -259,6 +259,21 @@ for words, needle in BASIN:
     add(Case(f"basin-{words}", ["basin", *words.split(" "), "--no-progress"], needle,
              {"in.csv": GOOD}))
 
+# --- tslip control and the embedded controllers ----------------------------------------------
+for words, needle in [
+    ("+foo=1", "foo"), ("tolerance=abc", "tolerance"), ("convergence.z=[2,1]", "convergence.z"),
+    ("convergence.starts=0", "convergence.starts"), ("controller.horizon=0", "controller.horizon"),
+    ("controller.bounds.kv=[2,1]", "controller.bounds.kv"), ("n_jobs=true", "n_jobs"),
+    ("out=in.csv", "out"), ("basin.z.step=0", "basin.z"),
+]:
+    add(Case(f"control-{words}", ["control", *words.split(" "), "--no-progress"], needle,
+             {"in.csv": GOOD}))
+for words, needle in [("controller=nosuch", "controller"),
+                      ("controller.solver.kind=fast", "controller.solver.kind"),
+                      ("target.xd=-1", "target.xd"), ("target.hold=0", "target.hold")]:
+    add(Case(f"simulate-embedded-{words}", ["simulate", "model=embedded", "controller=mpc",
+                                            words], needle))
+
 # --- tslip report ----------------------------------------------------------------------------
 RUN_FILES = {
     "bad-json": {"r/manifest.json": "{not json"},

@@ -76,7 +76,8 @@ def plan_stages(cfg) -> tuple[Path, dict[str, tasks.Plan]]:
     for name, stage in preset["stages"].items():
         command = stage["command"]
         extra = [f"out={root / name}"]
-        if command in ("sweep", "fixed-points", "basin"):
+        if "n_jobs" in tasks.settings_of(command) and not any(
+                o.startswith("n_jobs=") for o in stage["overrides"]):
             extra.append(f"n_jobs={preset['n_jobs']}")
         with _stage(name):
             checked[name] = (command, tasks.check(command, [*stage["overrides"], *extra]))

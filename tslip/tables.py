@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 from .grid import AXES, GRID_SETTINGS
-from .methods import TOUCHDOWN_PITCH
+from .methods import METHODS, TOUCHDOWN_PITCH
 from .model import MODEL_SETTINGS, MODELS, TOLERANCE_SETTINGS
 from .settings import (
     POSITIVE,
@@ -196,21 +196,133 @@ BASIN_SETTINGS = register("basin", {
         "point-seconds (points x duration)", "coarsen z or xd, or shorten duration"),
 ))
 
+# --- the embedded model's controllers (simulate, control) ------------------------------------
+EMBEDDED = ("lqr", "deadbeat_approx", "deadbeat_numerical", "mpc")
+NAMES = ("cpp_lqr", *EMBEDDED)
+SOLVERS = ("batched", "scipy")
+def _ordered_pair(where: str):
+    def rule(v: dict) -> str | None:
+        lo, hi = v["bounds"][where]
+        return None if lo < hi else f"controller.bounds.{where} must be [low, high] with " \
+                                    f"low < high, got [{lo:g}, {hi:g}]"
+    return rule
+
+
+#: Settings of the embedded controllers (``conf/controller``), declared as data.
+CONTROLLER_SETTINGS = register("controller", {
+    "name": choice(*NAMES, optional=True,
+                   help="cpp_lqr (chapter 3, model=cpp) or an embedded controller"),
+    "pd": group({"kp": real(0.0, 1e7, "N m/rad"), "kd": real(0.0, 1e6, "N m s/rad")},
+                help="the plant's stance PD pitch law (eq. 3.2)"),
+    "fixed_point": group({"z": positive("m", high=100.0), "xd": real(0.0, 50.0, "m/s",
+                                                                    closed_low=False)},
+                         help="X* = (z, xd, 0, 0): LQR design point, alpha_n, default target"),
+    "bounds": group({
+        "alpha_rel": vector(2, Interval(-1.5, 1.5), "rad", help="alpha - alpha_n(X*)"),
+        "kv": vector(2, Interval(1.0, 1e7), "N/m", help="k_v,c"),
+        "kv_d": vector(2, Interval(1.0, 1e7), "N/m", help="k_v,d"),
+    }),
+    "approx": group({"method": choice(*METHODS, help="the gravity correction"),
+                     "touchdown_pitch": choice(*TOUCHDOWN_PITCH)}),
+    "feedback": flag(help="bias correction from the one-stride prediction errors"),
+    "feedback_gain": real(0.0, 1.0, closed_low=False, help="gain of the integrated bias"),
+    "horizon": whole(1, 30, help="mpc: strides ahead"),
+    "weights": group({"least_norm": real(0.0, 1.0, closed_low=False,
+                                         help="mu of the ridge on the scaled inputs")}),
+    "solver": group({
+        "kind": choice(*SOLVERS),
+        "max_iter": whole(1, 1000),
+        "xtol": real(1e-16, 1e-2, help="stop when no scaled input moves more"),
+        "fd_step": real(1e-10, 1e-2, help="central-difference step, scaled inputs, approx map"),
+        "fd_step_numerical": real(1e-10, 1e-2, help="the same on the numerical map"),
+    }),
+    "lqr": group({"step_x": real(0.0, 0.1, closed_low=False),
+                  "step_u": real(0.0, 0.1, closed_low=False, help="scaled inputs")}),
+    "reach_tol": real(1e-14, 1.0, help="largest relative steady miss of a reachable target"),
+}, config="simulate", node="controller", cross=(
+    _ordered_pair("alpha_rel"), _ordered_pair("kv"), _ordered_pair("kv_d")))
+
+
 # --- tslip simulate --------------------------------------------------------------------------
+#: The most strides a duration= run of an embedded controller takes.
+MAX_STRIDES = 10_000
+
 SIMULATE_SETTINGS = register("simulate", {
     "model": group(MODEL_SETTINGS),
     "integrator": group(TOLERANCE_SETTINGS),
     "gait": group(GAIT_SETTINGS),
+    "controller": group(CONTROLLER_SETTINGS),
     "x0": group({"z": POINT_SETTINGS["z"], "xd": POINT_SETTINGS["xd"],
                  "theta_deg": POINT_SETTINGS["theta_deg"],
                  "thetadot_deg": POINT_SETTINGS["thetadot_deg"]}),
-    "strides": whole(1, 10_000, optional=True, help="run this many strides, or"),
+    "target": group({
+        "z": positive("m", high=100.0, optional=True, help="null: controller.fixed_point.z"),
+        "xd": real(0.0, 50.0, "m/s", closed_low=False, optional=True,
+                   help="null: controller.fixed_point.xd"),
+        "xd_sequence": text(optional=True, help='speeds "3 4 5 4" (m/s): xd* steps '
+                                                'through them, hold strides each'),
+        "hold": whole(1, 10_000, help="strides per entry of xd_sequence"),
+    }),
+    "best_effort": flag(help="run toward a target no steady gait within the bounds reaches"),
+    "strides": whole(1, MAX_STRIDES, optional=True, help="run this many strides, or"),
     "duration": real(0.0, 3600.0, "s", closed_low=False, optional=True,
                      help="this many seconds"),
     "out": OUT,
 }, config="simulate", cross=(
     lambda v: None if (v["strides"] is None) != (v["duration"] is None) else
-    "give exactly one of strides and duration (set the other to null)",))
+    "give exactly one of strides and duration (set the other to null)",
+    lambda v: None if v["target"]["xd_sequence"] is None or v["target"]["xd"] is None else
+    "give target.xd or target.xd_sequence, not both",
+))
+
+# --- tslip control ---------------------------------------------------------------------------
+#: The controllers the study can compare; ``deadbeat_approx_open`` is deadbeat_approx with
+#: ``feedback=false``.
+STUDY_CONTROLLERS = ("lqr", "deadbeat_approx", "deadbeat_approx_open", "deadbeat_numerical",
+                     "mpc")
+
+RANGE = vector(2, Interval(-1e4, 1e4), help="[low, high]")
+
+CONTROL_SETTINGS = register("control", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+    "controller": group(CONTROLLER_SETTINGS),
+    "controllers": group({name: flag() for name in STUDY_CONTROLLERS},
+                         help="which controllers to compare"),
+    "tolerance": real(0.0, 1.0, closed_low=False, closed_high=False,
+                      help="converged / stable: ||X - X*|| / ||X*|| below this"),
+    "convergence": group({"starts": whole(1, 1_000_000), "strides": whole(1, 10_000),
+                          "seed": whole(0, 2**32 - 1), "z": RANGE, "xd": RANGE,
+                          "theta_deg": RANGE, "thetadot_deg": RANGE}),
+    "basin": group({"z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
+                    "xd": axis(Interval(0.0, 50.0, closed_low=False), "m/s",
+                               max_count=10_000),
+                    "strides": whole(1, 10_000)}),
+    "speed": group({"z": positive("m", high=100.0), "xd_sequence": text(help='"3 4 5 4"'),
+                    "hold": whole(1, 10_000)}),
+    "mismatch": group({"mass": vector(2, Interval(0.1, 10.0), help="plant mass factors"),
+                       "starts": whole(1, 1_000_000), "strides": whole(1, 10_000),
+                       "seed": whole(0, 2**32 - 1),
+                       "push": group({"z": real(0.0, 1.0, "m"), "xd": real(0.0, 10.0, "m/s"),
+                                      "theta_deg": real(0.0, 45.0, "deg"),
+                                      "thetadot_deg": real(0.0, 1000.0, "deg/s")})}),
+    "timing": group({"starts": whole(1, 10_000), "strides": whole(1, 10_000)}),
+    "approximation": group({
+        "z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=1000),
+        "xd": axis(Interval(0.0, 50.0, closed_low=False), "m/s", max_count=1000),
+        "alpha_rel": axis(Interval(-1.5, 1.5), "rad", max_count=1000),
+        "kv": axis(Interval(1.0, 1e7), "N/m", max_count=1000),
+        "kv_d": axis(Interval(1.0, 1e7), "N/m", max_count=1000)}),
+    "n_jobs": whole(1, 512),
+    "out": Spec("out"),
+}, config="control", cross=(
+    lambda v: None if any(v["controllers"].values()) else "controllers: choose at least one",
+    lambda v: None if v["controller"]["name"] is None else
+    "tslip control compares the `controllers` flags; controller.name is for tslip simulate",
+    *(lambda v, k=k: None if v["convergence"][k][0] <= v["convergence"][k][1] else
+      f"convergence.{k} must be [low, high] with low <= high"
+      for k in ("z", "xd", "theta_deg", "thetadot_deg")),
+))
 
 # --- tslip report ----------------------------------------------------------------------------
 _RUN = Spec("text", optional=True, help="a run folder; null: the sibling folder of that name")

@@ -24,10 +24,11 @@ COMMANDS = {
     "fixed-points": ("fixed_points", "fixed_points"),
     "simulate": ("simulate", "simulation"),
     "basin": ("basin", "basin"),
+    "control": ("control", "control_study"),
     "report": ("report", "report"),
 }
 #: The commands a ``reproduce`` stage may run.
-STAGES = ("sweep", "fixed-points", "simulate", "basin")
+STAGES = ("sweep", "fixed-points", "simulate", "basin", "control")
 
 
 @dataclass
@@ -60,3 +61,10 @@ def plan(command: str, overrides=(), cfg=None, **options) -> Plan:
     cfg = check(command, overrides) if cfg is None else cfg
     module = importlib.import_module(f".{COMMANDS[command][1]}", __package__)
     return module.plan(cfg, **options)
+
+
+def settings_of(command: str):
+    """The settings table of ``command`` (registered under its primary config's name)."""
+    from .settings import all_tables
+
+    return all_tables()[COMMANDS[command][0]].specs
