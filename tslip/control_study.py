@@ -34,7 +34,6 @@ import pandas as pd
 
 from . import store
 from .controllers import (
-    CONTROLLER_SETTINGS,
     INPUTS,
     LABELS,
     ControllerConfig,
@@ -46,73 +45,15 @@ from .controllers import (
     schedule,
     speed_sequence,
 )
-from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, ConfigError, Model, Tolerances
+from .model import ConfigError, Model, Tolerances
 from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
-from .settings import (
-    Interval,
-    Spec,
-    axis,
-    check_table,
-    flag,
-    group,
-    positive,
-    real,
-    register,
-    text,
-    vector,
-    whole,
-)
+from .settings import check_table
+from .tables import STUDY_CONTROLLERS
 
 KIND = "control"
-#: The controllers the study can compare; ``deadbeat_approx_open`` is deadbeat_approx with
-#: ``feedback=false``.
-STUDY_CONTROLLERS = ("lqr", "deadbeat_approx", "deadbeat_approx_open", "deadbeat_numerical",
-                     "mpc")
 PARTS = ("convergence", "basin", "speed", "mismatch", "timing")
 #: Starts per chunk of the convergence, basin and mismatch parts.
 CHUNK_ROWS = 250
-RANGE = vector(2, Interval(-1e4, 1e4), help="[low, high]")
-
-CONTROL_SETTINGS = register("control", {
-    "model": group(MODEL_SETTINGS),
-    "integrator": group(TOLERANCE_SETTINGS),
-    "controller": group(CONTROLLER_SETTINGS),
-    "controllers": group({name: flag() for name in STUDY_CONTROLLERS},
-                         help="which controllers to compare"),
-    "tolerance": real(0.0, 1.0, closed_low=False, closed_high=False,
-                      help="converged / stable: ||X - X*|| / ||X*|| below this"),
-    "convergence": group({"starts": whole(1, 1_000_000), "strides": whole(1, 10_000),
-                          "seed": whole(0, 2**32 - 1), "z": RANGE, "xd": RANGE,
-                          "theta_deg": RANGE, "thetadot_deg": RANGE}),
-    "basin": group({"z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
-                    "xd": axis(Interval(0.0, 50.0, closed_low=False), "m/s",
-                               max_count=10_000),
-                    "strides": whole(1, 10_000)}),
-    "speed": group({"z": positive("m", high=100.0), "xd_sequence": text(help='"3 4 5 4"'),
-                    "hold": whole(1, 10_000)}),
-    "mismatch": group({"mass": vector(2, Interval(0.1, 10.0), help="plant mass factors"),
-                       "starts": whole(1, 1_000_000), "strides": whole(1, 10_000),
-                       "seed": whole(0, 2**32 - 1),
-                       "push": group({"z": real(0.0, 1.0, "m"), "xd": real(0.0, 10.0, "m/s"),
-                                      "theta_deg": real(0.0, 45.0, "deg"),
-                                      "thetadot_deg": real(0.0, 1000.0, "deg/s")})}),
-    "timing": group({"starts": whole(1, 10_000), "strides": whole(1, 10_000)}),
-    "approximation": group({
-        "z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=1000),
-        "xd": axis(Interval(0.0, 50.0, closed_low=False), "m/s", max_count=1000),
-        "alpha_rel": axis(Interval(-1.5, 1.5), "rad", max_count=1000),
-        "kv": axis(Interval(1.0, 1e7), "N/m", max_count=1000),
-        "kv_d": axis(Interval(1.0, 1e7), "N/m", max_count=1000)}),
-    "n_jobs": whole(1, 512),
-    "out": Spec("out"),
-}, config="control", cross=(
-    lambda v: None if any(v["controllers"].values()) else "controllers: choose at least one",
-    lambda v: None if v["controller"]["name"] is None else
-    "tslip control compares the `controllers` flags; controller.name is for tslip simulate",
-    *(lambda v, k=k: None if v["convergence"][k][0] <= v["convergence"][k][1] else
-      f"convergence.{k} must be [low, high] with low <= high"
-      for k in ("z", "xd", "theta_deg", "thetadot_deg")),
-))
 
 
 @dataclass(frozen=True)

@@ -61,22 +61,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .approximation import APPROX_OK, TOUCHDOWN_PITCH, approximate_batch, field_index
-from .methods import METHODS
+from .approximation import APPROX_OK, approximate_batch, field_index
 from .model import ConfigError, Model, Tolerances
 from .return_map import STATE, step
-from .settings import (
-    Interval,
-    check_table,
-    choice,
-    flag,
-    group,
-    positive,
-    real,
-    register,
-    vector,
-    whole,
-)
+from .settings import check_table
+from .tables import EMBEDDED
 
 #: The inputs of every embedded controller, columns of ``tslip.dynamics.CONTROLS``.
 INPUTS = ("alpha", "kv", "kv_d")
@@ -84,57 +73,11 @@ I_ALPHA, I_KV, I_KV_D = (INPUTS.index(name) for name in INPUTS)
 #: The targets: the (z, xdot) components of the apex state.
 TARGETS = STATE[:2]
 #: ``controller.name``: cpp_lqr is the chapter-3 PD + LQR of the cpp model (``conf/gait``).
-EMBEDDED = ("lqr", "deadbeat_approx", "deadbeat_numerical", "mpc")
-NAMES = ("cpp_lqr", *EMBEDDED)
-SOLVERS = ("batched", "scipy")
 #: Labels of the controllers in tables and figures; ``deadbeat_approx_open`` is
 #: deadbeat_approx with ``feedback=false``.
 LABELS = {"lqr": "LQR (thesis design)", "deadbeat_approx": "deadbeat, approximate map",
           "deadbeat_approx_open": "deadbeat, approximate map, no feedback",
           "deadbeat_numerical": "deadbeat, numerical map", "mpc": "MPC, approximate map"}
-
-
-def _ordered_pair(where: str):
-    def rule(v: dict) -> str | None:
-        lo, hi = v["bounds"][where]
-        return None if lo < hi else f"controller.bounds.{where} must be [low, high] with " \
-                                    f"low < high, got [{lo:g}, {hi:g}]"
-    return rule
-
-
-#: Settings of the embedded controllers (``conf/controller``), declared as data.
-CONTROLLER_SETTINGS = register("controller", {
-    "name": choice(*NAMES, optional=True,
-                   help="cpp_lqr (chapter 3, model=cpp) or an embedded controller"),
-    "pd": group({"kp": real(0.0, 1e7, "N m/rad"), "kd": real(0.0, 1e6, "N m s/rad")},
-                help="the plant's stance PD pitch law (eq. 3.2)"),
-    "fixed_point": group({"z": positive("m", high=100.0), "xd": real(0.0, 50.0, "m/s",
-                                                                    closed_low=False)},
-                         help="X* = (z, xd, 0, 0): LQR design point, alpha_n, default target"),
-    "bounds": group({
-        "alpha_rel": vector(2, Interval(-1.5, 1.5), "rad", help="alpha - alpha_n(X*)"),
-        "kv": vector(2, Interval(1.0, 1e7), "N/m", help="k_v,c"),
-        "kv_d": vector(2, Interval(1.0, 1e7), "N/m", help="k_v,d"),
-    }),
-    "approx": group({"method": choice(*METHODS, help="the gravity correction"),
-                     "touchdown_pitch": choice(*TOUCHDOWN_PITCH)}),
-    "feedback": flag(help="bias correction from the one-stride prediction errors"),
-    "feedback_gain": real(0.0, 1.0, closed_low=False, help="gain of the integrated bias"),
-    "horizon": whole(1, 30, help="mpc: strides ahead"),
-    "weights": group({"least_norm": real(0.0, 1.0, closed_low=False,
-                                         help="mu of the ridge on the scaled inputs")}),
-    "solver": group({
-        "kind": choice(*SOLVERS),
-        "max_iter": whole(1, 1000),
-        "xtol": real(1e-16, 1e-2, help="stop when no scaled input moves more"),
-        "fd_step": real(1e-10, 1e-2, help="central-difference step, scaled inputs, approx map"),
-        "fd_step_numerical": real(1e-10, 1e-2, help="the same on the numerical map"),
-    }),
-    "lqr": group({"step_x": real(0.0, 0.1, closed_low=False),
-                  "step_u": real(0.0, 0.1, closed_low=False, help="scaled inputs")}),
-    "reach_tol": real(1e-14, 1.0, help="largest relative steady miss of a reachable target"),
-}, config="simulate", node="controller", cross=(
-    _ordered_pair("alpha_rel"), _ordered_pair("kv"), _ordered_pair("kv_d")))
 
 
 # -- the maps -------------------------------------------------------------------------------

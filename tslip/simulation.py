@@ -17,9 +17,8 @@ import numpy as np
 import pandas as pd
 
 from . import store
-from .control import GAIT_SETTINGS, GaitConfig, gait_from, relative_error, simulate
+from .control import GaitConfig, gait_from, relative_error, simulate
 from .controllers import (
-    CONTROLLER_SETTINGS,
     EMBEDDED,
     INPUTS,
     ControllerConfig,
@@ -31,40 +30,10 @@ from .controllers import (
     speed_sequence,
     tracking_error,
 )
-from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS, ConfigError, Model, Tolerances
+from .model import ConfigError, Model, Tolerances
 from .points import check_apex
-from .settings import Spec, check_table, flag, group, positive, real, register, text, whole
-
-#: The most strides a duration= run of an embedded controller takes.
-MAX_STRIDES = 10_000
-
-SIMULATE_SETTINGS = register("simulate", {
-    "model": group(MODEL_SETTINGS),
-    "integrator": group(TOLERANCE_SETTINGS),
-    "gait": group(GAIT_SETTINGS),
-    "controller": group(CONTROLLER_SETTINGS),
-    "x0": group({"z": positive("m", high=100.0), "xd": real(-50.0, 50.0, "m/s"),
-                 "theta_deg": real(-89.0, 89.0, "deg"),
-                 "thetadot_deg": real(-3600.0, 3600.0, "deg/s")}),
-    "target": group({
-        "z": positive("m", high=100.0, optional=True, help="null: controller.fixed_point.z"),
-        "xd": real(0.0, 50.0, "m/s", closed_low=False, optional=True,
-                   help="null: controller.fixed_point.xd"),
-        "xd_sequence": text(optional=True, help='speeds "3 4 5 4" (m/s): xd* steps '
-                                                'through them, hold strides each'),
-        "hold": whole(1, 10_000, help="strides per entry of xd_sequence"),
-    }),
-    "best_effort": flag(help="run toward a target no steady gait within the bounds reaches"),
-    "strides": whole(1, MAX_STRIDES, optional=True, help="run this many strides, or"),
-    "duration": real(0.0, 3600.0, "s", closed_low=False, optional=True,
-                     help="this many seconds"),
-    "out": Spec("out"),
-}, config="simulate", cross=(
-    lambda v: None if (v["strides"] is None) != (v["duration"] is None) else
-    "give exactly one of strides and duration (set the other to null)",
-    lambda v: None if v["target"]["xd_sequence"] is None or v["target"]["xd"] is None else
-    "give target.xd or target.xd_sequence, not both",
-))
+from .settings import check_table
+from .tables import MAX_STRIDES
 
 
 @dataclass(frozen=True)
