@@ -71,9 +71,11 @@ def test_resume_after_kill_9_equals_an_uninterrupted_run(tmp_path):
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    n_before = len(list((run / "data").glob("chunk-*.parquet")))
-    assert 5 <= n_before < 65, "the kill must land mid-run"
-    assert not json.loads((run / "manifest.json").read_text())["complete"]
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert not manifest["complete"]
+    # a chunk the kill caught after its file but before its record is recomputed
+    n_before = sum("sha256" in e for e in manifest["chunks"])
+    assert 4 <= n_before < 65, "the kill must land mid-run"
     res = tslip("sweep", *BIG, f"out={run}")
     assert res.returncode == 0, res.stderr
     assert f"{13650 - 210 * n_before:,} computed" in res.stdout

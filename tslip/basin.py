@@ -137,8 +137,8 @@ def examples(frame: pd.DataFrame, gait: Gait, basin: Basin, n: int) -> dict:
 
 def plan(cfg):
     """`tslip basin` as a task (``tslip.tasks``): the runs, then Fig. 3.9."""
+    from .plan import Plan
     from .runs import is_complete
-    from .tasks import Plan
 
     basin, gait_cfg, raw, v = basin_from(cfg)
     out = v["out"]

@@ -508,8 +508,8 @@ def run_study(study: Study, raw: dict, out: Path, n_jobs: int = 1, progress=None
 
 def plan(cfg):
     """`tslip control` as a task (``tslip.tasks``)."""
+    from .plan import Plan
     from .runs import is_complete
-    from .tasks import Plan
 
     study, raw, v = study_from(cfg)
     out = v["out"]

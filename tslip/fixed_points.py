@@ -223,8 +223,8 @@ def load(out, partial: bool = False) -> pd.DataFrame:
 
 def plan(cfg):
     """`tslip fixed-points` as a task (``tslip.tasks``)."""
+    from .plan import Plan
     from .runs import is_complete
-    from .tasks import Plan
 
     search, raw, v = search_from(cfg)
     out, n_jobs = v["out"], v["n_jobs"]

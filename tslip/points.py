@@ -372,7 +372,7 @@ def plan(cfg, user_overrides=(), point: dict | None = None, points: Path | None 
     table ``points`` into ``out``. ``cfg`` is the composed stride config; ``user_overrides``
     the Hydra overrides, which also configure the other model of a batch."""
     from .config import model_from, plain, tolerances_from
-    from .tasks import Plan, check
+    from .plan import Plan, check
 
     base, tol = model_from(cfg), tolerances_from(cfg)
     resolved = plain(cfg)

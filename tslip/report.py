@@ -428,7 +428,7 @@ def plan(cfg):
     """`tslip report` as a task (``tslip.tasks``): everything is checked before writing."""
     from omegaconf import OmegaConf
 
-    from .tasks import Plan
+    from .plan import Plan
 
     raw = OmegaConf.to_container(cfg, resolve=True)
     v = check_table("report", raw)

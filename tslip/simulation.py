@@ -182,7 +182,7 @@ def plan(cfg):
     """`tslip simulate` as a task (``tslip.tasks``)."""
     import json
 
-    from .tasks import Plan
+    from .plan import Plan
 
     sim = simulation_from(cfg)
     out, raw = sim.out, sim.resolved

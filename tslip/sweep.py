@@ -219,8 +219,8 @@ def summary_lines(out: Path, summary: dict) -> list[str]:
 
 def plan(cfg):
     """`tslip sweep` as a task (``tslip.tasks``)."""
+    from .plan import Plan
     from .runs import is_complete
-    from .tasks import Plan
 
     settings = settings_from(cfg)
     return Plan("sweep", settings.out, lambda progress=None: run_sweep(settings, progress),
