@@ -1,8 +1,11 @@
-"""`tslip report`: Table 6.2 arithmetic, the end-to-end report, and bad run folders."""
+"""`tslip report`: streamed statistics against direct computations on stores of known
+content, the readings, Table 6.2's left join, the rendering, and bad run folders."""
 
 import json
+import math
 import subprocess
 import sys
+import textwrap
 
 import numpy as np
 import pandas as pd
@@ -10,9 +13,8 @@ import pytest
 from PIL import Image
 
 from tslip import store
-from tslip.approximation import METHODS
-from tslip.prediction import QUANTITIES
-from tslip.report import compare, table6_2, thesis_table
+from tslip.methods import METHODS
+from tslip.prediction import QUANTITIES, Validity, presets, readings, sweep_status
 from tslip.sweep import load
 
 
@@ -21,45 +23,167 @@ def tslip(*args):
                           text=True, timeout=900)
 
 
-def _hand_made_store(path):
-    """Six rows with known PEs: 3 valid with thetadot = 0, 2 valid with thetadot != 0."""
+def write_store(path, frame: pd.DataFrame, chunk: int, config: dict | None = None):
+    """``frame`` as a complete sweep run folder of chunks of ``chunk`` rows."""
+    entries = []
+    for k, start in enumerate(range(0, len(frame), chunk)):
+        part = frame.iloc[start:start + chunk].reset_index(drop=True)
+        name = f"data/chunk-{k:06d}.parquet"
+        record = store.write_table(part, path / name)
+        entries.append({"file": name, "start": start, "stop": start + len(part), **record})
+    store.write_json({"kind": "sweep", "config_hash": "x", "points": len(frame),
+                      "config": config or {}, "complete": True, "chunks": entries},
+                     path / "manifest.json")
+
+
+def hand_made(methods=METHODS) -> pd.DataFrame:
+    """Twelve points whose status under each reading is known (the comment of each row), with
+    PEs k * (1 + q + 10 m) for row value k."""
+    # row: outcome, alpha_n, apex_z, compression_v, compression, pull, thetadot
+    spec = [
+        ("ok", 1.9, 1.2, 0.10, 0.05, False, 0.0),     # valid everywhere
+        ("ok", 1.9, 1.3, 0.20, 0.05, False, 0.0),     # valid everywhere
+        ("ok", 1.9, 1.4, 0.24, 0.05, True, 0.0),      # valid but physical (pulling leg)
+        ("ok", 1.9, 1.2, 0.10, 0.30, False, 0.0),     # valid but physical_leg
+        ("ok", 1.9, 1.2, 0.30, 0.05, False, 0.0),     # compression; no_compression, leg: valid
+        ("ok", 1.9, 0.9, 0.10, 0.05, False, 0.0),     # apex low everywhere
+        ("falls", 1.9, np.nan, np.nan, np.nan, False, 0.0),  # falls everywhere
+        ("ok", np.nan, 1.2, 0.10, 0.05, False, 0.0),  # no neutral angle everywhere
+        ("ok", 1.9, 1.2, 0.10, 0.05, False, 0.26),    # valid everywhere, thetadot != 0
+        ("ok", 1.9, 1.5, 0.15, 0.05, True, 0.26),     # valid but physical, thetadot != 0
+        ("liftoff_downward", 1.9, np.nan, np.nan, np.nan, False, 0.26),  # zd_lo
+        ("ok", 1.9, 1.2, 0.40, 0.05, False, 0.26),    # compression
+    ]
+    n = len(spec)
     frame = pd.DataFrame({
-        "idx": np.arange(6),
-        "status": ["valid", "valid", "valid", "valid", "valid", "falls"],
-        "thetadot_a": [0.0, 0.0, 0.0, 0.26, 0.26, 0.0],
-        "alpha_rel": [0.0] * 6, "omega0": [15.8] * 6,
+        "idx": np.arange(n),
+        "z_a": [1.1, 1.1, 2.1, 2.1, 3.1, 3.1, 4.1, 4.1, 1.1, 2.1, 3.1, 4.1],
+        "xd_a": [0.0, 2.0] * 6, "theta_a": np.zeros(n),
+        "thetadot_a": [r[6] for r in spec], "alpha_rel": [0.0, 0.1, 0.2] * 4,
+        "kv": [8000.0, 20000.0] * 6, "alpha": np.full(n, 1.9),
+        "alpha_n": [r[1] for r in spec], "num_outcome": [r[0] for r in spec],
+        "num_pull_at_touchdown": [r[5] for r in spec], "num_apex_z": [r[2] for r in spec],
+        "num_compression_v": [r[3] for r in spec], "num_compression": [r[4] for r in spec],
+        "approx_status": ["ok"] * n,
     })
+    frame["omega0"] = np.sqrt(frame.kv / 80.0)
+    value = np.array([1.0, 2.0, 6.0, 3.0, 5.0, 7.0, 8.0, 9.0, 3.0, 5.0, 4.0, 2.0])
     for k, q in enumerate(QUANTITIES):
-        for j, m in enumerate(METHODS):
-            frame[f"pe_{q}_{m}"] = np.array([1.0, 2.0, 6.0, 3.0, 5.0, 1000.0]) * (1 + k + 10 * j)
-    record = store.write_table(frame, path / "data" / "chunk-000000.parquet")
-    store.write_json({"kind": "sweep", "config_hash": "x", "points": 6, "config": {},
-                      "complete": True,
-                      "chunks": [{"file": "data/chunk-000000.parquet", "start": 0, "stop": 6,
-                                  **record}]}, path / "manifest.json")
+        for j, m in enumerate(methods):
+            frame[f"pe_{q}_{m}"] = value * (1 + k + 10 * j)
+    frame["status"] = sweep_status(frame, Validity())
     return frame
 
 
-def test_table6_2_arithmetic(tmp_path):
-    from tslip.report import read_store
+VALID = {"thesis": [0, 1, 2, 3, 8, 9], "physical": [0, 1, 3, 8],
+         "no_compression": [0, 1, 2, 3, 4, 8, 9, 11], "physical_leg": [0, 1, 2, 4, 8, 9, 11]}
 
-    _hand_made_store(tmp_path)
-    counts, valid = read_store(tmp_path, ["thetadot_a", *[c for c in
-                               pd.read_parquet(tmp_path / "data").columns if c[:3] == "pe_"]])
-    assert counts == {"valid": 5, "falls": 1}
-    t = table6_2(valid).set_index(["block", "quantity", "method"])
-    zero = t.loc[("thetadot_zero", "p_lo", "none")]
-    assert (zero["n"], zero["mean"], zero["max"]) == (3, 3.0, 6.0)
-    assert zero["std"] == pytest.approx(np.std([1.0, 2.0, 6.0], ddof=1))
-    nonzero = t.loc[("thetadot_nonzero", "E_a", "arslan")]
-    scale = 1 + 4 + 20
-    assert nonzero["mean"] == pytest.approx(4.0 * scale) and nonzero["max"] == 5.0 * scale
-    assert nonzero["std"] == pytest.approx(np.std([3.0, 5.0], ddof=1) * scale)
-    both = compare(table6_2(valid))
-    assert len(both) == len(thesis_table()) == 36
-    row = both[(both.block == "thetadot_zero") & (both.quantity == "pdot_lo")
-               & (both.method == "saranli")].iloc[0]
-    assert row["mean_thesis"] == 3.19 and row["mean_diff"] == pytest.approx(row["mean"] - 3.19)
+
+def test_presets_are_the_readings_of_notes():
+    p = presets()
+    assert p["thesis"] == Validity()
+    assert p["physical"] == Validity(name="physical", exclude_pull_at_touchdown=True)
+    r = readings(p)
+    assert list(r) == ["thesis", "physical", "no_compression", "physical_leg"]
+    assert r["no_compression"].max_compression is None
+    assert r["physical_leg"].compression == "physical"
+
+
+@pytest.mark.parametrize("chunk", [12, 5, 1])
+def test_streamed_statistics_equal_direct_ones(tmp_path, chunk):
+    from tslip.stats import sweep_stats
+
+    frame = hand_made()
+    write_store(tmp_path, frame, chunk)
+    s = sweep_stats(tmp_path, readings(presets()), "thesis", None, alt_pitch=None)
+    assert s.rows == 12
+    assert s.counts == frame.status.value_counts().to_dict()
+    for name, rows in VALID.items():
+        assert s.by_reading[name]["valid"] == len(rows), name
+    assert s.by_reading["thesis"]["excluded_compression"] == 2
+    assert s.by_reading["physical"]["pull_at_touchdown"] == 2
+    assert s.by_reading["no_compression"]["excluded_apex_low"] == 1
+    for reading in ("thesis", "physical"):
+        table = s.table6_2(reading).set_index(["block", "quantity", "method"])
+        valid = frame.loc[VALID[reading]]
+        for block, part in (("thetadot_zero", valid[valid.thetadot_a == 0]),
+                            ("thetadot_nonzero", valid[valid.thetadot_a != 0])):
+            for q in QUANTITIES:
+                for m in METHODS:
+                    x = part[f"pe_{q}_{m}"].to_numpy()
+                    r = table.loc[(block, q, m)]
+                    assert r["n"] == len(x)
+                    assert r["mean"] == pytest.approx(x.mean(), rel=1e-12)
+                    std = x.std(ddof=1) if len(x) > 1 else math.nan
+                    assert r["std"] == pytest.approx(std, rel=1e-12, nan_ok=True)
+                    assert r["max"] == x.max()
+    # the by-(omega0, alpha_rel) plane pooled over omega0 equals a pandas group-by
+    valid0 = frame.loc[VALID["thesis"]].query("thetadot_a == 0")
+    pooled = s.plane.collapse("alpha_rel")
+    direct = valid0.groupby("alpha_rel")["pe_pdot_lo_saranli"].agg(["mean", "std", "count"])
+    np.testing.assert_allclose(pooled[("pe_pdot_lo_saranli", "mean")], direct["mean"],
+                               rtol=1e-12)
+    np.testing.assert_allclose(pooled[("pe_pdot_lo_saranli", "std")].fillna(-1),
+                               direct["std"].fillna(-1), rtol=1e-12)
+    # where the valid set lies: counts by k_v, and the highest apex within the 25 % rule
+    from tslip.stats import count_table
+
+    by_kv = count_table(s.where["thesis"], s.grid, "kv")
+    assert by_kv.loc[8000.0, "points"] == 6 and by_kv.loc[8000.0, "valid"] == \
+        sum(frame.kv[i] == 8000.0 for i in VALID["thesis"])
+    assert s.passing_apex == {8000.0: 2.1, 20000.0: 4.1}
+
+
+def test_grouped_and_histogram_against_numpy():
+    from tslip.stats import Grouped, Histogram
+
+    rng = np.random.default_rng(1)
+    keys = rng.integers(0, 4, 5000).astype(float)
+    values = rng.lognormal(0.5, 1.0, (2, 5000))
+    values[0, ::7] = np.nan
+    g = Grouped(("a", "b"), ("k",))
+    for part in np.array_split(np.arange(5000), 9):
+        g.add((keys[part],), values[:, part])
+    f = g.frame()
+    for k in range(4):
+        sel = keys == k
+        for j, c in enumerate(("a", "b")):
+            x = values[j, sel]
+            x = x[~np.isnan(x)]
+            assert f.loc[float(k), (c, "mean")] == pytest.approx(x.mean(), rel=1e-12)
+            assert f.loc[float(k), (c, "std")] == pytest.approx(x.std(ddof=1), rel=1e-12)
+            assert f.loc[float(k), (c, "max")] == x.max()
+    h = Histogram(("a",))
+    h.add(values[:1])
+    x = values[0][~np.isnan(values[0])]
+    for q in (0.05, 0.5, 0.95):
+        # 200 bins per decade: within one bin's relative width (1.16 %)
+        assert h.quantile("a", q) == pytest.approx(np.quantile(x, q), rel=0.012)
+
+
+def test_a_fourth_method_keeps_its_rows_with_no_thesis_values(tmp_path):
+    """Table 6.2 is a LEFT join with the thesis' table: a method the thesis lacks keeps its
+    rows (thesis cells empty) and the report is written."""
+    frame = hand_made((*METHODS, "fourth"))
+    write_store(tmp_path / "run", frame, 6)
+    script = textwrap.dedent(f"""
+        import tslip.methods as M
+        M.SPECS = M.SPECS + (M.Method("fourth", "Fourth", "tab:purple", "none", 9),)
+        M.METHODS = tuple(m.name for m in M.SPECS)
+        M.LABELS = {{m.name: m.label for m in M.SPECS}}
+        M.COLOURS = {{m.name: m.colour for m in M.SPECS}}
+        from tslip import report
+        report.build({str(tmp_path / 'run')!r})
+    """)
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=600)
+    assert res.returncode == 0, res.stderr
+    table = pd.read_csv(tmp_path / "run" / "report" / "table6_2.csv")
+    fourth = table[table.method == "fourth"]
+    assert len(table) == 48 and len(fourth) == 12
+    assert fourth.mean_thesis.isna().all() and fourth["mean"].notna().all()
+    md = (tmp_path / "run" / "report" / "report.md").read_text()
+    assert "| ṗ_lo | Fourth |" in md and "| — |" in md
 
 
 def test_sweep_then_report_end_to_end(tmp_path):
@@ -69,15 +193,25 @@ def test_sweep_then_report_end_to_end(tmp_path):
     assert res.returncode == 0, res.stderr
     rep = run / "report"
     assert "Figure 6.6" in res.stdout and "grid=fig6_6" in res.stdout  # skipped, with the fix
+    assert "mass-sweep" in res.stdout
     for name in ("table6_2.md", "table6_2.csv", "report.md", "report.html", "status.csv"):
         assert (rep / name).is_file()
-    for fig in ("fig5_1", "fig6_1", "fig6_2", "fig6_3", "fig6_4", "fig6_5"):
+    figs = ("fig5_1", "fig6_1", "fig6_2", "fig6_3", "fig6_4", "fig6_5")
+    for fig in figs:
         with Image.open(rep / f"{fig}.png") as im:
             im.load()
             assert im.size[0] > 300
         assert (rep / f"{fig}.pdf").read_bytes()[:4] == b"%PDF"
     html = (rep / "report.html").read_text()
-    assert html.count("data:image/png;base64,") == 6 and "src='fig" not in html
+    assert html.count("data:image/png;base64,") == len(figs) and "src=\"fig" not in html
+    assert "<table>" in html and "|---" not in html and "<th" in html
+    md = (rep / "report.md").read_text()
+    # figures in the thesis' order, each caption right under its image
+    at = [md.index(f"![Figure {n}]") for n in ("5.1", "6.1", "6.2", "6.3", "6.4", "6.5")]
+    assert at == sorted(at)
+    for n in ("5.1", "6.1"):
+        after = md[md.index(f"![Figure {n}]"):].splitlines()
+        assert after[2].startswith(f"*Figure {n}.*")
     # the table's values equal a direct pandas computation on the same store
     frame = load(run)
     valid = frame[frame.status == "valid"]
@@ -93,11 +227,59 @@ def test_sweep_then_report_end_to_end(tmp_path):
                 assert r["max"] == pytest.approx(col.max(), rel=1e-12)
     summary = json.loads((rep / "summary.json").read_text())
     assert summary["counts"]["valid"] == len(valid)
+    vbr = summary["valid_by_reading"]
+    assert set(vbr) == {"thesis", "physical", "no_compression", "physical_leg"}
+    assert vbr["thesis"] == len(valid)
+    for name, v in readings(presets()).items():
+        assert vbr[name] == int((sweep_status(frame, v) == "valid").sum())
+    # the theta-dot != 0 block under the apex reading, recomputed directly
+    from tslip.model import Model
+    from tslip.sweep import NUM_STATES, approximate_columns
+
+    nz = frame[(frame.status == "valid") & (frame.thetadot_a != 0)]
+    num = {k: nz[f"num_{k}"].to_numpy() for k in NUM_STATES}
+    alt = approximate_columns({k: nz[k].to_numpy() for k in
+                               ("z_a", "xd_a", "theta_a", "thetadot_a", "alpha", "kv")},
+                              num, Model(name="embedded"), "apex")
+    got = summary["table6_2_alt"]["thesis"]
+    assert got["touchdown_pitch"] == "apex" and got["n"] == len(nz)
+    assert got["mean"]["pdot_lo/arslan"] == pytest.approx(np.mean(alt["pe_pdot_lo_arslan"]),
+                                                          rel=1e-12)
+    assert got["mean"]["pdot_lo/arslan"] != pytest.approx(
+        table.loc[("thetadot_nonzero", "pdot_lo", "arslan"), "mean"], rel=1e-6)
     # with the fig6_6 sweep present, Figure 6.6 is drawn too
     assert tslip("sweep", "grid=fig6_6", f"out={tmp_path / 'fig6_6'}", "--no-progress"
                  ).returncode == 0
     res = tslip("report", f"run={run}")
     assert res.returncode == 0 and (rep / "fig6_6.png").is_file()
+
+
+def test_difference_cells_are_signed_once():
+    from tslip.render import signed
+    from tslip.report_sections import block_table, compare
+    rows = [{"block": "thetadot_zero", "quantity": q, "method": m, "n": 3, "mean": 1.0,
+             "std": 0.5, "max": 2.0} for q in QUANTITIES for m in METHODS]
+    t = block_table(compare(pd.DataFrame(rows)), "thetadot_zero")
+    r = next(r for r in t.rows if r[0] == "p_lo" and r[1] == "Saranlı")
+    # ours 1.00 ± 0.50 vs thesis 1.71 ± 1.82: the differences sit in their own columns
+    assert r[2:7] == ["1.00 ± 0.50", "1.71 ± 1.82", "−0.71", "−1.32", "2.00"]
+    assert signed(0.0) == "+0.00" and signed(math.nan) == "—"
+
+
+def test_html_is_rendered_from_the_markdown(tmp_path):
+    from tslip import render
+    from tslip.figures import plt, save
+
+    fig, ax = plt.subplots()
+    ax.plot([0, 1], [0, 1])
+    paths = save(fig, tmp_path / "figX")
+    md = render.markdown("T", [render.Text("intro")], [render.Section("S", [
+        render.Table(["a", "b"], [["1", "x|y"]]),
+        render.Figure("9.9", "a line", paths, "a caption")])])
+    html = render.html(md, tmp_path)
+    assert "x|y</td>" in html and 'id="s"' in html
+    assert html.count("data:image/png;base64,") == 1
+    assert html.index("data:image/png") < html.index("a caption")
 
 
 @pytest.mark.parametrize("make", ["missing", "empty", "not_a_store"])

@@ -218,13 +218,39 @@ def run_search(search: Search, resolved: dict, out, n_jobs: int = 1, progress=No
 
 
 PLANE = {"z": 1.2, "alpha_deg": 109.8, "xd": (2.5, 5.0, 61), "theta_deg": (-10.0, 10.0, 41)}
+#: The valley floor of Fig. 3.3: at each theta of a fine scan, the smallest error over xdot
+#: inside ``xd``, by a batched scan refined ``rounds`` times around its best point.
+VALLEY = {"theta_deg": (-10.0, 10.0, 81), "xd": (2.5, 5.0), "points": 21, "rounds": 10}
 STEPS = {"z": 1.2, "alpha_deg": 109.8, "theta_deg": (0.0, 5.0, -5.0), "strides": 6}
+
+
+def _valley(model: Model, tol: Tolerances, alpha: float) -> pd.DataFrame:
+    """min over xdot of ||X - F(X)|| at z = PLANE["z"] for each theta of ``VALLEY``; each
+    round evaluates every theta's bracket in one batch and narrows it around its best point
+    (to ~1e-10 m/s after ten rounds)."""
+    from .return_map import step
+
+    theta = np.deg2rad(np.linspace(*VALLEY["theta_deg"]))
+    n, k = len(theta), VALLEY["points"]
+    lo, hi = np.full(n, VALLEY["xd"][0]), np.full(n, VALLEY["xd"][1])
+    for _ in range(VALLEY["rounds"]):
+        xd = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, k)[None, :]
+        X = np.column_stack([np.full(n * k, PLANE["z"]), xd.ravel(), np.repeat(theta, k),
+                             np.zeros(n * k)])
+        Y, ok, _ = step(model, X, [[alpha, model.damping]], tol)
+        err = np.where(ok, np.linalg.norm(Y - X, axis=1), np.inf).reshape(n, k)
+        best = np.argmin(err, axis=1)
+        width = (hi - lo) / (k - 1)
+        centre = xd[np.arange(n), best]
+        lo, hi = centre - width, centre + width
+    return pd.DataFrame({"theta": theta, "xd": centre, "error": err[np.arange(n), best]})
 
 
 def write_extras(search: Search, out: Path, meta: dict) -> dict:
     """The tables of Figs. 3.3 and 3.4 at the thesis' X* (1.2 m, alpha 109.8 deg).
 
-    ``plane``: ||X - F(X)|| over (xdot, theta) at z = 1.2 (Fig. 3.3); ``steps``: the apex
+    ``plane``: ||X - F(X)|| over (xdot, theta) at z = 1.2 (Fig. 3.3a); ``valley``: its floor,
+    the smallest error over xdot at each theta of a fine scan (Fig. 3.3b); ``steps``: the apex
     states of a few open-loop strides from X* leaning theta = 0, +-5 deg (Fig. 3.4).
     """
     from .return_map import fixed_speed, step
@@ -238,7 +264,9 @@ def write_extras(search: Search, out: Path, meta: dict) -> dict:
     Y, ok, _ = step(model, X, np.tile([alpha, model.damping], (len(X), 1)), tol)
     plane = pd.DataFrame({"z": X[:, 0], "xd": X[:, 1], "theta": X[:, 2],
                           "error": np.where(ok, np.linalg.norm(Y - X, axis=1), np.nan)})
-    records = {"plane": store.write_table(plane, path / "plane.parquet", meta)}
+    records = {"plane": store.write_table(plane, path / "plane.parquet", meta),
+               "valley": store.write_table(_valley(model, tol, alpha), path / "valley.parquet",
+                                           meta)}
     xs = fixed_speed(model, STEPS["z"], alpha, tol)
     rows = []
     for theta_deg in STEPS["theta_deg"]:

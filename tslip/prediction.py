@@ -78,28 +78,57 @@ class Validity:
 #: The store columns ``sweep_status`` reads.
 STATUS_COLUMNS = ("alpha_n", "num_outcome", "num_pull_at_touchdown", "num_apex_z",
                   "num_compression_v", "num_compression", "approx_status")
+#: Index of each status in ``SWEEP_STATUS`` (``status_codes`` returns these).
+CODE = {name: k for k, name in enumerate(SWEEP_STATUS)}
 
 
-def sweep_status(cols, validity: Validity) -> np.ndarray:
-    """The final status name of each point under ``validity``; the first rule that applies
-    wins. ``cols`` maps each of ``STATUS_COLUMNS`` to an array."""
+@dataclass(frozen=True)
+class Labels:
+    """A column of names as integer codes into ``names`` (as a dictionary-encoded column)."""
+
+    codes: np.ndarray
+    names: tuple[str, ...]
+
+    @classmethod
+    def of(cls, values) -> Labels:
+        if isinstance(values, Labels):
+            return values
+        names, codes = np.unique(np.asarray(values, dtype=object).astype(str),
+                                 return_inverse=True)
+        return cls(codes.reshape(-1), tuple(str(n) for n in names))
+
+    def eq(self, name: str) -> np.ndarray:
+        """Mask of the rows whose name is ``name``."""
+        if name not in self.names:
+            return np.zeros(len(self.codes), dtype=bool)
+        return self.codes == self.names.index(name)
+
+
+def status_codes(cols, validity: Validity, approximation: bool = True) -> np.ndarray:
+    """The final status of each point under ``validity`` as an index into ``SWEEP_STATUS``
+    (int8); the first rule that applies wins.
+
+    ``cols`` maps each of ``STATUS_COLUMNS`` to an array; the two name columns may also be
+    ``Labels``. Without ``approximation`` the two rules of the approximate map are left out
+    (the numerical rules alone).
+    """
     n = len(cols["alpha_n"])
-    status = np.full(n, "valid", dtype=object)
+    status = np.zeros(n, dtype=np.int8)
     decided = np.zeros(n, dtype=bool)
 
     def mark(mask, name):
         nonlocal decided
         mask = np.asarray(mask, dtype=bool) & ~decided
-        status[mask] = name
+        status[mask] = CODE[name]
         decided |= mask
 
-    outcome = np.asarray(cols["num_outcome"], dtype=object)
+    outcome = Labels.of(cols["num_outcome"])
     mark(~np.isfinite(np.asarray(cols["alpha_n"], dtype=float)), "no_neutral_angle")
-    mark(outcome == "no_touchdown", "no_touchdown")
+    mark(outcome.eq("no_touchdown"), "no_touchdown")
     if validity.exclude_pull_at_touchdown:
         mark(np.asarray(cols["num_pull_at_touchdown"], dtype=bool), "pull_at_touchdown")
     for name, final in _OUTCOME_FAILURE.items():
-        mark(outcome == name, final)
+        mark(outcome.eq(name), final)
     with np.errstate(invalid="ignore"):
         mark(~(np.asarray(cols["num_apex_z"], dtype=float) >= validity.min_apex_z),
              "excluded_apex_low")
@@ -107,10 +136,41 @@ def sweep_status(cols, validity: Validity) -> np.ndarray:
             key = "num_compression_v" if validity.compression == "virtual" else "num_compression"
             mark(~(np.asarray(cols[key], dtype=float) <= validity.max_compression),
                  "excluded_compression")
-    approx_status = np.asarray(cols["approx_status"], dtype=object)
-    mark(approx_status == "no_touchdown", "no_touchdown")
-    mark(approx_status != "ok", "approx_no_liftoff")
+    if approximation:
+        approx = Labels.of(cols["approx_status"])
+        mark(approx.eq("no_touchdown"), "no_touchdown")
+        mark(~approx.eq("ok"), "approx_no_liftoff")
     return status
+
+
+def sweep_status(cols, validity: Validity) -> np.ndarray:
+    """The final status name of each point under ``validity`` (``status_codes`` as names)."""
+    return np.asarray(SWEEP_STATUS, dtype=object)[status_codes(cols, validity)]
+
+
+def readings(presets: dict[str, Validity]) -> dict[str, Validity]:
+    """The four readings the report compares (NOTES §3), from the ``thesis`` and ``physical``
+    presets: those two, ``no_compression`` (the thesis' rules without the compression rule:
+    the ceiling of any reading at this mass) and ``physical_leg`` (the thesis' rules with the
+    compression of the physical leg, hip to toe against r0, instead of the virtual one)."""
+    thesis = presets["thesis"]
+    return {"thesis": thesis, "physical": presets["physical"],
+            "no_compression": thesis.variant("no_compression", max_compression=None),
+            "physical_leg": thesis.variant("physical_leg", compression="physical")}
+
+
+def presets() -> dict[str, Validity]:
+    """The validity presets of ``conf/validity/`` (name -> ``Validity``), read as data."""
+    from importlib import resources
+
+    import yaml
+
+    folder = resources.files("tslip.conf").joinpath("validity")
+    out = {}
+    for entry in sorted(folder.iterdir(), key=lambda e: e.name):
+        if entry.name.endswith(".yaml"):
+            out[entry.name[:-5]] = Validity.from_mapping(yaml.safe_load(entry.read_text()))
+    return out
 
 
 def percentage_error(num: np.ndarray, approx: np.ndarray) -> np.ndarray:

@@ -16,10 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
 from . import store, tasks
-from .runs import RunFolder
 from .settings import (
     ConfigError,
     Spec,
@@ -106,38 +103,50 @@ def check_expected(path: Path | None) -> dict | None:
 
 
 def headline(root: Path) -> dict:
-    """The headline numbers of a reproduction, from its stores."""
+    """The headline numbers of a reproduction, from its report's ``summary.json`` (every
+    number there is computed from the stores) and the stores themselves."""
     import pandas as pd
 
-    from .basin import KIND as BASIN
-    from .fixed_points import load as load_fp
-    from .report import thesis_numbers
-    from .sweep import status_counts
+    from . import thesis
+    from .report_sections import KV_THESIS, M_HEADLINE
 
-    thesis = thesis_numbers()
+    t = thesis.numbers()
+    summary = json.loads((root / "report" / "summary.json").read_text())
     table = pd.read_csv(root / "report" / "table6_2.csv")
     pdot = table[(table.block == "thetadot_zero") & (table.quantity == "pdot_lo")]
-    counts = status_counts(root / "sweep")
-    cpp = load_fp(root / "fixed_points_cpp")
-    star = cpp[np.isclose(cpp.alpha_deg, 109.8) & np.isclose(cpp.z, 1.2)]
-    emb = load_fp(root / "fixed_points_embedded")
-    sim = pd.read_parquet(root / "simulate" / "apexes.parquet")
-    basin = RunFolder(root / "basin", BASIN).read(["case", "stable"])
+    head = summary.get("headline", {})
+    cpp, sim, basin = head.get("cpp", {}), head.get("simulate", {}), head.get("basin", {})
+    minima = (summary.get("embedded") or {}).get("minima", [])
+
+    def minimum(key, kv=None):
+        got = [m[key] for m in minima if math.isclose(m["M"], M_HEADLINE)
+               and (kv is None or math.isclose(m["kv"], kv))]
+        return float(min(got)) if got else math.nan
+
+    at_kv = [m for m in minima if math.isclose(m["M"], M_HEADLINE)
+             and math.isclose(m["kv"], KV_THESIS)]
+    mass = (summary.get("mass_sweep") or {}).get("valid_fraction", {}).get(
+        summary.get("table_reading", "thesis"), {})
     return {
-        "valid": int(counts.get("valid", 0)), "points": int(sum(counts.values())),
-        "thesis_valid": thesis["valid_simulations"], "thesis_points":
-            thesis["total_simulations"],
+        "valid": int(summary["counts"].get("valid", 0)), "points": int(summary["points"]),
+        "valid_by_reading": summary["valid_by_reading"],
+        "thesis_valid": t["valid_simulations"], "thesis_points": t["total_simulations"],
         "mean_pe_pdot_lo": {r.method: float(r["mean"]) for _, r in pdot.iterrows()},
         "thesis_mean_pe_pdot_lo": {r.method: float(r["mean_thesis"])
                                    for _, r in pdot.iterrows()},
-        "cpp_x_star": {"z": 1.2, "xd": float(star.xd.iloc[0]) if len(star) else math.nan,
-                       "alpha_deg": 109.8, "thesis_xd": thesis["cpp_fixed_point"]["xd"]},
-        "cpp_max_closed_loop_lambda": float(cpp.lambda_max_closed.max()),
-        "embedded_min_lambda_max_zx": float(emb.lambda_max_zx.min()),
-        "thesis_embedded_min_lambda_max": thesis["embedded_min_lambda_max"],
-        "embedded_fixed_points": len(emb),
-        "simulate_first_stride_within_1pct": int(np.argmax(sim.error.to_numpy() < 0.01)),
-        "basin_stable_fraction": {c: float(g.stable.mean()) for c, g in basin.groupby("case")},
+        "cpp_x_star": {"z": cpp.get("z", 1.2), "xd": cpp.get("xd", math.nan),
+                       "alpha_deg": cpp.get("alpha_deg", 109.8),
+                       "thesis_xd": t["cpp_fixed_point"]["xd"]},
+        "cpp_max_closed_loop_lambda": cpp.get("max_closed", math.nan),
+        "embedded_alpha_n_deg": head.get("alpha_n_deg"),
+        "embedded_min_lambda_max_zx": minimum("min_zx", KV_THESIS),
+        "embedded_min_lambda_max_full": minimum("min_full", KV_THESIS),
+        "embedded_min_lambda_max_zx_any_kv": minimum("min_zx"),
+        "thesis_embedded_min_lambda_max": t["embedded_min_lambda_max"],
+        "embedded_fixed_points": int(at_kv[0]["points"]) if at_kv else 0,
+        "simulate_first_stride_within_1pct": sim.get("first_within_1pct"),
+        "basin_stable_fraction": basin.get("stable_fraction", {}),
+        "mass_valid_fraction": mass,
     }
 
 
@@ -153,10 +162,12 @@ def _flatten(d: dict, prefix: str = "") -> dict:
 
 
 #: Default tolerances (absolute) of the headline numbers in expected.json.
-TOLERANCES = {"valid": 3, "points": 0, "mean_pe_pdot_lo.": 0.01, "cpp_x_star.xd": 1e-6,
-              "cpp_max_closed_loop_lambda": 1e-3, "embedded_min_lambda_max_zx": 1e-3,
+TOLERANCES = {"valid": 3, "points": 0, "valid_by_reading.": 3, "mean_pe_pdot_lo.": 0.01,
+              "cpp_x_star.xd": 1e-6, "cpp_max_closed_loop_lambda": 1e-3,
+              "embedded_alpha_n_deg": 1e-4, "embedded_min_lambda_max_zx": 1e-3,
+              "embedded_min_lambda_max_full": 1e-3, "embedded_min_lambda_max_zx_any_kv": 1e-3,
               "embedded_fixed_points": 2, "simulate_first_stride_within_1pct": 0,
-              "basin_stable_fraction.": 0.01}
+              "basin_stable_fraction.": 0.01, "mass_valid_fraction.": 0.01}
 REGENERATE = ("A reviewed change: run `tslip reproduce preset=ci --write-expected "
               "results/ci/expected.json` on a clean checkout, say in the commit why the numbers "
               "moved, and keep or justify the tolerances.")

@@ -326,7 +326,8 @@ def check_table(name: str, node: Mapping, where: str | None = None) -> dict:
 
 #: The modules that declare tables (imported by ``all_tables`` for the common test).
 DECLARING = ("tslip.model", "tslip.grid", "tslip.sweep", "tslip.fixed_points", "tslip.control",
-             "tslip.basin", "tslip.simulation", "tslip.report", "tslip.reproduce")
+             "tslip.basin", "tslip.simulation", "tslip.mass_sweep", "tslip.report",
+             "tslip.reproduce")
 
 
 def all_tables() -> dict[str, Table]:

@@ -20,6 +20,7 @@ COMMANDS = {
     "fixed-points": ("fixed_points", "fixed_points"),
     "simulate": ("simulate", "simulation"),
     "basin": ("basin", "basin"),
+    "mass-sweep": ("mass_sweep", "mass_sweep"),
     "report": ("report", "report"),
 }
 

@@ -9,6 +9,11 @@ stages:
   fixed_points_cpp: {command: fixed-points, overrides: []}
   fixed_points_embedded:
     command: fixed-points
-    overrides: [model=embedded, search=embedded, search.z.step=0.1]
+    overrides: [model=embedded, search=embedded, search.z.step=0.1, search.kv.step=12,
+                threshold=1.0e-3]
   simulate: {command: simulate, overrides: []}
   basin: {command: basin, overrides: [z.step=0.05, xd.step=0.35]}
+  mass_sweep:   # the ci grid's 3,150 points at four masses
+    command: mass-sweep
+    overrides: [grid.z.step=0.975, grid.theta.step=10, grid.kv.step=12,
+                "masses.values=[10.0,20.0,40.0,80.0]"]

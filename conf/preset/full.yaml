@@ -5,6 +5,10 @@ stages:
   sweep: {command: sweep, overrides: [grid=table6_1]}
   fig6_6: {command: sweep, overrides: [grid=fig6_6]}
   fixed_points_cpp: {command: fixed-points, overrides: []}
-  fixed_points_embedded: {command: fixed-points, overrides: [model=embedded, search=embedded]}
+  # M = 1e-3, the loosest threshold the report filters by (1e-3, 1e-4, 1e-5), over k_v 8-32
+  fixed_points_embedded:
+    command: fixed-points
+    overrides: [model=embedded, search=embedded, threshold=1.0e-3]
   simulate: {command: simulate, overrides: []}
   basin: {command: basin, overrides: []}
+  mass_sweep: {command: mass-sweep, overrides: []}   # conf/grid/mass.yaml, 8-80 kg

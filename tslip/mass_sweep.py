@@ -1,0 +1,181 @@
+"""`tslip mass-sweep`: the valid fraction of a subgrid of Table 6.1 against the body mass.
+
+The thesis counts 3,741,315 valid strides of 5,250,000 (71 %) with an 80 kg body; with the
+three rules of section 6.1 we count far fewer. Under the radial embedding the stance obeys
+r_v'' = (k_v/m)(r0v - r_v) and the flight is ballistic, so the motion depends on the mass only
+through omega0^2 = k_v/m: sweeping m over a subgrid shows which k_v/m the thesis' count would
+need. Every mass runs the sweep's own ``compute_chunk`` on the same subgrid
+(``conf/grid/mass.yaml``), with J scaled with m (the body keeps its shape; with the CPP torque
+the pitch motion does not depend on J, so only E_a notices); the store keeps the grid inputs,
+the mass and the status columns, so that the report computes the status under any validity
+reading (``tslip.prediction.readings``).
+
+Top-down: settings (``conf/mass_sweep.yaml``, checked against ``MASS_SWEEP_SETTINGS``) ->
+chunks of (mass, grid range) -> ``tslip.runs.run_chunks`` -> one verified Parquet file per
+chunk -> manifest.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from .grid import GRID_SETTINGS, Grid, grid_size
+from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS
+from .prediction import STATUS_COLUMNS, SWEEP_STATUS, VALIDITY_SETTINGS
+from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
+from .settings import (
+    ConfigError,
+    Interval,
+    Spec,
+    axis,
+    check_table,
+    group,
+    register,
+    whole,
+)
+from .sweep import APPROXIMATION_SETTINGS, NEUTRAL_SETTINGS, Science, compute_chunk
+
+KIND = "mass-sweep"
+#: The columns each row keeps: the grid inputs, the mass, and what the status rules read.
+KEEP = ("idx", "z_a", "xd_a", "theta_a", "thetadot_a", "alpha_rel", "kv", "omega0",
+        *STATUS_COLUMNS, "status")
+
+
+MASS_SWEEP_SETTINGS = register("mass_sweep", {
+    "model": group(MODEL_SETTINGS),
+    "integrator": group(TOLERANCE_SETTINGS),
+    "grid": group(GRID_SETTINGS),
+    "validity": group(VALIDITY_SETTINGS),
+    "approximation": group(APPROXIMATION_SETTINGS),
+    "neutral": group(NEUTRAL_SETTINGS),
+    "masses": axis(Interval(0.0, 1e4, closed_low=False), "kg", max_count=100,
+                   help="body masses; J scales with m"),
+    "n_jobs": whole(1, 512, help="worker processes (capped at the CPUs and the chunks)"),
+    "chunk_size": whole(1, 10_000_000, help="points per Parquet file"),
+    "max_points": whole(1, 10**10, help="refuse a larger total (masses x grid points)"),
+    "out": Spec("out", help="the run folder"),
+}, config="mass_sweep", cross=(
+    lambda v: None if v["model"]["name"] == "embedded" else
+    "the mass sweep runs the embedded model: use model=embedded",
+))
+
+
+@dataclass(frozen=True)
+class MassSweep:
+    """A validated mass sweep: one sweep ``Science`` per mass over one grid."""
+
+    model: dict
+    integrator: dict
+    grid: dict
+    neutral: dict
+    validity: dict
+    approximation: dict
+    masses: tuple[float, ...]
+    chunk_size: int
+
+    def digest(self) -> str:
+        return config_digest(asdict(self))
+
+    @property
+    def grid_(self) -> Grid:
+        return Grid.from_config(self.grid)
+
+    def science(self, mass: float):
+        """The sweep science of one mass (J scaled with m)."""
+        model = {**self.model, "m": mass, "J": self.model["J"] * mass / self.model["m"]}
+        return Science(model=model, integrator=self.integrator, grid=self.grid,
+                       neutral=self.neutral, validity=self.validity,
+                       approximation=self.approximation, chunk_size=self.chunk_size)
+
+    def chunks(self) -> list[tuple[int, int, int]]:
+        """(mass index, first grid index, end grid index) of every chunk."""
+        ranges = self.grid_.chunks(self.chunk_size)
+        return [(k, s, e) for k in range(len(self.masses)) for s, e in ranges]
+
+
+def mass_sweep_from(cfg) -> tuple[MassSweep, dict, dict]:
+    """Validate a composed ``mass_sweep`` config: (study, raw config, checked values)."""
+    from omegaconf import OmegaConf
+
+    raw = OmegaConf.to_container(cfg, resolve=True)
+    v = check_table("mass_sweep", raw)
+    points = grid_size(raw["grid"]) * len(v["masses"])
+    if points > v["max_points"]:
+        raise ConfigError(f"the mass sweep has {points:,} points, more than max_points = "
+                          f"{v['max_points']:,}; coarsen the grid or raise max_points")
+    model = {k: val for k, val in v["model"].items() if k != "kv"}
+    study = MassSweep(model=model, integrator=v["integrator"], grid=raw["grid"],
+                      neutral=v["neutral"], validity=v["validity"],
+                      approximation=v["approximation"], masses=v["masses"],
+                      chunk_size=v["chunk_size"])
+    check_target(RunFolder(v["out"], KIND), study.digest())
+    return study, raw, v
+
+
+def _work(study: MassSweep, chunk: Chunk):
+    k, start, stop = study.chunks()[chunk.key]
+    frame = compute_chunk(study.science(study.masses[k]), start, stop)[list(KEEP)]
+    frame.insert(1, "mass", np.full(len(frame), study.masses[k]))
+    frame["idx"] = frame["idx"].to_numpy() + k * study.grid_.size
+    return frame
+
+
+def summarize(folder: RunFolder) -> dict:
+    import pyarrow.compute as pc
+
+    valid: dict[float, int] = {}
+    points: dict[float, int] = {}
+    for table in folder.scan(["mass", "status"], partial=True):
+        mass = table.column("mass").to_numpy()
+        ok = pc.equal(table.column("status"), "valid").to_numpy(zero_copy_only=False)
+        for m in np.unique(mass):
+            points[float(m)] = points.get(float(m), 0) + int(np.sum(mass == m))
+            valid[float(m)] = valid.get(float(m), 0) + int(np.sum(ok & (mass == m)))
+    return {"points": sum(points.values()),
+            "valid_fraction": {f"{m:g}": valid[m] / points[m] for m in sorted(points)},
+            "statuses": list(SWEEP_STATUS)}
+
+
+def run_mass_sweep(study: MassSweep, resolved: dict, out: Path, n_jobs: int = 1,
+                   progress=None) -> dict:
+    """Run (or resume) the mass sweep into ``out``."""
+    from .store import provenance
+
+    size = study.grid_.size
+    chunks = [Chunk(key, k * size + s, k * size + e)
+              for key, (k, s, e) in enumerate(study.chunks())]
+    meta = {"config_hash": study.digest(), **provenance(resolved)}
+    return run_chunks(RunFolder(out, KIND), study.digest(), meta, chunks,
+                      partial(_work, study), summarize, Backend(n_jobs), progress,
+                      weight=lambda c: c.rows,
+                      extra={"points": size * len(study.masses), "grid_points": size,
+                             "masses": list(study.masses)})
+
+
+def load(out: Path, columns: list[str] | None = None, partial: bool = False):
+    """A mass sweep's rows (optionally some columns), in (mass, grid) order."""
+    return RunFolder(out, KIND).read(columns, partial=partial)
+
+
+def plan(cfg):
+    """`tslip mass-sweep` as a task (``tslip.tasks``)."""
+    from .runs import is_complete
+    from .tasks import Plan
+
+    study, raw, v = mass_sweep_from(cfg)
+    out = v["out"]
+
+    def lines(s):
+        fr = ", ".join(f"{m} kg {100 * f:.1f} %" for m, f in s["valid_fraction"].items())
+        return [f"mass sweep in {out}: {s['points']:,} points in {s['wall_time_s']:.1f} s; "
+                f"valid under {study.validity['name']}: {fr}"]
+
+    return Plan("mass-sweep", out,
+                lambda progress=None: run_mass_sweep(study, raw, out, v["n_jobs"], progress),
+                lambda: is_complete(out, KIND, study.digest()), lines, meter="points",
+                resolved=raw)
+

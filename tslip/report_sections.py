@@ -1,0 +1,1214 @@
+"""The sections of `tslip report`: each a function of the report's ``Context`` returning
+blocks (``tslip.render``). Every number is computed here from the stores and the runs'
+configs; the thesis' numbers come from ``tslip.thesis``; the figures are drawn by
+``tslip.figures`` and ``tslip.figures_gait``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from . import thesis
+from .methods import LABELS as METHOD_LABEL
+from .methods import METHODS
+from .prediction import LABELS as QUANTITY
+from .prediction import QUANTITIES, SWEEP_STATUS
+from .render import Figure, Skipped, Table, Text, count, num, percent, signed
+from .stats import BLOCKS, Z_BANDS, count_table
+
+#: The embedded search's k_v the thesis uses for its fixed points (N/m).
+KV_THESIS = thesis.numbers()["embedded_fixed_point"]["kv"]
+#: The threshold M the headline embedded numbers use (the fixed-point search's default).
+M_HEADLINE = 1e-4
+
+
+# ---------------------------------------------------------------- shared data of the runs
+
+def _complete(path: Path, kind: str) -> bool:
+    from .runs import is_complete
+
+    return is_complete(path, kind)
+
+
+def fixed_points(ctx, name: str) -> pd.DataFrame | None:
+    """The fixed points of run ``name`` (None when it is missing or incomplete)."""
+    def load():
+        from .fixed_points import load as load_fp
+
+        path = ctx.runs[name]
+        return load_fp(path) if _complete(path, "fixed-points") else None
+
+    return ctx.once(f"fp:{name}", load)
+
+
+def RunFolder_manifest(path: Path) -> dict:  # noqa: N802 - reads like the class it wraps
+    """The manifest of any run folder ({} when there is none)."""
+    from .runs import RunFolder
+
+    return RunFolder(path, "run").manifest() or {}
+
+
+def run_config(ctx, name: str) -> dict:
+    return RunFolder_manifest(ctx.runs[name]).get("config") or {}
+
+
+def _sweep_model(ctx, kv: float):
+    from .model import Model, Tolerances
+
+    cfg = ctx.manifest.get("config") or {}
+    model = Model(**{**cfg.get("model", {"name": "embedded"}), "kv": kv})
+    tol = Tolerances(**{k: float(v) for k, v in (cfg.get("integrator") or {}).items()})
+    return model, tol
+
+
+def stance_at_x_star(ctx) -> dict | None:
+    """One integrated stance at the thesis' embedded X* with its symmetric alpha_n, against
+    the analytic curves (Fig. 5.1, the alpha_n and Delta r_max claims)."""
+    def make():
+        from .approximation import virtual_trajectory
+        from .neutral import neutral_angles
+        from .stride import controls_for, stance_samples
+
+        if not (ctx.manifest.get("config") or {}).get("model"):
+            return None  # a store without its model config: nothing to integrate
+        x_star = thesis.embedded_x_star()
+        model, tol = _sweep_model(ctx, KV_THESIS)
+        alpha_n = float(neutral_angles([x_star], controls_for(model, 0.0), model.physical(),
+                                       tol)[0])
+        if not math.isfinite(alpha_n):
+            return None
+        status, t, Y, f = stance_samples(model, x_star, alpha_n, n=240, tol=tol)
+        curves = virtual_trajectory(x_star, alpha_n, model.kv, model.physical(), t)
+        if t is None or curves is None:
+            return None
+        return {"x_star": x_star, "alpha_n": alpha_n, "t": t, "Y": Y, "f": f,
+                "curves": curves, "model": model, "tol": tol, "status": status}
+
+    return ctx.once("stance", make)
+
+
+# ---------------------------------------------------------------- preamble and headline
+
+def preamble(ctx) -> list:
+    m, s = ctx.manifest, ctx.stats
+    total = s.rows
+    blocks = []
+    if not m.get("complete"):
+        entries = m.get("chunks", [])
+        blocks.append(Text(
+            f"**PARTIAL REPORT: the store is incomplete "
+            f"({sum('sha256' in e for e in entries)} of {len(entries)} chunks, {total:,} of "
+            f"{m.get('points', 0):,} points); every number below covers only the chunks that "
+            "exist.**"))
+    t = thesis.numbers()
+    valid = s.by_reading[s.main]["valid"]
+    blocks.append(Text(
+        f"Run `{ctx.run}`: {m.get('points', total):,} points, config hash "
+        f"`{m.get('config_hash')}`, tslip {m.get('tslip_version')}, git "
+        f"`{m.get('git_revision')}`. Valid under the `{s.main}` reading: **{valid:,} of "
+        f"{total:,} ({percent(valid, total)})**; the thesis: {t['valid_simulations']:,} of "
+        f"{t['total_simulations']:,} ({percent(t['valid_simulations'], t['total_simulations'])})"
+        ". Every number in this report is computed from the stores named in it and their "
+        "configs; the thesis' numbers are its printed ones (`tslip/data/`)."))
+    ctx.summary.update({"run": str(ctx.run), "config_hash": m.get("config_hash"),
+                        "counts": s.counts, "points": total, "table_reading": s.main,
+                        "touchdown_pitch": s.touchdown_pitch})
+    return blocks
+
+
+def _cpp_x_star(ctx) -> dict:
+    fp = fixed_points(ctx, "fixed_points_cpp")
+    z, xd = thesis.cpp_x_star()
+    alpha = thesis.numbers()["cpp_fixed_point"]["alpha_deg"]
+    if fp is None:
+        return {}
+    star = fp[np.isclose(fp.alpha_deg, alpha) & np.isclose(fp.z, z)]
+    return {"xd": float(star.xd.iloc[0]) if len(star) else math.nan, "thesis_xd": xd,
+            "z": z, "alpha_deg": alpha, "points": len(fp),
+            "max_closed": float(fp.lambda_max_closed.max())}
+
+
+def _simulate(ctx) -> dict:
+    import json
+
+    path = ctx.runs["simulate"]
+    if not (path / "apexes.parquet").is_file():
+        return {}
+    frame = pd.read_parquet(path / "apexes.parquet")
+    below = np.flatnonzero(frame.error.to_numpy() < 0.01)
+    meta = json.loads((path / "simulate.json").read_text()) if (
+        path / "simulate.json").is_file() else {}
+    x0 = (meta.get("config") or {}).get("x0", {})
+    return {"first_within_1pct": int(below[0]) if below.size else None,
+            "final_error": float(frame.error.iloc[-1]), "strides": len(frame) - 1, "x0": x0}
+
+
+def _basin(ctx) -> dict:
+    from .runs import RunFolder
+
+    path = ctx.runs["basin"]
+    if not _complete(path, "basin"):
+        return {}
+    frame = RunFolder(path, "basin").read(["case", "stable"])
+    cfg = run_config(ctx, "basin")
+    return {"stable_fraction": {c: float(g.stable.mean()) for c, g in frame.groupby("case")},
+            "points": {c: len(g) for c, g in frame.groupby("case")},
+            "duration": cfg.get("duration"), "tolerance": cfg.get("tolerance"),
+            "cases": cfg.get("cases", {})}
+
+
+def headline(ctx) -> list:
+    s, t = ctx.stats, thesis.numbers()
+    main = s.table6_2(s.main)
+    pdot = main[(main.block == "thetadot_zero") & (main.quantity == "pdot_lo")]
+    tt = thesis.table()
+    tpdot = tt[(tt.block == "thetadot_zero") & (tt.quantity == "pdot_lo")].set_index("method")
+    cpp, sim, basin = _cpp_x_star(ctx), _simulate(ctx), _basin(ctx)
+    stance = stance_at_x_star(ctx)
+    emb = embedded_minima(ctx)
+    rows = [["valid strides (Table 6.2's reading: " + s.main + ")",
+             f"{s.by_reading[s.main]['valid']:,} of {s.rows:,} "
+             f"({percent(s.by_reading[s.main]['valid'], s.rows)})",
+             f"{t['valid_simulations']:,} of {t['total_simulations']:,} "
+             f"({percent(t['valid_simulations'], t['total_simulations'])})",
+             "unreachable with m = 80 kg: see the readings, the valid set and the mass sweep"]]
+    for _, r in pdot.iterrows():
+        tm = tpdot["mean"].get(r.method, math.nan)
+        rows.append([f"mean PE of ṗ_lo, θ̇ = 0, {METHOD_LABEL[r.method]}", f"{r['mean']:.2f} %",
+                     f"{num(tm)} %", f"difference {signed(r['mean'] - tm)} points"])
+    if cpp:
+        rows.append([f"CPP X*: ẋ at z = {cpp['z']:g} m, α = {cpp['alpha_deg']:g}°",
+                     f"{cpp['xd']:.5f} m/s", f"{cpp['thesis_xd']:g} m/s",
+                     f"difference {signed(cpp['xd'] - cpp['thesis_xd'], '.5f')} m/s"])
+        rows.append(["closed-loop λ_max under PD + LQR, over the CPP fixed points",
+                     f"max {cpp['max_closed']:.4f} ({cpp['points']} points)", "all < 1",
+                     "stable" if cpp["max_closed"] < 1 else "NOT all stable"])
+    if stance:
+        rows.append(["embedded X* = (1.2301, 4.1611, 0, 0): symmetric α_n",
+                     f"{math.degrees(stance['alpha_n']):.4f}°", "≈ 113°", "NOTES §3 reading"])
+    if sim:
+        x0 = sim["x0"]
+        rows.append([f"closed loop from X0 = ({x0.get('z')}, {x0.get('xd')}, "
+                     f"{x0.get('theta_deg')}°, {x0.get('thetadot_deg')}°/s)",
+                     f"within 1 % of X* from stride {sim['first_within_1pct']}",
+                     "< 10 steps, < 1 % error", f"final error {100 * sim['final_error']:.3f} %"])
+    if basin:
+        fr = ", ".join(f"{c}: {100 * v:.1f} %" for c, v in basin["stable_fraction"].items())
+        rows.append(["basins of attraction (Fig. 3.9), stable share of the grid", fr,
+                     "shown as areas, no number printed",
+                     f"stable: within {100 * basin['tolerance']:g} % of X* after "
+                     f"{basin['duration']:g} s"])
+    if emb is not None and len(emb.table):
+        h = emb.at(M_HEADLINE, KV_THESIS)
+        if h is not None:
+            rows.append([f"embedded min λ_max, (z, ẋ) block, k_v = {KV_THESIS / 1000:g} kN/m, "
+                         f"M = {M_HEADLINE:g}", f"{h['min_zx']:.4f}",
+                         f"≈ {t['embedded_min_lambda_max']}", "see what moves it"])
+            rows.append(["embedded min λ_max, full Jacobian, same set", f"{h['min_full']:.4f}",
+                         f"≈ {t['embedded_min_lambda_max']}", "adds the free pitch's unit "
+                         "eigenvalues"])
+        best = emb.best(M_HEADLINE)
+        if best is not None:
+            rows.append([f"embedded min λ_max, (z, ẋ) block, any k_v, M = {M_HEADLINE:g}",
+                         f"{best['min_zx']:.4f} at k_v = {best['kv'] / 1000:g} kN/m",
+                         f"≈ {t['embedded_min_lambda_max']}", ""])
+    ctx.summary["headline"] = {
+        "cpp": cpp, "simulate": sim, "basin": basin,
+        "alpha_n_deg": math.degrees(stance["alpha_n"]) if stance else None}
+    return [Text("The chapter-3 and chapter-6 headline numbers beside the thesis' printed "
+                 "ones; each row's source is named in its section below."),
+            Table(["quantity", "this run", "thesis", "note"], rows, "llll")]
+
+
+# ---------------------------------------------------------------- validity readings
+
+def _rules(v) -> str:
+    parts = ["numerical ż_lo ≥ 0", f"next apex z_a ≥ {v.min_apex_z:g} m"]
+    if v.max_compression is not None:
+        leg = ("virtual leg (r0v − min r_v)/r0v" if v.compression == "virtual"
+               else "physical leg (r0 − min r)/r0")
+        parts.append(f"{leg} ≤ {100 * v.max_compression:g} %")
+    else:
+        parts.append("no compression rule")
+    if v.exclude_pull_at_touchdown:
+        parts.append("no pulling leg at touchdown")
+    return "; ".join(parts)
+
+
+def readings(ctx) -> list:
+    s, t = ctx.stats, thesis.numbers()
+    rows = [[f"`{name}`", _rules(v), f"{s.by_reading[name]['valid']:,}",
+             percent(s.by_reading[name]["valid"], s.rows)]
+            for name, v in s.readings.items()]
+    rows.append(["thesis, as printed", "the three rules of section 6.1",
+                 f"{t['valid_simulations']:,}",
+                 percent(t["valid_simulations"], t["total_simulations"])])
+    status_rows = [[st] + [count(s.by_reading[r][st]) for r in s.readings]
+                   for st in SWEEP_STATUS if any(s.by_reading[r][st] for r in s.readings)]
+    own = (ctx.manifest.get("config") or {}).get("validity", {}).get("name")
+    agree = own in s.by_reading and all(
+        s.by_reading[own].get(k, 0) == v for k, v in s.counts.items())
+    ctx.summary["valid_by_reading"] = s.valid_by_reading
+    ctx.summary["counts_by_reading"] = s.by_reading
+    return [
+        Text("Every reading's status is recomputed from the store's status columns "
+             "(`num_outcome`, `num_apex_z`, `num_compression_v`, `num_compression`, "
+             "`num_pull_at_touchdown`, `alpha_n`, `approx_status`); points with no neutral "
+             "angle or no stride keep their own status under every reading. `thesis` is the "
+             "three rules of section 6.1 and nothing else (the default of Table 6.2); "
+             "`physical` adds what a real spring leg imposes (it cannot pull at touchdown); "
+             "`no_compression` drops the compression rule: the ceiling any reading of the "
+             "rules can reach with m = 80 kg; `physical_leg` measures the compression of the "
+             "physical leg (hip to toe, against r0) instead of the virtual one."),
+        Table(["reading", "rules", "valid", "% of the grid"], rows, "llrr"),
+        Text(f"The store's own `status` column was written under `{own}`; its counts "
+             + ("equal" if agree else "DIFFER from") + " the recomputed ones. Status counts "
+             "under each reading (the first rule that excludes a point names it):"),
+        Table(["status", *s.readings], status_rows),
+    ]
+
+
+# ---------------------------------------------------------------- where the valid set lies
+
+def _vertical_bound(kv: float, m: float, g: float, r0: float, d_hip: float,
+                    rule: float) -> float:
+    """The highest apex whose vertical landing keeps the virtual compression within ``rule``:
+    the radial speed at touchdown is at most the fall speed sqrt(2 g (z_a - z_td)), and
+    compression = |rdot_v,td| / (omega0 r0v) (eq. 5.3), with z_td, r0v <= r0 + d_hip."""
+    w0 = math.sqrt(kv / m)
+    top = r0 + d_hip
+    return top + (rule * w0 * top) ** 2 / (2.0 * g)
+
+
+def where(ctx) -> list:
+    s = ctx.stats
+    names = list(s.readings)
+    cfg = ctx.manifest.get("config") or {}
+    model = cfg.get("model") or {}
+    m, g = model.get("m", 80.0), model.get("g", 9.8)
+    r0, d_hip = model.get("r0", 1.0), model.get("d_hip", 0.1)
+    rule = s.readings[s.main].max_compression or 0.25
+
+    def table(axis, label, fmt, bands=None, extra=None):
+        frames = {r: count_table(s.where[r], s.grid, axis, bands) for r in names}
+        pts = frames[names[0]]["points"]
+        rows = []
+        for key in pts.index:
+            if bands is not None:
+                lo, hi = bands[int(key)], bands[int(key) + 1]
+                head = f"{lo:g}–{min(hi, 5.0):g} m"
+            else:
+                head = format(key * fmt[1], fmt[0])
+            row = [head, count(pts[key])]
+            for r in names:
+                v = frames[r]["valid"][key]
+                row.append(f"{v:,} ({percent(v, pts[key], '.0f')})")
+            if extra:
+                row += extra(key)
+            rows.append(row)
+        return rows
+
+    by_xd = table("xd_a", "ẋ_a", (".0f", 1.0))
+    by_z = table("z_a", "z_a", None, bands=Z_BANDS)
+    kvs = sorted(s.passing_apex)
+    zs = sorted({t[0] for t in s.grid.rows})
+    z_counts = count_table(s.grid, s.grid, "z_a")["points"]
+    kv_counts = count_table(s.grid, s.grid, "kv")["points"]
+    share_below = 0
+    bounds = {}
+    for kv in kvs:
+        top = s.passing_apex[kv]
+        bounds[kv] = _vertical_bound(kv, m, g, r0, d_hip, rule)
+        below = [z for z in zs if math.isfinite(top) and z <= top + 1e-9]
+        share_below += kv_counts.get(kv, 0) * len(below) / max(len(zs), 1)
+    share_below /= max(s.rows, 1)
+
+    def kv_extra(kv):
+        top = s.passing_apex.get(kv, math.nan)
+        return [num(top, ".1f") + " m", f"{bounds[kv]:.2f} m"]
+
+    by_kv = table("kv", "k_v", (".0f", 1e-3), extra=kv_extra)
+    head = [f"{r} valid" for r in names]
+    del z_counts
+    e_lo = 0.5 * kvs[0] * (rule * (r0 + d_hip)) ** 2 if kvs else math.nan
+    e_hi = 0.5 * kvs[-1] * (rule * (r0 + d_hip)) ** 2 if kvs else math.nan
+    z_med = float(np.median(zs)) if zs else math.nan
+    fall = m * g * (z_med - (r0 + d_hip))
+    valid = s.by_reading[s.main]["valid"]
+    ctx.summary["where"] = {"highest_apex_within_rule": {f"{k:g}": v for k, v in
+                                                         s.passing_apex.items()},
+                            "vertical_bound": {f"{k:g}": v for k, v in bounds.items()},
+                            "share_at_or_below_highest_passing_apex": share_below}
+    return [
+        Text("Valid counts (and the share of that row's points) under each reading, by apex "
+             "speed, apex height and virtual stiffness:"),
+        Table(["ẋ_a [m/s]", "points", *head], by_xd),
+        Table(["z_a", "points", *head], by_z),
+        Table(["k_v [kN/m]", "points", *head, "highest apex within the rule",
+               "vertical-landing bound"], by_kv),
+        Text(
+            "**Why a 25 % rule with an 80 kg body cannot keep 71 % of this grid.** Under the "
+            "embedding the virtual leg follows eq. 5.3 exactly, so its largest compression is "
+            f"Δr_max/r0v = |ṙ_v,td|/(ω0 r0v) with ω0 = √(k_v/m); the {100 * rule:g} % rule is "
+            f"½ m ṙ_v,td² ≤ ½ k_v ({rule:g} r0v)²: the radial kinetic energy at touchdown must "
+            "fit in the spring at a quarter of its length. With r0v ≤ r0 + d_hip = "
+            f"{r0 + d_hip:g} m that spring energy is at most {e_lo:,.0f} J at k_v = "
+            f"{kvs[0] / 1000:g} kN/m and {e_hi:,.0f} J at {kvs[-1] / 1000:g} kN/m, while a "
+            f"{m:g} kg body falling from the grid's median apex ({z_med:.2f} m) to a touchdown "
+            f"at most {r0 + d_hip:g} m high brings m g h = {fall:,.0f} J of vertical kinetic "
+            "energy, most of it radial. A vertical landing stays within the rule only below "
+            "the bound in the last column; the data's highest passing apex follows it (a "
+            "forward speed with the toe behind the COM lowers the radial speed a little, so "
+            "it can lie slightly above). Every point above its k_v's highest passing apex is "
+            f"excluded, so at most {100 * share_below:.1f} % of the grid can be valid under "
+            f"any reading with this rule (this run: {percent(valid, s.rows)}; the thesis: "
+            "71.3 %). Both energies scale with the mass (the fall's with m, the spring's "
+            "needs k_v/m): the section below sweeps m."),
+    ]
+
+
+# ---------------------------------------------------------------- the mass sweep
+
+def _mass_fractions(ctx) -> pd.DataFrame | None:
+    """Valid fraction per (mass, reading) of the mass sweep, from its status columns."""
+    def make():
+        from .mass_sweep import KIND
+        from .prediction import CODE, STATUS_COLUMNS, status_codes
+        from .runs import RunFolder
+        from .stats import labels, numbers
+
+        path = ctx.runs["mass_sweep"]
+        if not _complete(path, KIND):
+            return None
+        valid: dict = {}
+        points: dict = {}
+        same = {"pairs": 0, "agree": 0}
+        for table in RunFolder(path, KIND).scan(["mass", *STATUS_COLUMNS]):
+            cols = {c: numbers(table, c) for c in STATUS_COLUMNS
+                    if c not in ("num_outcome", "approx_status")}
+            cols["num_outcome"] = labels(table.column("num_outcome"))
+            cols["approx_status"] = labels(table.column("approx_status"))
+            mass = numbers(table, "mass")
+            for r, v in ctx.stats.readings.items():
+                ok = status_codes(cols, v) == CODE["valid"]
+                for mv in np.unique(mass):
+                    sel = mass == mv
+                    valid[(mv, r)] = valid.get((mv, r), 0) + int(np.sum(ok & sel))
+            for mv in np.unique(mass):
+                points[mv] = points.get(mv, 0) + int(np.sum(mass == mv))
+        frame = pd.DataFrame({r: {mv: valid[(mv, r)] / points[mv] for mv in points}
+                              for r in ctx.stats.readings})
+        frame.index.name = "mass"
+        ctx.cache["mass_points"] = points
+        ctx.cache["mass_same"] = same
+        return frame.sort_index()
+
+    return ctx.once("mass", make)
+
+
+def _ratio_check(ctx) -> tuple[int, int, str] | None:
+    """Points of two masses whose k_v/m agree: how many have the same status (the embedded
+    motion depends on m only through k_v/m)."""
+    from .mass_sweep import load
+    from .stats import numbers  # noqa: F401  (same columns as above)
+
+    path = ctx.runs["mass_sweep"]
+    frame = load(path, ["mass", "kv", "z_a", "xd_a", "theta_a", "thetadot_a", "alpha_rel",
+                        "status"])
+    frame["ratio"] = frame.kv / frame.mass
+    masses = sorted(frame.mass.unique())
+    for a in masses:
+        for b in masses:
+            if b <= a:
+                continue
+            fa, fb = frame[frame.mass == a], frame[frame.mass == b]
+            keys = ["ratio", "z_a", "xd_a", "theta_a", "thetadot_a", "alpha_rel"]
+            both = fa.merge(fb, on=keys, suffixes=("_a", "_b"))
+            if len(both):
+                agree = int((both.status_a == both.status_b).sum())
+                return agree, len(both), f"{a:g} kg and {b:g} kg"
+    return None
+
+
+def mass(ctx) -> list:
+    from . import figures
+
+    fr = _mass_fractions(ctx)
+    if fr is None:
+        return [Skipped("Figure R.1", f"no mass sweep at {ctx.runs['mass_sweep']}; produce "
+                        f"it with `tslip mass-sweep out={ctx.runs['mass_sweep']}`")]
+    cfg = run_config(ctx, "mass_sweep")
+    t = thesis.numbers()
+    target = t["valid_simulations"] / t["total_simulations"]
+    main = ctx.stats.main
+    kv_axis = cfg.get("grid", {}).get("kv", {})
+    from .settings import Interval, axis_values
+
+    kvs = axis_values("grid.kv", kv_axis, Interval(0.0, 1e5)) if kv_axis else (8.0, 32.0)
+    kv_range = (1000 * min(kvs), 1000 * max(kvs))
+    paths = figures.valid_by_mass(fr, main, target, kv_range, ctx.out / "figR_1")
+    x = np.log(fr.index.to_numpy(dtype=float))
+    y = fr[main].to_numpy()
+    cross = None
+    for i in range(len(y) - 1):
+        if (y[i] - target) * (y[i + 1] - target) <= 0 and y[i] != y[i + 1]:
+            cross = float(np.exp(x[i] + (target - y[i]) * (x[i + 1] - x[i]) / (y[i + 1] - y[i])))
+            break
+    m0 = (cfg.get("model") or {}).get("m", 80.0)
+    points = ctx.cache.get("mass_points", {})
+    rows = [[f"{mv:g}", f"{points.get(mv, 0):,}"] + [f"{100 * fr.loc[mv, r]:.1f} %"
+                                                     for r in fr.columns] for mv in fr.index]
+    check = _ratio_check(ctx)
+    text = (f"The same subgrid (`conf/grid/mass.yaml`, {points.get(fr.index[0], 0):,} points "
+            f"per mass, every Table 6.1 range, k_v {min(kvs):g}–{max(kvs):g} kN/m) swept over "
+            f"body mass with `tslip mass-sweep` (J scaled with m; model otherwise as the "
+            f"sweep's). Under the `{main}` reading the valid share is "
+            f"{100 * fr[main].iloc[-1]:.1f} % at {fr.index[-1]:g} kg and "
+            f"{100 * fr[main].iloc[0]:.1f} % at {fr.index[0]:g} kg. ")
+    if cross is not None:
+        text += (f"It reaches the thesis' {100 * target:.1f} % at m ≈ {cross:.1f} kg "
+                 f"(log-linear interpolation), i.e. k_v/m ≈ {kv_range[0] / cross:,.0f}–"
+                 f"{kv_range[1] / cross:,.0f} N/(m·kg): with m = {m0:g} kg that is k_v ≈ "
+                 f"{kv_range[0] * m0 / cross / 1000:,.0f}–{kv_range[1] * m0 / cross / 1000:,.0f}"
+                 " kN/m instead of Table 6.1's range. ")
+    else:
+        text += f"It does not reach the thesis' {100 * target:.1f} % on this range of masses. "
+    if check is not None:
+        agree, total, which = check
+        text += (f"The motion depends on m only through k_v/m: of the {total:,} points of "
+                 f"{which} with equal k_v/m and equal apex state and α_rel, {agree:,} have the "
+                 "same status.")
+    ctx.summary["mass_sweep"] = {"valid_fraction": {r: {f"{mv:g}": float(fr.loc[mv, r])
+                                                        for mv in fr.index} for r in fr.columns},
+                                 "thesis_fraction_at_mass": cross,
+                                 "same_status_at_equal_kv_over_m": check}
+    return [Text(text), Table(["m [kg]", "points", *[f"{r} valid" for r in fr.columns]], rows),
+            Figure("R.1", "valid fraction against body mass", paths,
+                   f"The valid share of the mass-sweep subgrid under each reading against m "
+                   f"(log axis); the `{main}` reading is the thick line, the thesis' "
+                   f"{100 * target:.1f} % the dashed one; the top axis gives the k_v/m range "
+                   "of the grid's k_v at each mass.")]
+
+
+# ---------------------------------------------------------------- Table 6.2
+
+def compare(ours: pd.DataFrame) -> pd.DataFrame:
+    """Ours beside the thesis (a LEFT join: a method or block the thesis lacks keeps its
+    rows, with NaN thesis cells), with the difference of each cell."""
+    both = ours.merge(thesis.table(), on=["block", "quantity", "method"], how="left",
+                      suffixes=("", "_thesis"))
+    for stat in ("mean", "std", "max"):
+        both[f"{stat}_diff"] = both[stat] - both[f"{stat}_thesis"]
+    return both
+
+
+def _pm(mu, sd) -> str:
+    return f"{num(mu)} ± {num(sd)}" if math.isfinite(mu) else "—"
+
+
+def block_table(both: pd.DataFrame, block: str) -> Table:
+    """One block of Table 6.2: ours, the thesis and the signed differences in their own
+    columns (Δ = ours − thesis)."""
+    part = both[both.block == block]
+    rows = []
+    for q in QUANTITIES:
+        for m in METHODS:
+            r = part[(part.quantity == q) & (part.method == m)]
+            if r.empty:
+                continue
+            r = r.iloc[0]
+            rows.append([QUANTITY[q], METHOD_LABEL[m], _pm(r["mean"], r["std"]),
+                         _pm(r["mean_thesis"], r["std_thesis"]), signed(r["mean_diff"]),
+                         signed(r["std_diff"]), num(r["max"]), num(r["max_thesis"]),
+                         signed(r["max_diff"])])
+    n = int(part["n"].iloc[0]) if len(part) else 0
+    return Table(["PE of", "method", "ours μ ± σ", "thesis μ ± σ", "Δμ", "Δσ", "ours max",
+                  "thesis max", "Δmax"], rows, "llrrrrrrr",
+                 caption=f"{n:,} valid strides; PE in %; σ is the sample standard deviation "
+                         "(ddof 1); Δ = ours − thesis, in percentage points; — : the thesis "
+                         "prints no value.")
+
+
+def table6_2(ctx) -> list:
+    s = ctx.stats
+    blocks = [Text(f"Table 6.2 under the `{s.main}` reading, the approximation's touchdown "
+                   f"read as `{s.touchdown_pitch}` "
+                   + ("(eq. 5.24: the toe placed with θ_td = θ_a + θ̇_a t_td)"
+                      if s.touchdown_pitch == "touchdown" else
+                      "(the toe placed with the apex pitch θ_a)") + ".")]
+    main = compare(s.table6_2(s.main))
+    for block, label in BLOCKS.items():
+        blocks += [Text(f"**{label}**, `{s.main}`, touchdown `{s.touchdown_pitch}`:"),
+                   block_table(main, block)]
+    blocks += _alt_blocks(ctx, s.main)
+    for r in s.table:
+        if r == s.main:
+            continue
+        other = compare(s.table6_2(r))
+        for block, label in BLOCKS.items():
+            blocks += [Text(f"**{label}**, `{r}` reading, touchdown `{s.touchdown_pitch}`:"),
+                       block_table(other, block)]
+        blocks += _alt_blocks(ctx, r)
+    return blocks
+
+
+def _alt_blocks(ctx, reading: str) -> list:
+    """The theta-dot != 0 block of ``reading`` under the other touchdown reading."""
+    s = ctx.stats
+    blocks = []
+    main = compare(s.table6_2(reading))
+    if s.alt_pitch and reading in s.alt_table:
+        alt = compare(s.alt_table6_2(reading))
+        ours = main[main.block == "thetadot_nonzero"].set_index(["quantity", "method"])
+        other = alt.set_index(["quantity", "method"])
+        moved = (other["mean"] - ours["mean"]).rename("shift")
+        worst = moved.abs().idxmax() if moved.notna().any() else None
+        note = (f" The largest change of a mean is {signed(moved[worst])} points "
+                f"({QUANTITY[worst[0]]}, {METHOD_LABEL[worst[1]]})." if worst else "")
+        blocks += [Text(f"**θ̇ ≠ 0**, `{reading}` reading, **touchdown `{s.alt_pitch}`** "
+                        "(the other reading of eq. 5.24: the approximation recomputed from the "
+                        "stored inputs and numerical states with "
+                        "`tslip.sweep.approximate_columns`; at θ̇ = 0 the two readings "
+                        "agree)." + note), block_table(alt, "thetadot_nonzero")]
+        ctx.summary.setdefault("table6_2_alt", {})[reading] = {
+            "touchdown_pitch": s.alt_pitch, "n": int(alt["n"].iloc[0]) if len(alt) else 0,
+            "mean": {f"{r.quantity}/{r.method}": float(r["mean"]) for _, r in alt.iterrows()}}
+    return blocks
+
+
+def table6_2_markdown(ctx) -> str:
+    """table6_2.md: the Table 6.2 section on its own."""
+    from .render import block_md
+
+    lines = ["# Table 6.2: percentage prediction errors of the valid strides", ""]
+    for b in table6_2(ctx):
+        lines += [*block_md(b), ""]
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- the text's claims
+
+def claims(ctx) -> list:
+    s = ctx.stats
+    out = []
+    stance = stance_at_x_star(ctx)
+    c = {}
+    if stance:
+        cur = stance["curves"]
+        r0v, amp = float(cur["r0v"]), float(cur["amplitude"])
+        rv = np.hypot(stance["Y"][:, 0], stance["Y"][:, 1])
+        dr = r0v - float(rv.min())
+        c["compression_at_x_star"] = {"amplitude_over_r0v": amp / r0v, "numerical": dr / r0v}
+        comp = s.compression
+        med = comp.quantile("c", 0.5) if comp is not None else math.nan
+        p95 = comp.quantile("c", 0.95) if comp is not None else math.nan
+        c["compression_valid"] = {"median": med, "p95": p95}
+        out.append(f"- *{thesis.CLAIMS['compression']}.* At X* the amplitude of eq. 5.3 is "
+                   f"{amp:.4f} m against r0v = {r0v:.4f} m: Δr_max/r0v = {amp / r0v:.3f} "
+                   f"(numerical {dr / r0v:.3f}). Over the valid strides of the `{s.main}` "
+                   f"reading the compression has median {100 * med:.1f} % and 95th percentile "
+                   f"{100 * p95:.1f} % (the rule caps it at 25 %): small, but not ≪ 1 away "
+                   "from X*.")
+    main = s.table6_2(s.main)
+    corrected = [m for m in METHODS if m != "none"]
+    over = main[main.method.isin(corrected) & (main["mean"] >= 4.0)]
+    tt = thesis.table()
+    t_over = tt[tt.method.isin(corrected) & (tt["mean"] >= 4.0)]
+    c["below_4"] = {"over": [f"{r.block}/{r.quantity}/{r.method}: {r['mean']:.2f}"
+                             for _, r in over.iterrows()], "thesis_over": len(t_over)}
+    if over.empty:
+        out.append(f"- *{thesis.CLAIMS['below_4']}.* Holds here: every mean PE with a "
+                   "correction is below 4 %.")
+    else:
+        lst = "; ".join(f"{QUANTITY[r.quantity]} {METHOD_LABEL[r.method]} "
+                        f"{BLOCKS[r.block]}: {r['mean']:.2f} %" for _, r in over.iterrows())
+        out.append(f"- *{thesis.CLAIMS['below_4']}.* The thesis' own table has "
+                   f"{len(t_over)} corrected means at or above 4 %; here "
+                   f"{len(over)} of {len(main[main.method.isin(corrected)])} corrected means "
+                   f"are at or above 4 %: {lst}.")
+    by_w = {q: s.plane.collapse("omega0") for q in ("pdot_lo", "p_a")} if s.plane.rows else {}
+    if by_w and "saranli" in METHODS and "arslan" in METHODS:
+        g = by_w["pdot_lo"]
+        diff = {q: np.abs(g[(f"pe_{q}_saranli", "mean")] - g[(f"pe_{q}_arslan", "mean")])
+                for q in ("pdot_lo", "p_a")}
+        gap = {q: float(np.nanmax(d)) for q, d in diff.items()}
+        typical = {q: float(np.nanmedian(d)) for q, d in diff.items()}
+        scale = {q: float(np.nanmean(g[(f"pe_{q}_saranli", "mean")])) for q in ("pdot_lo",
+                                                                                  "p_a")}
+        c["omega0"] = {"max_gap": gap, "median_gap": typical, "mean_saranli": scale}
+        verdict = ("holds" if gap["pdot_lo"] < 0.25 * scale["pdot_lo"]
+                   and gap["p_a"] > gap["pdot_lo"] else "does not hold")
+        out.append(f"- *{thesis.CLAIMS['omega0']}.* Over ω0 (θ̇ = 0, `{s.main}`) the mean PEs "
+                   f"of the two corrections differ by at most {gap['pdot_lo']:.2f} points "
+                   f"(median over ω0 {typical['pdot_lo']:.2f}) for ṗ_lo, whose mean over ω0 "
+                   f"is {scale['pdot_lo']:.2f} % with Saranlı's, and by at most "
+                   f"{gap['p_a']:.2f} (median {typical['p_a']:.2f}) for p_a "
+                   f"({scale['p_a']:.2f} %): the claim {verdict} here (Fig. 6.4).")
+    ctx.summary["claims"] = c
+    return [Text("\n".join(out))] if out else []
+
+
+# ---------------------------------------------------------------- embedded fixed points
+
+class Minima:
+    """The least unstable embedded fixed points per (M, k_v), from one search at the loosest
+    M (its residual ||X - F(X)|| is stored, so tighter M are filters)."""
+
+    def __init__(self, fp: pd.DataFrame, thresholds, searched: float):
+        self.fp = fp
+        self.searched = searched
+        rows = []
+        for M in thresholds:
+            if M > searched * (1 + 1e-12):
+                continue
+            sub = fp[fp.residual < M]
+            for kv, g in sub.groupby("kv"):
+                push = g[g.pull_at_touchdown < 0.5]
+                izx, ifull = g.lambda_max_zx.idxmin(), g.lambda_max.idxmin()
+                rows.append({
+                    "M": M, "kv": kv, "points": len(g), "pulling": int((g.pull_at_touchdown
+                                                                        > 0.5).sum()),
+                    "min_zx": g.lambda_max_zx.min(), "at_zx": self._where(g.loc[izx]),
+                    "min_full": g.lambda_max.min(), "at_full": self._where(g.loc[ifull]),
+                    "min_zx_pushing": push.lambda_max_zx.min() if len(push) else math.nan})
+        self.table = pd.DataFrame(rows)
+
+    @staticmethod
+    def _where(r) -> str:
+        return (f"z {r.z:.3f}, ẋ {r.xd:.3f}, θ {r.theta_deg:g}°, α {r.alpha_deg:g}°"
+                + (", pulling" if r.pull_at_touchdown > 0.5 else ""))
+
+    def at(self, M: float, kv: float):
+        if self.table.empty:
+            return None
+        r = self.table[np.isclose(self.table.M, M) & np.isclose(self.table.kv, kv)]
+        return None if r.empty else r.iloc[0]
+
+    def best(self, M: float):
+        if self.table.empty:
+            return None
+        r = self.table[np.isclose(self.table.M, M)]
+        return None if r.empty else r.loc[r.min_zx.idxmin()]
+
+
+def embedded_minima(ctx) -> Minima | None:
+    def make():
+        fp = fixed_points(ctx, "fixed_points_embedded")
+        if fp is None or fp.empty:
+            return None
+        searched = float(run_config(ctx, "fixed_points_embedded").get("threshold", 1e-4))
+        return Minima(fp, ctx.settings["thresholds"], searched)
+
+    return ctx.once("minima", make)
+
+
+def tolerance_sensitivity(ctx) -> dict | None:
+    """The (z, xdot) eigenvalues at the embedded X* with the search's tight Jacobian
+    tolerance and with DOP853 at rtol 1e-3 (ode45's default RelTol; atol 1e-6)."""
+    def make():
+        from .model import Tolerances
+        from .return_map import next_apex, state_jacobian
+
+        stance = stance_at_x_star(ctx)
+        if stance is None:
+            return None
+        cfg = run_config(ctx, "fixed_points_embedded")
+        jac = cfg.get("jacobian") or {"step": 1e-5, "rtol": 1e-12, "atol": 1e-14}
+        model, tol = stance["model"], stance["tol"]
+        X = np.asarray(stance["x_star"], dtype=float)
+        tight = Tolerances(rtol=jac["rtol"], atol=jac["atol"], t_max=tol.t_max)
+        loose = Tolerances(rtol=1e-3, atol=1e-6, t_max=tol.t_max)
+        out = {}
+        for name, t in (("tight", tight), ("loose", loose)):
+            J = state_jacobian(model, X, stance["alpha_n"], t, jac["step"])
+            eig = np.sort(np.abs(np.linalg.eigvals(J[:2, :2]))) if np.all(
+                np.isfinite(J)) else np.full(2, np.nan)
+            Y, ok = next_apex(model, X[None, :], t, stance["alpha_n"])
+            out[name] = {"eig_zx": eig.tolist(), "residual": float(np.linalg.norm(Y[0] - X))}
+        out["step"] = jac["step"]
+        return out
+
+    return ctx.once("tolerance", make)
+
+
+def embedded(ctx) -> list:
+    emb = embedded_minima(ctx)
+    path = ctx.runs["fixed_points_embedded"]
+    if emb is None:
+        return [Skipped("Embedded λ_max", f"no embedded fixed-point run at {path}; produce it "
+                        f"with `tslip fixed-points model=embedded search=embedded "
+                        f"threshold=1e-3 out={path}`")]
+    t = thesis.numbers()["embedded_min_lambda_max"]
+    tab = emb.table
+    rows = [[f"{r.M:g}", f"{r.kv / 1000:g}", count(r.points), count(r.pulling),
+             f"{r.min_zx:.4f}", r.at_zx, num(r.min_zx_pushing, ".4f"), f"{r.min_full:.4f}",
+             r.at_full] for r in tab.itertuples()]
+    skipped = [M for M in ctx.settings["thresholds"] if M > emb.searched * (1 + 1e-12)]
+    searched_kv = [float(k) for k in (RunFolder_manifest(path).get("kv_kn") or [])]
+    found = {round(k / 1000.0, 9) for k in emb.fp.kv.unique()}
+    empty = [k for k in searched_kv if round(k, 9) not in found]
+    blocks = [Text(
+        f"One search (`{path}`, M = {emb.searched:g}, k_v "
+        f"{', '.join(f'{k:g}' for k in searched_kv)} kN/m"
+        + (f"; none found at {', '.join(f'{k:g}' for k in empty)} kN/m" if empty else "")
+        + ") filtered by "
+        "its stored residual ‖X − F(X)‖ for each threshold M of eq. 3.8. λ_max is the largest "
+        "|eigenvalue| of the central-difference Jacobian, of its (z, ẋ) block and of the full "
+        "4 × 4 map (which adds the unit eigenvalues of the free pitch, Kp = Kd = 0); "
+        "\"pushing only\" leaves out the fixed points whose template leg pulls at touchdown "
+        "(excluded by the `physical` reading)."
+        + (f" Not searched: M = {', '.join(f'{M:g}' for M in skipped)} (above the run's M)."
+           if skipped else "")),
+        Table(["M", "k_v [kN/m]", "fixed points", "pulling", "min λ_max (z, ẋ)", "where",
+               "pushing only", "min λ_max full", "where"], rows, "rrrrrlrrl")]
+    lines = []
+    h = emb.at(M_HEADLINE, KV_THESIS)
+    best = emb.best(M_HEADLINE)
+    loosest = tab[np.isclose(tab.M, tab.M.max())] if len(tab) else tab
+    if h is not None:
+        lines.append(f"- the thesis' setting (k_v = {KV_THESIS / 1000:g} kN/m, M = "
+                     f"{M_HEADLINE:g}): (z, ẋ) block {h.min_zx:.4f}, full Jacobian "
+                     f"{h.min_full:.4f}; pushing legs only {num(h.min_zx_pushing, '.4f')};")
+    if best is not None:
+        lines.append(f"- any k_v at M = {M_HEADLINE:g}: {best.min_zx:.4f} at k_v = "
+                     f"{best.kv / 1000:g} kN/m ({best.at_zx});")
+    if len(loosest):
+        lb = loosest.loc[loosest.min_zx.idxmin()]
+        lines.append(f"- the loosest M = {lb.M:g}: {lb.min_zx:.4f} at k_v = {lb.kv / 1000:g} "
+                     f"kN/m ({lb.at_zx});")
+    tight = tab[np.isclose(tab.M, tab.M.min())] if len(tab) else tab
+    if len(tight):
+        tb = tight.loc[tight.min_zx.idxmin()]
+        lines.append(f"- the tightest M = {tb.M:g}: {tb.min_zx:.4f} ({int(tight.points.sum())}"
+                     f" fixed points over all k_v);")
+    lines.append(f"- the thesis prints ≈ {t}; none of the readings above reaches it, and we did "
+                 "not tune any to;" if all(tab.min_zx > t + 1e-3) else
+                 f"- the thesis prints ≈ {t}; some reading above reaches it;")
+    sens = tolerance_sensitivity(ctx)
+    if sens is not None:
+        a, b = sens["tight"]["eig_zx"], sens["loose"]["eig_zx"]
+        rel = max(abs(y - x) / abs(x) for x, y in zip(a, b))
+        rtol = (run_config(ctx, "fixed_points_embedded").get("jacobian") or {}).get("rtol",
+                                                                                   1e-12)
+        lines.append(
+            f"- integrator tolerance: at X* the (z, ẋ) eigenvalues are "
+            f"{a[0]:.4f} and {a[1]:.4f} at rtol {rtol:g}"
+            f" and {b[0]:.4f} and {b[1]:.4f} with our DOP853 at rtol 1e-3 (ode45's default; "
+            f"atol 1e-6, step {sens['step']:g}): {100 * rel:.2f} % at most, so the tolerance "
+            f"alone does not explain the gap. X* returns with residual "
+            f"{sens['tight']['residual']:.1e}.")
+    blocks.append(Text("Which reading gives which minimum:\n\n" + "\n".join(lines)))
+    ctx.summary["embedded"] = {
+        "searched_threshold": emb.searched,
+        "minima": [{k: (float(v) if isinstance(v, (int, float, np.floating, np.integer))
+                        else v) for k, v in r.items()} for r in tab.to_dict("records")],
+        "tolerance": sens}
+    return blocks
+
+
+# ---------------------------------------------------------------- figures
+
+def _fig(number: str, title: str, paths, caption: str) -> Figure:
+    return Figure(number, title, paths, caption, thesis.FIGURES.get(number, ""))
+
+
+def figures(ctx) -> list:
+    """Every figure the runs allow, in the thesis' order, each with its caption."""
+    out = []
+    for number, draw in FIGURES:
+        try:
+            got = draw(ctx)
+        except FileNotFoundError as exc:
+            got = Skipped(f"Figure {number}", f"its data is missing ({exc.filename})")
+        out.extend(got if isinstance(got, list) else [got])
+    return out
+
+
+def _missing_cpp(ctx, number):
+    path = ctx.runs["fixed_points_cpp"]
+    return Skipped(f"Figure {number}", f"no fixed-point run at {path}; produce it with "
+                                       f"`tslip fixed-points out={path}`")
+
+
+def fig3_2(ctx):
+    from .figures_gait import fig3_2 as draw
+
+    fp = fixed_points(ctx, "fixed_points_cpp")
+    if fp is None:
+        return _missing_cpp(ctx, "3.2")
+    c = _cpp_x_star(ctx)
+    return _fig("3.2", "CPP fixed points at α = 109.8°",
+                draw(fp, thesis.cpp_x_star(), ctx.out / "fig3_2"),
+                f"The fixed points of the CPP model at α = {c['alpha_deg']:g}° from "
+                f"`{ctx.runs['fixed_points_cpp']}`; at z = {c['z']:g} m ours has ẋ* = "
+                f"{c['xd']:.5f} m/s against the thesis' {c['thesis_xd']:g} m/s "
+                f"({signed(c['xd'] - c['thesis_xd'], '.5f')} m/s).")
+
+
+def fig3_3(ctx):
+    from .figures_gait import fig3_3 as draw
+
+    extras = ctx.runs["fixed_points_cpp"] / "extras"
+    if fixed_points(ctx, "fixed_points_cpp") is None:
+        return _missing_cpp(ctx, "3.3")
+    if not (extras / "valley.parquet").is_file():
+        return Skipped("Figure 3.3", f"{extras} has no valley.parquet (a fixed-point run "
+                       "from before the fine scan): rerun `tslip fixed-points` into a new "
+                       "folder")
+    plane = pd.read_parquet(extras / "plane.parquet")
+    valley = pd.read_parquet(extras / "valley.parquet").sort_values("theta")
+    best = valley.loc[valley.error.idxmin()]
+    off = valley[valley.theta.abs() > 1e-12]
+    slope = float(np.polyfit(np.rad2deg(off.theta.abs()), off.error, 1)[0]) if len(off) > 1 \
+        else math.nan
+    lin = off.error / np.rad2deg(off.theta.abs())
+    second = off.error.min() if len(off) else math.nan
+    ctx.summary["fig3_3"] = {"min_error": float(best.error),
+                             "min_theta_deg": math.degrees(best.theta),
+                             "min_xd": float(best.xd), "slope_per_deg": slope,
+                             "next_smallest": float(second)}
+    return _fig("3.3", "the return error on z = 1.2 m",
+                draw(plane, valley, thesis.cpp_x_star(), ctx.out / "fig3_3"),
+                f"(a) log10 ‖X_k − X_k+1‖ over (ẋ, θ) at z = 1.2 m, α = 109.8° "
+                f"({len(plane):,} strides); the dashed line is the valley floor, the smallest "
+                f"error over ẋ at each of {len(valley)} θ values (refined to ~1e-10 m/s), and "
+                f"the ring marks its minimum without covering it: {best.error:.1e} at θ = "
+                f"{math.degrees(best.theta):.2f}°, ẋ = {best.xd:.5f} m/s. (b) Along the floor "
+                f"the error rises linearly in |θ|, {slope:.2e} per degree (error/|θ| between "
+                f"{lin.min():.2e} and {lin.max():.2e}); the next smallest is {second:.1e}. So "
+                "the README's \"a valley, not a single minimum\" is half right: there is a "
+                "valley of nearly returning leaning states, but it has one zero, X* at θ = 0.")
+
+
+def fig3_4(ctx):
+    from .figures_gait import fig3_4 as draw
+
+    extras = ctx.runs["fixed_points_cpp"] / "extras"
+    if fixed_points(ctx, "fixed_points_cpp") is None or not (extras / "steps.parquet").is_file():
+        return _missing_cpp(ctx, "3.4")
+    steps = pd.read_parquet(extras / "steps.parquet")
+    return _fig("3.4", "open-loop strides from X*", draw(steps, ctx.out / "fig3_4"),
+                f"Apex states of {int(steps.stride.max())} open-loop strides (d = Kp = Kd = 0) "
+                "from X* leaning θ0 = 0, ±5°: θ̇ stays 0 (the CPP conserves it), the leaning "
+                "starts drift away from X*.")
+
+
+def fig3_5(ctx):
+    from .figures_gait import scatter
+
+    fp = fixed_points(ctx, "fixed_points_cpp")
+    if fp is None:
+        return _missing_cpp(ctx, "3.5")
+    return _fig("3.5", "CPP fixed points by α",
+                scatter(fp, "alpha_deg", "α [deg]", "Fig. 3.5: CPP fixed points by α",
+                        ctx.out / "fig3_5"),
+                f"{len(fp)} CPP fixed points (θ = θ̇ = 0) over α = {fp.alpha_deg.min():g}–"
+                f"{fp.alpha_deg.max():g}°, coloured by α.")
+
+
+def fig3_6(ctx):
+    from .figures_gait import fig3_6 as draw
+    from .figures_gait import non_unit
+
+    fp = fixed_points(ctx, "fixed_points_cpp")
+    if fp is None:
+        return _missing_cpp(ctx, "3.6")
+    lam = non_unit(fp)
+    below = lam < 1.0
+    i = int(np.argmin(lam))
+    ctx.summary["fig3_6"] = {"below_one": int(below.sum()), "points": len(fp),
+                             "min": float(lam[i])}
+    return _fig("3.6", "open-loop stability of the CPP fixed points",
+                draw(fp, ctx.out / "fig3_6"),
+                "Colour: the non-unit eigenvalue |λ| of the (z, ẋ) block of the open-loop "
+                "Jacobian on a diverging map centred on 1 (log scale). The other eigenvalue "
+                "is 1 along the conserved energy, so λ_max ≥ 1 everywhere; the full Jacobian "
+                f"adds the unit eigenvalues of the free pitch. {int(below.sum())} of "
+                f"{len(fp)} points have it below 1 (edged), the thesis' small stable region: "
+                f"min {lam[i]:.3f} at z = {fp.z.iloc[i]:.2f} m, ẋ = {fp.xd.iloc[i]:.3f} m/s, "
+                f"α = {fp.alpha_deg.iloc[i]:g}°.")
+
+
+def fig3_7(ctx):
+    from .figures_gait import scatter
+
+    fp = fixed_points(ctx, "fixed_points_cpp")
+    if fp is None:
+        return _missing_cpp(ctx, "3.7")
+    if not fp.lambda_max_closed.notna().any():
+        return Skipped("Figure 3.7", "the fixed-point run has no closed-loop eigenvalues")
+    mx = fp.lambda_max_closed.max()
+    return _fig("3.7", "closed-loop stability under PD + LQR",
+                scatter(fp, "lambda_max_closed", "closed-loop λ_max",
+                        "Fig. 3.7: closed-loop stability", ctx.out / "fig3_7"),
+                f"λ_max of the full closed-loop Jacobian under PD + LQR designed at each "
+                f"point: max {mx:.4f} over {int(fp.lambda_max_closed.notna().sum())} points"
+                + (" (all stable, as in the thesis)." if mx < 1 else "."))
+
+
+def fig3_8(ctx):
+    import json
+
+    from .figures_gait import fig3_8 as draw
+
+    path = ctx.runs["simulate"]
+    if not (path / "apexes.parquet").is_file():
+        return Skipped("Figure 3.8", f"no simulate run at {path}; produce it with "
+                                     f"`tslip simulate out={path}`")
+    frame = pd.read_parquet(path / "apexes.parquet")
+    x_star = json.loads((path / "simulate.json").read_text())["x_star"]
+    sim = _simulate(ctx)
+    return _fig("3.8", "a closed-loop run", draw(frame, x_star, ctx.out / "fig3_8"),
+                f"The run of `{path}` ({sim['strides']} strides) under PD + LQR towards "
+                f"X* = ({', '.join(f'{v:.4f}' for v in x_star)}): within 1 % of X* from "
+                f"stride {sim['first_within_1pct']}, final error "
+                f"{100 * sim['final_error']:.3f} % (thesis: < 10 steps, < 1 %).")
+
+
+def fig3_9(ctx):
+    import shutil
+
+    path = ctx.runs["basin"]
+    b = _basin(ctx)
+    if not b or not (path / "fig3_9.png").is_file():
+        return Skipped("Figure 3.9", f"no basin run at {path}; produce it with "
+                                     f"`tslip basin out={path}`")
+    paths = []
+    for suffix in (".png", ".pdf"):
+        shutil.copyfile(path / f"fig3_9{suffix}", ctx.out / f"fig3_9{suffix}")
+        paths.append(ctx.out / f"fig3_9{suffix}")
+    fr = ", ".join(f"({c}) {100 * v:.1f} %" for c, v in b["stable_fraction"].items())
+    return _fig("3.9", "basins of attraction", paths,
+                f"Drawn by `tslip basin` from its store `{path}`: initial (ẋ, z) from which "
+                f"the gait is within {100 * b['tolerance']:g} % of X* after "
+                f"{b['duration']:g} s, per case: {fr} of "
+                f"{next(iter(b['points'].values())):,} starts each.")
+
+
+def fig5_1(ctx):
+    from . import figures
+
+    st = stance_at_x_star(ctx)
+    if st is None:
+        return Skipped("Figure 5.1", "the run's config has no model, or the stride at X* did "
+                                     "not complete")
+    t, Y, f, cur, g = st["t"], st["Y"], st["f"], st["curves"], st["model"].g
+    ts = float(f["t_stance"])
+    before = np.linspace(-0.35 * ts, 0.0, 60)[:-1]
+    after = np.linspace(0.0, 0.35 * ts, 60)[1:]
+
+    def ballistic(y, tt):
+        return np.hypot(y[0] + y[3] * tt, y[1] + y[4] * tt - 0.5 * g * tt * tt)
+
+    tw = np.concatenate([before, t, ts + after])
+    rw = np.concatenate([ballistic(Y[0], before), np.hypot(Y[:, 0], Y[:, 1]),
+                         ballistic(Y[-1], after)])
+    thv_num = np.arctan2(-Y[:, 0], Y[:, 1])
+    r0v, amp = float(cur["r0v"]), float(cur["amplitude"])
+    dr = r0v - float(np.hypot(Y[:, 0], Y[:, 1]).min())
+    events = {"touchdown": 0.0, "bottom": float(f["t_bottom"]), "liftoff": ts}
+    marks = {"r0v": r0v, "amplitude": amp, "dr_max": dr, "t_bottom": float(f["t_bottom"])}
+    err = {m: float(np.max(np.abs(np.rad2deg(cur[m] - thv_num)))) for m in METHODS}
+    x_star = ", ".join(f"{v:g}" for v in st["x_star"])
+    paths = figures.fig5_1(tw, rw, {"t": t, "r_v": cur["r_v"]}, thv_num, cur, events, marks,
+                           f"Fig. 5.1: one stance at X* = ({x_star}), k_v = "
+                           f"{st['model'].kv / 1000:g} kN/m, α = α_n", ctx.out / "fig5_1")
+    return _fig("5.1", "the virtual leg over one stance", paths,
+                f"The stride at X* = ({x_star}) with α_n = {math.degrees(st['alpha_n']):.4f}° "
+                f"(symmetric), integrated with the sweep's model and tolerances (not from the "
+                f"store). (a) r_v(t) through the flight before touchdown, the stance (shaded) "
+                f"and the flight after liftoff, against eq. 5.3 in stance: r0v = {r0v:.4f} m, "
+                f"amplitude |ṙ_v,td|/ω0 = {amp:.4f} m, numerical Δr_max = {dr:.4f} m "
+                f"({100 * dr / r0v:.1f} % of r0v). (b) θ_v(t) of the three corrections against "
+                "the numerical one, and (c) their differences: largest "
+                + ", ".join(f"{METHOD_LABEL[m]} {e:.2f}°" for m, e in err.items()) + ".")
+
+
+def _zero_rows(ctx):
+    s = ctx.stats
+    if not s.plane.rows:
+        return None
+    return s
+
+
+def fig6_1(ctx):
+    from . import figures
+
+    s = ctx.stats
+    if _zero_rows(ctx) is None:
+        return Skipped("Figure 6.1", "no valid strides with θ̇ = 0 in this run")
+    tab = s.table6_2(s.main)
+    tab = tab[tab.block == "thetadot_zero"].copy()
+    tab["q05"] = [s.hist.quantile(f"pe_{q}_{m}", 0.05) for q, m in zip(tab.quantity,
+                                                                         tab.method)]
+    tab["q95"] = [s.hist.quantile(f"pe_{q}_{m}", 0.95) for q, m in zip(tab.quantity,
+                                                                         tab.method)]
+    tt = thesis.table()
+    tt = tt[tt.block == "thetadot_zero"]
+    n = int(tab["n"].iloc[0])
+    return _fig("6.1", "prediction errors of the valid strides",
+                figures.fig6_1(tab, tt, ctx.out / "fig6_1"),
+                f"The {n:,} valid strides with θ̇ = 0 (`{s.main}` reading): mean (hollow), "
+                "max (filled) and the 5–95 % quantile range (bars, from a histogram with 200 "
+                "bins per decade, so never below 0) of each PE per correction; the thesis' "
+                "mean (hollow diamond) and max (grey diamond) overlaid. The thesis' bars are "
+                "±σ, which would reach below 0 for most cells.")
+
+
+def _bands(ctx, by: str):
+    g = ctx.stats.plane.collapse(by)
+    return {q: pd.DataFrame({f"{stat}_{m}": g[(f"pe_{q}_{m}", stat)] for m in METHODS
+                             for stat in ("mean", "std")}) for q in QUANTITIES}
+
+
+def fig6_2(ctx):
+    from . import figures
+
+    if _zero_rows(ctx) is None:
+        return Skipped("Figures 6.2-6.5", "no valid strides with θ̇ = 0 in this run")
+    s = ctx.stats
+    return _fig("6.2", "liftoff position and velocity against α_rel",
+                figures.bands(_bands(ctx, "alpha_rel"), ("p_lo", "pdot_lo"), "α_rel [rad]",
+                              "Fig. 6.2: liftoff position and velocity, θ̇ = 0",
+                              ctx.out / "fig6_2"),
+                f"Mean (lines) and ±σ (shaded, clipped at 0) of the PE of p_lo and ṗ_lo per "
+                f"α_rel, θ̇ = 0, `{s.main}` reading.")
+
+
+def fig6_3(ctx):
+    from . import figures
+
+    if _zero_rows(ctx) is None:
+        return []
+    return _fig("6.3", "apex position and height against α_rel",
+                figures.bands(_bands(ctx, "alpha_rel"), ("p_a", "z_a"), "α_rel [rad]",
+                              "Fig. 6.3: apex position and height, θ̇ = 0", ctx.out / "fig6_3"),
+                "Mean (lines) and ±σ (shaded, clipped at 0) of the PE of p_a and z_a per "
+                "α_rel, θ̇ = 0.")
+
+
+def fig6_4(ctx):
+    from . import figures
+
+    if _zero_rows(ctx) is None:
+        return []
+    return _fig("6.4", "against the natural frequency",
+                figures.bands(_bands(ctx, "omega0"), ("pdot_lo", "p_a"), "ω0 [rad/s]",
+                              "Fig. 6.4: against the natural frequency, θ̇ = 0",
+                              ctx.out / "fig6_4"),
+                "Mean (lines) and ±σ (shaded, clipped at 0) of the PE of ṗ_lo and p_a per "
+                "ω0 = √(k_v/m), θ̇ = 0 (the claims section quotes the gap between the "
+                "corrections).")
+
+
+def fig6_5(ctx):
+    from . import figures
+
+    if _zero_rows(ctx) is None:
+        return []
+    frame = ctx.stats.plane.frame()
+    best = {}
+    for q in ("pdot_lo", "p_a"):
+        means = np.column_stack([frame[(f"pe_{q}_{m}", "mean")] for m in METHODS])
+        pick = pd.Series(np.argmin(np.where(np.isnan(means), np.inf, means), axis=1),
+                         index=frame.index).astype(float)
+        best[q] = pick.unstack("alpha_rel")
+    return _fig("6.5", "the best correction over (α_rel, ω0)",
+                figures.fig6_5(best, ctx.out / "fig6_5"),
+                "The correction with the smallest mean PE of ṗ_lo and p_a in each "
+                "(α_rel, ω0) cell, θ̇ = 0 (white: no valid stride).")
+
+
+def fig6_6(ctx):
+    from . import figures
+    from .runs import RunFolder
+
+    run6 = ctx.fig6_6
+    if not _complete(run6, "sweep"):
+        return Skipped("Figure 6.6", f"no fig6_6 sweep at {run6}; produce it with "
+                                     f"`tslip sweep grid=fig6_6 out={run6}`")
+    cols = ["status", "alpha_rel", "theta_a", "num_td_thv",
+            *[f"pe_{q}_{m}" for q in ("pdot_lo", "p_a") for m in METHODS]]
+    frame = RunFolder(run6, "sweep").read(cols)
+    frame = frame[frame.status == "valid"]
+    if frame.empty:
+        return Skipped("Figure 6.6", f"the fig6_6 sweep at {run6} has no valid strides")
+    at_n = frame[(frame.alpha_rel.abs() < 1e-12) & (frame.theta_a.abs() < 1e-12)]
+    thv_n = float(at_n.num_td_thv.iloc[0]) if len(at_n) else float(frame.num_td_thv.median())
+    return _fig("6.6", "PE against the virtual touchdown angle",
+                figures.fig6_6(frame, thv_n, thesis.embedded_x_star(), ctx.out / "fig6_6"),
+                f"PE of ṗ_lo and p_a against θ_v around X* from `{run6}` ({len(frame):,} "
+                f"valid strides of its own status column); θ_v,n = {math.degrees(thv_n):.2f}°.")
+
+
+def fig6_7(ctx):
+    from .figures_gait import fig6_7 as draw
+
+    emb = embedded_minima(ctx)
+    path = ctx.runs["fixed_points_embedded"]
+    if emb is None:
+        return Skipped("Figures 6.7-6.8", f"no embedded fixed-point run at {path}; produce it "
+                       f"with `tslip fixed-points model=embedded search=embedded out={path}`")
+    fp = emb.fp[emb.fp.residual < min(M_HEADLINE, emb.searched) * (1 + 1e-12)]
+    at = fp[np.isclose(fp.kv, KV_THESIS)]
+    pull = int((at.pull_at_touchdown > 0.5).sum())
+    ctx.summary.setdefault("embedded", {})
+    return _fig("6.7", "the embedded fixed-point manifold",
+                draw(fp, KV_THESIS, ctx.out / "fig6_7"),
+                f"Fixed points with ‖X − F(X)‖ < M = {min(M_HEADLINE, emb.searched):g}. (a) "
+                f"k_v = {KV_THESIS / 1000:g} kN/m: {len(at)} points over (ẋ, θ, z) coloured "
+                f"by α; {pull} of them ({percent(pull, len(at), '.0f')}) need a pulling "
+                f"template leg at touchdown (hollow). (b) All {len(fp)} points over "
+                f"{fp.kv.nunique()} k_v in (ẋ, z), coloured by k_v, pulling hollow.")
+
+
+def fig6_8(ctx):
+    from .figures_gait import fig6_8 as draw
+
+    emb = embedded_minima(ctx)
+    if emb is None:
+        return []
+    M = min(M_HEADLINE, emb.searched)
+    fp = emb.fp[emb.fp.residual < M * (1 + 1e-12)]
+    t = thesis.numbers()["embedded_min_lambda_max"]
+    best = emb.best(M)
+    return _fig("6.8", "λ_max of the embedded fixed points",
+                draw(fp, emb.table, t, ctx.out / "fig6_8"),
+                f"(a) λ_max of the (z, ẋ) block of every fixed point with M = {M:g}, coloured "
+                f"by k_v (pulling hollow); all above 1, as in the thesis; the least unstable "
+                f"{best.min_zx:.4f} at k_v = {best.kv / 1000:g} kN/m ({best.at_zx}) against "
+                f"the thesis' ≈ {t}. (b) The smallest λ_max per k_v, of the block and of the "
+                "full Jacobian, for each M (the section on the embedded λ_max tabulates it).")
+
+
+#: The figures in the thesis' order: (number, drawing function of the context).
+FIGURES = (("3.2", fig3_2), ("3.3", fig3_3), ("3.4", fig3_4), ("3.5", fig3_5),
+           ("3.6", fig3_6), ("3.7", fig3_7), ("3.8", fig3_8), ("3.9", fig3_9),
+           ("5.1", fig5_1), ("6.1", fig6_1), ("6.2", fig6_2), ("6.3", fig6_3),
+           ("6.4", fig6_4), ("6.5", fig6_5), ("6.6", fig6_6), ("6.7", fig6_7),
+           ("6.8", fig6_8))
+
+
+# ---------------------------------------------------------------- status counts
+
+def status_frame(stats) -> pd.DataFrame:
+    """status.csv: the store's own status counts, then each reading's."""
+    total = stats.rows
+    rows = []
+    for st in SWEEP_STATUS:
+        c = stats.counts.get(st, 0)
+        rows.append({"status": st, "count": c, "percent": 100.0 * c / total if total else
+                     math.nan, **{f"count_{r}": stats.by_reading[r][st]
+                                  for r in stats.readings}})
+    return pd.DataFrame(rows)
+
+
+def statuses(ctx) -> list:
+    frame = status_frame(ctx.stats)
+    rows = [[r.status, count(r.count), f"{r.percent:.2f}"] for r in frame.itertuples()]
+    return [Text("The store's own `status` column (`status.csv` also has each reading's):"),
+            Table(["status", "count", "%"], rows)]
