@@ -128,7 +128,7 @@ def test_streamed_statistics_equal_direct_ones(tmp_path, chunk):
     # where the valid set lies: counts by k_v, and the highest apex within the 25 % rule
     from tslip.stats import count_table
 
-    by_kv = count_table(s.where["thesis"], s.grid, "kv")
+    by_kv = count_table(s, "thesis", "kv")
     assert by_kv.loc[8000.0, "points"] == 6 and by_kv.loc[8000.0, "valid"] == \
         sum(frame.kv[i] == 8000.0 for i in VALID["thesis"])
     assert s.passing_apex == {8000.0: 2.1, 20000.0: 4.1}

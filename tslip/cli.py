@@ -186,6 +186,16 @@ def basin(
     _task("basin", overrides, no_progress)
 
 
+@app.command("mass-sweep")
+def mass_sweep(
+    overrides: Optional[list[str]] = typer.Argument(
+        None, help="Hydra overrides, e.g. n_jobs=2 masses.values=[10,80] grid.z.step=0.5"),
+    no_progress: bool = NO_PROGRESS,
+) -> None:
+    """The valid fraction of a Table 6.1 subgrid against the body mass (report section)."""
+    _task("mass-sweep", overrides, no_progress)
+
+
 @app.command()
 def report(
     overrides: Optional[list[str]] = typer.Argument(

@@ -37,6 +37,11 @@ def figure(*args, **kwargs):
     return plt.subplots(*args, layout="constrained", **kwargs)
 
 
+def warm() -> None:
+    """Nothing: a figure process runs it once, so that it has imported matplotlib before its
+    first figure arrives."""
+
+
 def save(fig, stem: Path) -> list[Path]:
     """Write PNG and vector PDF; returns both paths."""
     stem = Path(stem)

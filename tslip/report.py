@@ -20,7 +20,7 @@ from . import render
 from . import report_sections as rs
 from .model import ConfigError
 from .runs import RunFolder
-from .settings import Interval, Spec, axis, check_table, choice, flag, group, register
+from .settings import Interval, Spec, axis, check_table, choice, flag, group, register, whole
 from .sweep import KIND
 
 TITLE = "tslip report"
@@ -65,6 +65,8 @@ REPORT_SETTINGS = register("report", {
     "thresholds": axis(Interval(0.0, 1.0, closed_low=False), max_count=10,
                        help="thresholds M of eq. 3.8 to filter the embedded fixed points by"),
     "partial": flag(help="report what an incomplete store holds, with a banner"),
+    "n_jobs": whole(0, 64, help="processes drawing the figures while the sections are "
+                                "computed (0: this process draws them)"),
 }, config="report")
 
 
@@ -81,6 +83,27 @@ class Context:
     settings: dict
     summary: dict = field(default_factory=dict)   # what goes to summary.json
     cache: dict = field(default_factory=dict)     # data shared between sections
+    pool: object | None = None                    # processes drawing the figures
+    drawing: list = field(default_factory=list)   # their pending figures
+
+    def draw(self, fn: Callable, *args) -> list[Path]:
+        """``fn(*args)`` draws a figure whose stem is its last argument; in the figure
+        processes when there are any (the files exist once ``finish`` returns)."""
+        if self.pool is None:
+            return fn(*args)
+        self.drawing.append(self.pool.submit(fn, *args))
+        stem = Path(args[-1])
+        return [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
+
+    def finish(self) -> None:
+        """Wait for every figure (re-raising a failed one) and stop the figure processes."""
+        try:
+            for job in self.drawing:
+                job.result()
+        finally:
+            if self.pool is not None:
+                self.pool.shutdown(cancel_futures=True)
+            self.pool, self.drawing = None, []
 
     def once(self, key: str, make: Callable):
         """``make()`` computed once per report and shared between sections."""
@@ -115,20 +138,43 @@ def sweep_statistics(run: Path, manifest: dict, validity: str, partial: bool = F
                        partial=partial)
 
 
+def figure_pool(n: int):
+    """``n`` processes that draw figures (started now, so that they import matplotlib while
+    the store streams); None for n = 0."""
+    if n <= 0:
+        return None
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .figures import warm
+
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+    for _ in range(n):
+        pool.submit(warm)
+    return pool
+
+
 def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
           runs: dict | None = None, partial: bool = False, validity: str = "thesis",
-          thresholds=(1e-3, 1e-4, 1e-5), sections=None) -> Context:
+          thresholds=(1e-3, 1e-4, 1e-5), sections=None, n_jobs: int = 0) -> Context:
     """Write the whole report of sweep ``run`` into ``out`` (default ``<run>/report``).
 
     The store is streamed (and verified) before anything is written. ``runs`` names the
-    other run folders; a missing entry means the sibling folder of that name.
+    other run folders; a missing entry means the sibling folder of that name. ``n_jobs``
+    processes draw the figures while the sections are computed (0: this process draws).
     """
     import json
 
     from .store import write_json, write_table, write_text
 
     manifest = open_run(run, partial)
-    stats = sweep_statistics(run, manifest, validity, partial)
+    pool = figure_pool(n_jobs)
+    try:
+        stats = sweep_statistics(run, manifest, validity, partial)
+    except BaseException:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+        raise
     out = Path(out) if out is not None else Path(run) / "report"
     siblings = {k: Path(run).parent / k for k in RUNS}
     siblings.update({k: Path(v) for k, v in (runs or {}).items() if v is not None})
@@ -136,9 +182,13 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
                   fig6_6=Path(fig6_6_run) if fig6_6_run is not None
                   else Path(run).parent / "fig6_6",
                   settings={"validity": validity, "thresholds": tuple(thresholds),
-                            "partial": partial})
-    out.mkdir(parents=True, exist_ok=True)
-    done = [render.Section(spec.title, spec.build(ctx)) for spec in (sections or SECTIONS)]
+                            "partial": partial}, pool=pool)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        done = [render.Section(spec.title, spec.build(ctx))
+                for spec in (sections or SECTIONS)]
+    finally:
+        ctx.finish()
     md = render.markdown(TITLE, rs.preamble(ctx), done)
     write_text(md, out / "report.md")
     write_text(render.html(md, out, TITLE), out / "report.html")
@@ -149,6 +199,12 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
     write_json(json.loads(json.dumps(ctx.summary, default=float)), out / "summary.json")
     ctx.cache["sections"] = done
     return ctx
+
+
+def _cpus() -> int:
+    from .runs import cpu_count
+
+    return cpu_count()
 
 
 def plan(cfg):
@@ -167,7 +223,8 @@ def plan(cfg):
 
     def go(progress=None):
         ctx = build(run, out, None if v["fig6_6_run"] is None else Path(v["fig6_6_run"]),
-                    v["runs"], v["partial"], v["validity"], v["thresholds"])
+                    v["runs"], v["partial"], v["validity"], v["thresholds"],
+                    n_jobs=min(v["n_jobs"], _cpus()))
         return {"report": ctx}
 
     def lines(res):

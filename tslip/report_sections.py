@@ -71,7 +71,7 @@ def stance_at_x_star(ctx) -> dict | None:
     def make():
         from .approximation import virtual_trajectory
         from .neutral import neutral_angles
-        from .stride import controls_for, stance_samples
+        from .stride import controls_for
 
         if not (ctx.manifest.get("config") or {}).get("model"):
             return None  # a store without its model config: nothing to integrate
@@ -81,7 +81,7 @@ def stance_at_x_star(ctx) -> dict | None:
                                        tol)[0])
         if not math.isfinite(alpha_n):
             return None
-        status, t, Y, f = stance_samples(model, x_star, alpha_n, n=240, tol=tol)
+        status, t, Y, f = stance_curve(model, x_star, alpha_n, tol, n=240)
         curves = virtual_trajectory(x_star, alpha_n, model.kv, model.physical(), t)
         if t is None or curves is None:
             return None
@@ -89,6 +89,50 @@ def stance_at_x_star(ctx) -> dict | None:
                 "curves": curves, "model": model, "tol": tol, "status": status}
 
     return ctx.once("stance", make)
+
+
+def stance_curve(model, apex, alpha: float, tol, n: int = 240):
+    """The integrated stance of one stride at n times from touchdown: (status, t, Y, fields)
+    with Y (n, 6) in the toe frame (x, z, theta, xdot, zdot, thetadot).
+
+    The stride's events come from the compiled map (``apex_map``); the states in between are
+    integrated again from its touchdown state with scipy's DOP853 on the compiled stance
+    equations, in two legs around the bottom event (where a stiffness switch would act).
+    Like ``tslip.stride.stance_samples``, without compiling its integrator for a Python
+    right-hand side in every process.
+    """
+    from scipy.integrate import solve_ivp
+
+    from .dynamics import C_KV_D, P_KV, param_vector, stance_rhs
+    from .stride import apex_map, controls_for
+
+    status, f = apex_map(model, apex, alpha, tol)
+    if not np.isfinite(f["t_stance"]):
+        return status, None, None, f
+    ctrl = controls_for(model, alpha)
+    y = np.array([f["td_x"] - f["x_toe"], f["td_z"], f["td_theta"], f["td_xd"], f["td_zd"],
+                  f["td_thetadot"]])
+    p = param_vector(model.physical(), ctrl, r0v=f["td_rv"])
+    buf = np.empty((1, 6))
+    t = np.linspace(0.0, f["t_stance"], n)
+    Y = np.empty((n, 6))
+    t_b = f["t_bottom"] if model.name == "embedded" and ctrl[C_KV_D] != p[P_KV] else t[-1]
+    legs = [(0.0, t_b, p)]
+    if t_b < t[-1]:
+        p_d = p.copy()
+        p_d[P_KV] = ctrl[C_KV_D]
+        legs.append((t_b, t[-1], p_d))
+    for t0, t1, pk in legs:
+        def rhs(_t, yy, pk=pk):
+            stance_rhs(_t, yy, pk, buf, 0)
+            return buf[0].copy()
+
+        sol = solve_ivp(rhs, (t0, t1), y, method="DOP853", rtol=1e-11, atol=1e-13,
+                        dense_output=True)
+        at = (t >= t0) & (t <= t1)
+        Y[at] = sol.sol(t[at]).T
+        y = sol.y[:, -1]
+    return status, t, Y, f
 
 
 # ---------------------------------------------------------------- preamble and headline
@@ -294,7 +338,7 @@ def where(ctx) -> list:
     rule = s.readings[s.main].max_compression or 0.25
 
     def table(axis, label, fmt, bands=None, extra=None):
-        frames = {r: count_table(s.where[r], s.grid, axis, bands) for r in names}
+        frames = {r: count_table(s, r, axis, bands) for r in names}
         pts = frames[names[0]]["points"]
         rows = []
         for key in pts.index:
@@ -315,9 +359,8 @@ def where(ctx) -> list:
     by_xd = table("xd_a", "ẋ_a", (".0f", 1.0))
     by_z = table("z_a", "z_a", None, bands=Z_BANDS)
     kvs = sorted(s.passing_apex)
-    zs = sorted({t[0] for t in s.grid.rows})
-    z_counts = count_table(s.grid, s.grid, "z_a")["points"]
-    kv_counts = count_table(s.grid, s.grid, "kv")["points"]
+    zs = sorted(set(s.where.key_values("z_a").tolist()))
+    kv_counts = count_table(s, s.main, "kv")["points"]
     share_below = 0
     bounds = {}
     for kv in kvs:
@@ -333,7 +376,6 @@ def where(ctx) -> list:
 
     by_kv = table("kv", "k_v", (".0f", 1e-3), extra=kv_extra)
     head = [f"{r} valid" for r in names]
-    del z_counts
     e_lo = 0.5 * kvs[0] * (rule * (r0 + d_hip)) ** 2 if kvs else math.nan
     e_hi = 0.5 * kvs[-1] * (rule * (r0 + d_hip)) ** 2 if kvs else math.nan
     z_med = float(np.median(zs)) if zs else math.nan
@@ -450,7 +492,7 @@ def mass(ctx) -> list:
 
     kvs = axis_values("grid.kv", kv_axis, Interval(0.0, 1e5)) if kv_axis else (8.0, 32.0)
     kv_range = (1000 * min(kvs), 1000 * max(kvs))
-    paths = figures.valid_by_mass(fr, main, target, kv_range, ctx.out / "figR_1")
+    paths = ctx.draw(figures.valid_by_mass, fr, main, target, kv_range, ctx.out / "figR_1")
     x = np.log(fr.index.to_numpy(dtype=float))
     y = fr[main].to_numpy()
     cross = None
@@ -545,7 +587,7 @@ def table6_2(ctx) -> list:
         blocks += [Text(f"**{label}**, `{s.main}`, touchdown `{s.touchdown_pitch}`:"),
                    block_table(main, block)]
     blocks += _alt_blocks(ctx, s.main)
-    for r in s.table:
+    for r in s.table_readings:
         if r == s.main:
             continue
         other = compare(s.table6_2(r))
@@ -561,7 +603,7 @@ def _alt_blocks(ctx, reading: str) -> list:
     s = ctx.stats
     blocks = []
     main = compare(s.table6_2(reading))
-    if s.alt_pitch and reading in s.alt_table:
+    if s.alt_pitch and s.alt_table is not None and reading in s.table_readings:
         alt = compare(s.alt_table6_2(reading))
         ours = main[main.block == "thetadot_nonzero"].set_index(["quantity", "method"])
         other = alt.set_index(["quantity", "method"])
@@ -842,7 +884,7 @@ def fig3_2(ctx):
         return _missing_cpp(ctx, "3.2")
     c = _cpp_x_star(ctx)
     return _fig("3.2", "CPP fixed points at α = 109.8°",
-                draw(fp, thesis.cpp_x_star(), ctx.out / "fig3_2"),
+                ctx.draw(draw, fp, thesis.cpp_x_star(), ctx.out / "fig3_2"),
                 f"The fixed points of the CPP model at α = {c['alpha_deg']:g}° from "
                 f"`{ctx.runs['fixed_points_cpp']}`; at z = {c['z']:g} m ours has ẋ* = "
                 f"{c['xd']:.5f} m/s against the thesis' {c['thesis_xd']:g} m/s "
@@ -872,7 +914,7 @@ def fig3_3(ctx):
                              "min_xd": float(best.xd), "slope_per_deg": slope,
                              "next_smallest": float(second)}
     return _fig("3.3", "the return error on z = 1.2 m",
-                draw(plane, valley, thesis.cpp_x_star(), ctx.out / "fig3_3"),
+                ctx.draw(draw, plane, valley, thesis.cpp_x_star(), ctx.out / "fig3_3"),
                 f"(a) log10 ‖X_k − X_k+1‖ over (ẋ, θ) at z = 1.2 m, α = 109.8° "
                 f"({len(plane):,} strides); the dashed line is the valley floor, the smallest "
                 f"error over ẋ at each of {len(valley)} θ values (refined to ~1e-10 m/s), and "
@@ -891,7 +933,7 @@ def fig3_4(ctx):
     if fixed_points(ctx, "fixed_points_cpp") is None or not (extras / "steps.parquet").is_file():
         return _missing_cpp(ctx, "3.4")
     steps = pd.read_parquet(extras / "steps.parquet")
-    return _fig("3.4", "open-loop strides from X*", draw(steps, ctx.out / "fig3_4"),
+    return _fig("3.4", "open-loop strides from X*", ctx.draw(draw, steps, ctx.out / "fig3_4"),
                 f"Apex states of {int(steps.stride.max())} open-loop strides (d = Kp = Kd = 0) "
                 "from X* leaning θ0 = 0, ±5°: θ̇ stays 0 (the CPP conserves it), the leaning "
                 "starts drift away from X*.")
@@ -904,7 +946,7 @@ def fig3_5(ctx):
     if fp is None:
         return _missing_cpp(ctx, "3.5")
     return _fig("3.5", "CPP fixed points by α",
-                scatter(fp, "alpha_deg", "α [deg]", "Fig. 3.5: CPP fixed points by α",
+                ctx.draw(scatter, fp, "alpha_deg", "α [deg]", "Fig. 3.5: CPP fixed points by α",
                         ctx.out / "fig3_5"),
                 f"{len(fp)} CPP fixed points (θ = θ̇ = 0) over α = {fp.alpha_deg.min():g}–"
                 f"{fp.alpha_deg.max():g}°, coloured by α.")
@@ -923,7 +965,7 @@ def fig3_6(ctx):
     ctx.summary["fig3_6"] = {"below_one": int(below.sum()), "points": len(fp),
                              "min": float(lam[i])}
     return _fig("3.6", "open-loop stability of the CPP fixed points",
-                draw(fp, ctx.out / "fig3_6"),
+                ctx.draw(draw, fp, ctx.out / "fig3_6"),
                 "Colour: the non-unit eigenvalue |λ| of the (z, ẋ) block of the open-loop "
                 "Jacobian on a diverging map centred on 1 (log scale). The other eigenvalue "
                 "is 1 along the conserved energy, so λ_max ≥ 1 everywhere; the full Jacobian "
@@ -943,7 +985,7 @@ def fig3_7(ctx):
         return Skipped("Figure 3.7", "the fixed-point run has no closed-loop eigenvalues")
     mx = fp.lambda_max_closed.max()
     return _fig("3.7", "closed-loop stability under PD + LQR",
-                scatter(fp, "lambda_max_closed", "closed-loop λ_max",
+                ctx.draw(scatter, fp, "lambda_max_closed", "closed-loop λ_max",
                         "Fig. 3.7: closed-loop stability", ctx.out / "fig3_7"),
                 f"λ_max of the full closed-loop Jacobian under PD + LQR designed at each "
                 f"point: max {mx:.4f} over {int(fp.lambda_max_closed.notna().sum())} points"
@@ -962,7 +1004,7 @@ def fig3_8(ctx):
     frame = pd.read_parquet(path / "apexes.parquet")
     x_star = json.loads((path / "simulate.json").read_text())["x_star"]
     sim = _simulate(ctx)
-    return _fig("3.8", "a closed-loop run", draw(frame, x_star, ctx.out / "fig3_8"),
+    return _fig("3.8", "a closed-loop run", ctx.draw(draw, frame, x_star, ctx.out / "fig3_8"),
                 f"The run of `{path}` ({sim['strides']} strides) under PD + LQR towards "
                 f"X* = ({', '.join(f'{v:.4f}' for v in x_star)}): within 1 % of X* from "
                 f"stride {sim['first_within_1pct']}, final error "
@@ -1014,9 +1056,10 @@ def fig5_1(ctx):
     marks = {"r0v": r0v, "amplitude": amp, "dr_max": dr, "t_bottom": float(f["t_bottom"])}
     err = {m: float(np.max(np.abs(np.rad2deg(cur[m] - thv_num)))) for m in METHODS}
     x_star = ", ".join(f"{v:g}" for v in st["x_star"])
-    paths = figures.fig5_1(tw, rw, {"t": t, "r_v": cur["r_v"]}, thv_num, cur, events, marks,
-                           f"Fig. 5.1: one stance at X* = ({x_star}), k_v = "
-                           f"{st['model'].kv / 1000:g} kN/m, α = α_n", ctx.out / "fig5_1")
+    title = (f"Fig. 5.1: one stance at X* = ({x_star}), k_v = {st['model'].kv / 1000:g} kN/m, "
+             "α = α_n")
+    paths = ctx.draw(figures.fig5_1, tw, rw, {"t": t, "r_v": cur["r_v"]}, thv_num, cur,
+                     events, marks, title, ctx.out / "fig5_1")
     return _fig("5.1", "the virtual leg over one stance", paths,
                 f"The stride at X* = ({x_star}) with α_n = {math.degrees(st['alpha_n']):.4f}° "
                 f"(symmetric), integrated with the sweep's model and tolerances (not from the "
@@ -1051,7 +1094,7 @@ def fig6_1(ctx):
     tt = tt[tt.block == "thetadot_zero"]
     n = int(tab["n"].iloc[0])
     return _fig("6.1", "prediction errors of the valid strides",
-                figures.fig6_1(tab, tt, ctx.out / "fig6_1"),
+                ctx.draw(figures.fig6_1, tab, tt, ctx.out / "fig6_1"),
                 f"The {n:,} valid strides with θ̇ = 0 (`{s.main}` reading): mean (hollow), "
                 "max (filled) and the 5–95 % quantile range (bars, from a histogram with 200 "
                 "bins per decade, so never below 0) of each PE per correction; the thesis' "
@@ -1061,8 +1104,9 @@ def fig6_1(ctx):
 
 def _bands(ctx, by: str):
     g = ctx.stats.plane.collapse(by)
+    qs = dict.fromkeys(c.split("_", 1)[1].rsplit("_", 1)[0] for c in ctx.stats.plane.columns)
     return {q: pd.DataFrame({f"{stat}_{m}": g[(f"pe_{q}_{m}", stat)] for m in METHODS
-                             for stat in ("mean", "std")}) for q in QUANTITIES}
+                             for stat in ("mean", "std")}) for q in qs}
 
 
 def fig6_2(ctx):
@@ -1072,9 +1116,9 @@ def fig6_2(ctx):
         return Skipped("Figures 6.2-6.5", "no valid strides with θ̇ = 0 in this run")
     s = ctx.stats
     return _fig("6.2", "liftoff position and velocity against α_rel",
-                figures.bands(_bands(ctx, "alpha_rel"), ("p_lo", "pdot_lo"), "α_rel [rad]",
-                              "Fig. 6.2: liftoff position and velocity, θ̇ = 0",
-                              ctx.out / "fig6_2"),
+                ctx.draw(figures.bands, _bands(ctx, "alpha_rel"), ("p_lo", "pdot_lo"),
+                         "α_rel [rad]", "Fig. 6.2: liftoff position and velocity, θ̇ = 0",
+                         ctx.out / "fig6_2"),
                 f"Mean (lines) and ±σ (shaded, clipped at 0) of the PE of p_lo and ṗ_lo per "
                 f"α_rel, θ̇ = 0, `{s.main}` reading.")
 
@@ -1085,7 +1129,7 @@ def fig6_3(ctx):
     if _zero_rows(ctx) is None:
         return []
     return _fig("6.3", "apex position and height against α_rel",
-                figures.bands(_bands(ctx, "alpha_rel"), ("p_a", "z_a"), "α_rel [rad]",
+                ctx.draw(figures.bands, _bands(ctx, "alpha_rel"), ("p_a", "z_a"), "α_rel [rad]",
                               "Fig. 6.3: apex position and height, θ̇ = 0", ctx.out / "fig6_3"),
                 "Mean (lines) and ±σ (shaded, clipped at 0) of the PE of p_a and z_a per "
                 "α_rel, θ̇ = 0.")
@@ -1097,7 +1141,7 @@ def fig6_4(ctx):
     if _zero_rows(ctx) is None:
         return []
     return _fig("6.4", "against the natural frequency",
-                figures.bands(_bands(ctx, "omega0"), ("pdot_lo", "p_a"), "ω0 [rad/s]",
+                ctx.draw(figures.bands, _bands(ctx, "omega0"), ("pdot_lo", "p_a"), "ω0 [rad/s]",
                               "Fig. 6.4: against the natural frequency, θ̇ = 0",
                               ctx.out / "fig6_4"),
                 "Mean (lines) and ±σ (shaded, clipped at 0) of the PE of ṗ_lo and p_a per "
@@ -1118,7 +1162,7 @@ def fig6_5(ctx):
                          index=frame.index).astype(float)
         best[q] = pick.unstack("alpha_rel")
     return _fig("6.5", "the best correction over (α_rel, ω0)",
-                figures.fig6_5(best, ctx.out / "fig6_5"),
+                ctx.draw(figures.fig6_5, best, ctx.out / "fig6_5"),
                 "The correction with the smallest mean PE of ṗ_lo and p_a in each "
                 "(α_rel, ω0) cell, θ̇ = 0 (white: no valid stride).")
 
@@ -1140,7 +1184,8 @@ def fig6_6(ctx):
     at_n = frame[(frame.alpha_rel.abs() < 1e-12) & (frame.theta_a.abs() < 1e-12)]
     thv_n = float(at_n.num_td_thv.iloc[0]) if len(at_n) else float(frame.num_td_thv.median())
     return _fig("6.6", "PE against the virtual touchdown angle",
-                figures.fig6_6(frame, thv_n, thesis.embedded_x_star(), ctx.out / "fig6_6"),
+                ctx.draw(figures.fig6_6, frame, thv_n, thesis.embedded_x_star(),
+                         ctx.out / "fig6_6"),
                 f"PE of ṗ_lo and p_a against θ_v around X* from `{run6}` ({len(frame):,} "
                 f"valid strides of its own status column); θ_v,n = {math.degrees(thv_n):.2f}°.")
 
@@ -1158,7 +1203,7 @@ def fig6_7(ctx):
     pull = int((at.pull_at_touchdown > 0.5).sum())
     ctx.summary.setdefault("embedded", {})
     return _fig("6.7", "the embedded fixed-point manifold",
-                draw(fp, KV_THESIS, ctx.out / "fig6_7"),
+                ctx.draw(draw, fp, KV_THESIS, ctx.out / "fig6_7"),
                 f"Fixed points with ‖X − F(X)‖ < M = {min(M_HEADLINE, emb.searched):g}. (a) "
                 f"k_v = {KV_THESIS / 1000:g} kN/m: {len(at)} points over (ẋ, θ, z) coloured "
                 f"by α; {pull} of them ({percent(pull, len(at), '.0f')}) need a pulling "
@@ -1177,7 +1222,7 @@ def fig6_8(ctx):
     t = thesis.numbers()["embedded_min_lambda_max"]
     best = emb.best(M)
     return _fig("6.8", "λ_max of the embedded fixed points",
-                draw(fp, emb.table, t, ctx.out / "fig6_8"),
+                ctx.draw(draw, fp, emb.table, t, ctx.out / "fig6_8"),
                 f"(a) λ_max of the (z, ẋ) block of every fixed point with M = {M:g}, coloured "
                 f"by k_v (pulling hollow); all above 1, as in the thesis; the least unstable "
                 f"{best.min_zx:.4f} at k_v = {best.kv / 1000:g} kN/m ({best.at_zx}) against "

@@ -189,10 +189,14 @@ class RunFolder:
         return [self.path / e["file"] for e in manifest.get("chunks", []) if "sha256" in e]
 
     def scan(self, columns: list[str] | None = None, partial: bool = False,
-             filter=None) -> Iterator:
+             filter=None, threads: int = 1, dictionary: list[str] | None = None) -> Iterator:
         """Yield one pyarrow Table per trusted chunk, verifying each chunk's bytes as read.
 
         A damaged or missing chunk raises ``ConfigError`` naming it, unless ``partial``.
+        ``threads`` > 1 reads, hashes and decodes that many chunks at once (hashing and
+        decoding release the GIL), still yielding them in order, at most ``2 * threads``
+        ahead of the consumer. ``dictionary`` names (string) columns to decode as
+        dictionary arrays, which skips building their strings.
         """
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -200,10 +204,12 @@ class RunFolder:
         manifest = self.require()
         if not manifest.get("complete") and not partial:
             raise ConfigError(self.incomplete_message(manifest))
-        for entry in manifest["chunks"]:
+
+        def load(entry):
+            """The chunk's table, or None for a chunk ``partial`` skips."""
             if "sha256" not in entry:
                 if partial:
-                    continue
+                    return None
                 raise ConfigError(self.incomplete_message(manifest))
             path = self.path / entry["file"]
             try:
@@ -212,15 +218,47 @@ class RunFolder:
                 data = None
             if data is None or store.sha256(data) != entry["sha256"]:
                 if partial:
-                    continue
+                    return None
                 raise ConfigError(f"{path} is damaged (its content does not match the "
                                   "manifest's hash); rerun the command that made it to "
                                   "recompute it")
             try:
-                table = pq.read_table(pa.BufferReader(data), columns=columns, filters=filter)
+                if filter is None and columns is not None:
+                    pf = pq.ParquetFile(pa.BufferReader(data), read_dictionary=dictionary)
+                    if set(columns) <= set(pf.schema_arrow.names):
+                        return pf.read(columns=columns)
+                return pq.read_table(pa.BufferReader(data), columns=columns, filters=filter)
             except (pa.ArrowInvalid, KeyError) as exc:
                 raise ConfigError(f"{path}: {str(exc).splitlines()[0]}") from None
-            yield table
+
+        entries = manifest["chunks"]
+        if threads <= 1:
+            for entry in entries:
+                table = load(entry)
+                if table is not None:
+                    yield table
+            return
+        from collections import deque
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(threads) as pool:
+            pending = deque()
+            todo = iter(entries)
+            try:
+                for entry in todo:
+                    pending.append(pool.submit(load, entry))
+                    if len(pending) >= 2 * threads:
+                        break
+                while pending:
+                    table = pending.popleft().result()
+                    nxt = next(todo, None)
+                    if nxt is not None:
+                        pending.append(pool.submit(load, nxt))
+                    if table is not None:
+                        yield table
+            finally:
+                for f in pending:
+                    f.cancel()
 
     def incomplete_message(self, manifest: dict) -> str:
         entries = manifest.get("chunks", [])

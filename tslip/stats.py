@@ -39,15 +39,24 @@ from .prediction import (
 from .settings import ConfigError
 
 PE_COLUMNS = [f"pe_{q}_{m}" for q in QUANTITIES for m in METHODS]
+#: The PEs drawn against alpha_rel and omega0 (Figs. 6.2-6.5).
+PLANE_COLUMNS = [f"pe_{q}_{m}" for q in ("p_lo", "pdot_lo", "p_a", "z_a") for m in METHODS]
 #: Table 6.2's blocks: key -> label, and the theta-dot test that selects each.
 BLOCKS = {"thetadot_zero": "θ̇ = 0", "thetadot_nonzero": "θ̇ ≠ 0"}
-#: What the stats read besides the status columns and the PEs.
-INPUTS = ("status", "thetadot_a", "alpha_rel", "omega0", "kv", "z_a", "xd_a")
-#: What recomputing the approximation under the other touchdown reading needs.
-ALT_INPUTS = ("theta_a", "alpha", "num_lo_x", "num_lo_z", "num_lo_xd", "num_lo_zd",
+#: What recomputing the approximation under the other touchdown reading needs (besides
+#: the key axes).
+ALT_INPUTS = ("alpha", "num_lo_x", "num_lo_z", "num_lo_xd", "num_lo_zd",
               "num_apex_x", "num_apex_xd", "num_apex_thetadot", "num_t_stance")
 #: z_a bands (m) of the "where the valid set lies" table: [low, high).
 Z_BANDS = (1.0, 2.0, 3.0, 4.0, 5.0 + 1e-9)
+#: Rows folded in at once: chunks are read (and verified) one by one, then joined into
+#: batches of about this many rows, so the arithmetic's overhead per call is paid ~40 times
+#: over the full grid, not 263 times, while memory stays bounded by the batch.
+BATCH_ROWS = 131_072
+#: Chunks read, hashed and decoded at once (``RunFolder.scan(threads=...)``).
+READ_THREADS = 2
+#: Threads folding batches into partial statistics at once.
+FOLD_THREADS = 2
 #: Histogram bins of the PEs (%): 0, then 200 per decade from 1e-6 to 1e4.
 PE_EDGES = np.concatenate([[0.0], np.logspace(-6, 4, 2001)])
 
@@ -63,47 +72,50 @@ def _nan_merge(na, ma, m2a, nb, mb, m2b):
     return n, np.where(n > 0, mean, np.nan), np.where(n > 0, m2, np.nan)
 
 
-@dataclass
 class Grouped:
     """Count, mean, M2 and max of ``columns`` per group of key values, merged as chunks come.
 
-    ``add(keys, values)`` takes a tuple of key arrays (one per name of ``by``; none for a
-    single group) and values (rows, k); NaN values are skipped per column, as pandas does.
+    Dense: the accumulators are arrays over every combination of the key values seen so far
+    (each key axis a sorted array that grows when a new value appears), so folding a batch in
+    is a few array operations whatever the number of groups. ``add(keys, values)`` takes one
+    key per name of ``by`` (an array of values, or an ``encode``-d pair) and values (k, rows);
+    NaN values are skipped per column, as pandas does.
     """
 
-    columns: tuple[str, ...]
-    by: tuple[str, ...] = ()
-    index: dict = field(default_factory=dict)
-    rows: list = field(default_factory=list)  # key tuples, in first-seen order
+    def __init__(self, columns: tuple[str, ...], by: tuple[str, ...] = ()) -> None:
+        self.columns = tuple(columns)
+        self.by = tuple(by)
+        self.values = [np.zeros(0) for _ in by]  # the key values of each axis, sorted
+        self._alloc(self._sizes())
 
-    def __post_init__(self) -> None:
-        k = len(self.columns)
-        self.n = np.zeros((0, k))
-        self.mean = np.zeros((0, k))
-        self.m2 = np.zeros((0, k))
-        self.max = np.zeros((0, k))
-        self.count = np.zeros(0, dtype=np.int64)  # rows per group, NaN or not
+    def _sizes(self) -> tuple[int, ...]:
+        return tuple(len(v) for v in self.values)
 
-    def _slots(self, keys: list[tuple]) -> np.ndarray:
-        new = [t for t in keys if t not in self.index]
-        if new:
-            for t in new:
-                self.index[t] = len(self.rows)
-                self.rows.append(t)
-            k, grow = len(self.columns), len(new)
-            self.n = np.vstack([self.n, np.zeros((grow, k))])
-            self.mean = np.vstack([self.mean, np.full((grow, k), np.nan)])
-            self.m2 = np.vstack([self.m2, np.full((grow, k), np.nan)])
-            self.max = np.vstack([self.max, np.full((grow, k), -np.inf)])
-            self.count = np.concatenate([self.count, np.zeros(grow, dtype=np.int64)])
-        return np.array([self.index[t] for t in keys], dtype=np.int64)
+    def _alloc(self, sizes) -> None:
+        g, k = math.prod(sizes), len(self.columns)
+        self.n = np.zeros((g, k))
+        self.mean = np.full((g, k), np.nan)
+        self.m2 = np.full((g, k), np.nan)
+        self.max = np.full((g, k), -np.inf)
+        self.count = np.zeros(g, dtype=np.int64)
+
+    def _grow(self, new_values: list[np.ndarray]) -> None:
+        """Re-lay the accumulators out over larger key axes (new values are rare)."""
+        old_sizes, old = self._sizes(), (self.n, self.mean, self.m2, self.max, self.count)
+        at = [np.searchsorted(nv, ov) for nv, ov in zip(new_values, self.values)]
+        self.values = new_values
+        self._alloc(self._sizes())
+        if math.prod(old_sizes):
+            flat = np.ravel_multi_index(np.ix_(*at), self._sizes()).ravel()
+            for new, prev in zip((self.n, self.mean, self.m2, self.max, self.count), old):
+                new[flat] = prev
 
     def add(self, keys: tuple, values: np.ndarray | None = None) -> None:
-        """Fold one chunk in.
+        """Fold one batch in.
 
         ``keys``: one entry per name of ``by``, each an array of key values or an
-        ``encode``-d pair (unique values, codes of the rows); ``values``: (k, rows), or None
-        for a table of counts only.
+        ``encode``-d pair (values, codes of the rows); ``values``: (k, rows), or None for a
+        table of counts only.
         """
         k = len(self.columns)
         keys = tuple(key if isinstance(key, tuple) else encode(key) for key in keys)
@@ -111,71 +123,114 @@ class Grouped:
         if rows == 0:
             return
         if keys:
-            sizes = [len(u) for u, _ in keys]
-            code = np.zeros(rows, dtype=np.int64)
-            for (_u, inv), size in zip(keys, sizes):
-                code = code * size + inv
-            hits = np.bincount(code, minlength=math.prod(sizes))
+            if any(not np.isin(u, g).all() for (u, _), g in zip(keys, self.values)):
+                self._grow([np.union1d(g, u) for (u, _), g in zip(keys, self.values)])
+            sizes = self._sizes()
+            codes = [np.searchsorted(g, u)[inv] for (u, inv), g in zip(keys, self.values)]
+            flat = np.ravel_multi_index(codes, sizes) if len(codes) > 1 else codes[0]
+            hits = np.bincount(flat, minlength=math.prod(sizes))
             present = np.flatnonzero(hits)
-            where = np.empty(len(hits), dtype=np.int64)
-            where[present] = np.arange(len(present))
-            local = where[code]
-            subs = np.unravel_index(present, sizes)
-            tuples = list(zip(*[u[s].tolist() for (u, _), s in zip(keys, subs)]))
-            count_b = hits[present]
         else:
-            local, tuples, count_b = np.zeros(rows, dtype=np.int64), [()], np.array([rows])
-        gl = len(tuples)
-        slots = self._slots(tuples)
-        self.count[slots] += count_b
+            flat, hits, present = np.zeros(rows, dtype=np.int64), np.array([rows]), np.zeros(
+                1, dtype=np.int64)
+        count_b = hits[present]
+        self.count[present] += count_b
         if k == 0:
             return
+        gl = len(present)
         values = np.asarray(values, dtype=np.float64).reshape(k, rows)
+        if gl > 1:  # rows grouped together, groups in the order of ``present``
+            order = np.argsort(flat, kind="stable")
+            values = values[:, order]
+            local = np.repeat(np.arange(gl), count_b)
+        else:
+            local = np.zeros(rows, dtype=np.int64)
+        starts = np.concatenate([[0], np.cumsum(count_b)[:-1]])
         ok = ~np.isnan(values)
-        flat = (np.arange(k)[:, None] * gl + local[None, :]).ravel()
-        size = gl * k
-        n_b = np.bincount(flat, weights=ok.ravel(), minlength=size).reshape(k, gl)
-        x = np.where(ok, values, 0.0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mean_b = np.bincount(flat, weights=x.ravel(), minlength=size).reshape(k, gl) / n_b
-            dev = np.where(ok, values - mean_b[:, local], 0.0)
-        m2_b = np.bincount(flat, weights=(dev * dev).ravel(), minlength=size).reshape(k, gl)
-        max_b = np.full(size, -np.inf)
-        good = ok.ravel()
-        np.maximum.at(max_b, flat[good], values.ravel()[good])
-        n, mean, m2 = _nan_merge(self.n[slots], self.mean[slots], self.m2[slots], n_b.T,
-                                 mean_b.T, m2_b.T)
-        self.n[slots], self.mean[slots], self.m2[slots] = n, mean, m2
-        self.max[slots] = np.maximum(self.max[slots], max_b.reshape(k, gl).T)
+        if ok.all():
+            n_b = np.broadcast_to(count_b.astype(np.float64), (k, gl))
+            mean_b = np.add.reduceat(values, starts, axis=1) / n_b
+            dev = values - mean_b[:, local]
+            max_b = np.maximum.reduceat(values, starts, axis=1)
+        else:
+            n_b = np.add.reduceat(ok, starts, axis=1).astype(np.float64)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                mean_b = np.add.reduceat(np.where(ok, values, 0.0), starts, axis=1) / n_b
+                dev = np.where(ok, values - mean_b[:, local], 0.0)
+            max_b = np.maximum.reduceat(np.where(ok, values, -np.inf), starts, axis=1)
+        m2_b = np.add.reduceat(dev * dev, starts, axis=1)
+        n, mean, m2 = _nan_merge(self.n[present], self.mean[present], self.m2[present],
+                                 n_b.T, mean_b.T, m2_b.T)
+        self.n[present], self.mean[present], self.m2[present] = n, mean, m2
+        self.max[present] = np.maximum(self.max[present], max_b.T)
+
+    def merge(self, other: Grouped) -> None:
+        """Fold in another ``Grouped`` of the same columns and keys (Chan's formula)."""
+        if not other.count.any():
+            return
+        if any(not np.isin(o, g).all() for o, g in zip(other.values, self.values)):
+            self._grow([np.union1d(g, o) for g, o in zip(self.values, other.values)])
+        at = [np.searchsorted(g, o) for g, o in zip(self.values, other.values)]
+        flat = (np.ravel_multi_index(np.ix_(*at), self._sizes()).ravel() if self.by
+                else np.zeros(1, dtype=np.int64))
+        n, mean, m2 = _nan_merge(self.n[flat], self.mean[flat], self.m2[flat], other.n,
+                                 other.mean, other.m2)
+        self.n[flat], self.mean[flat], self.m2[flat] = n, mean, m2
+        self.max[flat] = np.maximum(self.max[flat], other.max)
+        self.count[flat] += other.count
+
+    @property
+    def present(self) -> np.ndarray:
+        """Flat indices of the groups that have rows, in key order."""
+        return np.flatnonzero(self.count > 0)
+
+    @property
+    def rows(self) -> list[tuple]:
+        """The key tuples of the groups that have rows, in key order."""
+        if not self.by:
+            return [()] if self.count.sum() else []
+        subs = np.unravel_index(self.present, self._sizes())
+        return list(zip(*[v[s].tolist() for v, s in zip(self.values, subs)]))
+
+    def key_values(self, name: str) -> np.ndarray:
+        """The value of key ``name`` of each group that has rows."""
+        at = self.by.index(name)
+        return self.values[at][np.unravel_index(self.present, self._sizes())[at]]
 
     def frame(self) -> pd.DataFrame:
-        """One row per group (sorted by key) with n, mean, std (ddof 1), max per column."""
-        order = sorted(range(len(self.rows)), key=lambda i: self.rows[i])
-        index = (pd.MultiIndex.from_tuples([self.rows[i] for i in order], names=self.by)
-                 if len(self.by) > 1 else
-                 pd.Index([self.rows[i][0] for i in order], name=self.by[0]) if self.by else
-                 pd.RangeIndex(len(order)))
+        """One row per group with rows (in key order): n, mean, std (ddof 1), max per column."""
+        present = self.present if self.by else np.flatnonzero(self.count > 0)
+        keys = self.rows
+        index = (pd.MultiIndex.from_tuples(keys, names=self.by) if len(self.by) > 1 else
+                 pd.Index([t[0] for t in keys], name=self.by[0]) if self.by else
+                 pd.RangeIndex(len(keys)))
         out = {}
         for j, c in enumerate(self.columns):
-            n = self.n[order, j]
+            n = self.n[present, j]
             with np.errstate(invalid="ignore", divide="ignore"):
-                std = np.where(n > 1, np.sqrt(self.m2[order, j] / (n - 1)), np.nan)
+                std = np.where(n > 1, np.sqrt(self.m2[present, j] / (n - 1)), np.nan)
             out[(c, "n")] = n.astype(np.int64)
-            out[(c, "mean")] = np.where(n > 0, self.mean[order, j], np.nan)
+            out[(c, "mean")] = np.where(n > 0, self.mean[present, j], np.nan)
             out[(c, "std")] = std
-            out[(c, "max")] = np.where(n > 0, self.max[order, j], np.nan)
+            out[(c, "max")] = np.where(n > 0, self.max[present, j], np.nan)
         return pd.DataFrame(out, index=index)
 
-    def collapse(self, keep: str) -> pd.DataFrame:
-        """The groups pooled over every key but ``keep``: n, mean, std per column."""
-        if not self.rows:
+    def collapse(self, keep: str, where: np.ndarray | None = None) -> pd.DataFrame:
+        """The groups pooled over every key but ``keep`` (only the groups of the boolean mask
+        ``where`` over ``flat_keys``, if given): n, mean, std, max per column."""
+        if not self.count.any():
             return pd.DataFrame()
         at = self.by.index(keep)
-        values = sorted({t[at] for t in self.rows})
-        target = np.array([values.index(t[at]) for t in self.rows])
+        sizes = self._sizes()
+        target = np.unravel_index(np.arange(math.prod(sizes)), sizes)[at]
+        values = self.values[at]
+        use = np.ones(len(target), dtype=bool) if where is None else np.asarray(where, bool)
         out = {}
         for j, c in enumerate(self.columns):
-            n, mean, m2 = self.n[:, j], self.mean[:, j], self.m2[:, j]
+            n = np.where(use, self.n[:, j], 0.0)
+            mean, m2 = self.mean[:, j], self.m2[:, j]
+            mx = np.full(len(values), -np.inf)
+            np.maximum.at(mx, target[use & (n > 0)], self.max[use & (n > 0), j])
             N = np.bincount(target, weights=n, minlength=len(values))
             with np.errstate(invalid="ignore", divide="ignore"):
                 S = np.bincount(target, weights=np.where(n > 0, n * mean, 0.0),
@@ -187,7 +242,16 @@ class Grouped:
                 out[(c, "n")] = N.astype(np.int64)
                 out[(c, "mean")] = np.where(N > 0, M, np.nan)
                 out[(c, "std")] = np.where(N > 1, np.sqrt(M2 / (N - 1)), np.nan)
-        return pd.DataFrame(out, index=pd.Index(values, name=keep))
+                out[(c, "max")] = np.where(N > 0, mx, np.nan)
+        kept = np.bincount(target, weights=np.where(use, self.count, 0),
+                           minlength=len(values)) > 0
+        return pd.DataFrame(out, index=pd.Index(values, name=keep))[kept]
+
+    def flat_keys(self, name: str) -> np.ndarray:
+        """The value of key ``name`` of every flat group (present or not)."""
+        sizes = self._sizes()
+        at = self.by.index(name)
+        return self.values[at][np.unravel_index(np.arange(math.prod(sizes)), sizes)[at]]
 
 
 @dataclass
@@ -207,9 +271,22 @@ class Histogram:
             return
         nb = len(self.edges) + 1
         ok = ~np.isnan(values)
-        b = np.searchsorted(self.edges, values, side="right")
+        b = self._bins(values)
         flat = (np.arange(len(self.columns))[:, None] * nb + b)[ok]
         self.counts += np.bincount(flat, minlength=self.counts.size).reshape(self.counts.shape)
+
+    def _bins(self, values: np.ndarray) -> np.ndarray:
+        """``searchsorted(edges, values, side="right")``; computed directly for the PE bins
+        (0, then log-spaced), which is several times faster."""
+        e = self.edges
+        if len(e) > 2 and e[0] == 0.0 and e[1] > 0 and np.allclose(
+                np.diff(np.log10(e[1:])), math.log10(e[2] / e[1])):
+            per = 1.0 / math.log10(e[2] / e[1])
+            with np.errstate(divide="ignore", invalid="ignore"):
+                j = np.floor((np.log10(values) - math.log10(e[1])) * per)
+            return (np.clip(np.nan_to_num(j, nan=-1.0, neginf=-1.0), -1, len(e) - 2) + 2
+                    ).astype(np.int64)
+        return np.searchsorted(e, values, side="right")
 
     def quantile(self, column: str, q: float) -> float:
         """The q-quantile of ``column``, interpolated linearly inside its bin."""
@@ -261,6 +338,21 @@ def numbers(table, name: str) -> np.ndarray:
     return np.asarray(col.to_numpy(), dtype=np.float64)  # nulls become NaN
 
 
+def batched(tables: Iterator, rows: int) -> Iterator:
+    """Arrow tables joined into tables of at least ``rows`` rows (the last may be smaller)."""
+    import pyarrow as pa
+
+    parts, n = [], 0
+    for t in tables:
+        parts.append(t)
+        n += t.num_rows
+        if n >= rows:
+            yield pa.concat_tables(parts).combine_chunks()
+            parts, n = [], 0
+    if parts:
+        yield pa.concat_tables(parts).combine_chunks()
+
+
 def ahead(tables: Iterator, depth: int = 2) -> Iterator:
     """Iterate ``tables`` in a reader thread, at most ``depth`` tables ahead (the reading,
     hashing and decoding release the GIL, so they overlap the arithmetic on the last one)."""
@@ -307,13 +399,13 @@ class SweepStats:
     alt_pitch: str | None                       # the other reading (theta-dot != 0 only)
     counts: dict = field(default_factory=dict)  # the store's own status column
     by_reading: dict = field(default_factory=dict)   # reading -> status -> count
-    table: dict = field(default_factory=dict)        # reading -> Grouped by block
-    alt_table: dict = field(default_factory=dict)    # reading -> Grouped (theta-dot != 0)
+    table_readings: tuple = ()                  # the readings of the two tables below
+    table: Grouped | None = None                # PEs by (block, valid bits of those)
+    alt_table: Grouped | None = None            # the same, other touchdown reading
     plane: Grouped | None = None                # main reading, theta-dot = 0: (omega0, a_rel)
     hist: Histogram | None = None               # main reading, theta-dot = 0
     compression: Histogram | None = None        # main reading: num_compression_v
-    where: dict = field(default_factory=dict)   # reading -> Grouped of counts by (z, xd, kv)
-    grid: Grouped | None = None                 # every point, counts by (z, xd, kv)
+    where: Grouped | None = None                # counts by (z, xd, kv, valid bits)
     passing_apex: dict = field(default_factory=dict)  # kv -> highest z_a within the rule
     rows: int = 0
 
@@ -321,19 +413,31 @@ class SweepStats:
     def valid_by_reading(self) -> dict[str, int]:
         return {r: int(c.get("valid", 0)) for r, c in self.by_reading.items()}
 
+    def tables(self) -> list[str]:
+        """The readings Table 6.2 is accumulated for."""
+        return list(self.table_readings)
+
     def table6_2(self, reading: str) -> pd.DataFrame:
-        return table_frame(self.table[reading], BLOCKS)
+        return table_frame(self._pooled(self.table, reading), BLOCKS)
 
     def alt_table6_2(self, reading: str) -> pd.DataFrame:
-        return table_frame(self.alt_table[reading], {"thetadot_nonzero": BLOCKS[
-            "thetadot_nonzero"]})
+        return table_frame(self._pooled(self.alt_table, reading),
+                           {"thetadot_nonzero": BLOCKS["thetadot_nonzero"]})
+
+    def _pooled(self, grouped: Grouped, reading: str) -> pd.DataFrame:
+        """One reading's part of a table keyed by (block, valid bits), per block."""
+        if grouped is None or not grouped.count.any():
+            return pd.DataFrame()
+        bit = 1 << self.table_readings.index(reading)
+        mask = (grouped.flat_keys("valid").astype(np.int64) & bit) != 0
+        return grouped.collapse("block", mask)
 
 
-def table_frame(grouped: Grouped, blocks: dict) -> pd.DataFrame:
-    """Table 6.2's long form (block, quantity, method, n, mean, std, max) from a ``Grouped``
-    keyed by block number (0: theta-dot = 0, 1: theta-dot != 0, as ``BLOCKS``)."""
+def table_frame(frame: pd.DataFrame, blocks: dict) -> pd.DataFrame:
+    """Table 6.2's long form (block, quantity, method, n, mean, std, max) from per-block
+    statistics indexed by block number (0: theta-dot = 0, 1: theta-dot != 0, as
+    ``BLOCKS``)."""
     names = list(BLOCKS)
-    frame = grouped.frame() if grouped.rows else pd.DataFrame()
     rows = []
     for block in blocks:
         code = float(names.index(block))
@@ -367,15 +471,136 @@ def _status_inputs(table) -> dict:
     return cols
 
 
-def sweep_stats(run: Path, readings: dict[str, Validity], main: str, model: dict,
+#: Key axes of the statistics: store column -> grid axis.
+AXES = {"z_a": "z", "xd_a": "xd", "theta_a": "theta", "thetadot_a": "thetadot", "kv": "kv",
+        "alpha_rel": "alpha_rel"}
+
+
+def _grid_of(manifest: dict):
+    """The run's ``Grid`` when its rows are the grid's points in ``idx`` (a sweep's store);
+    None otherwise (then the axes are read as columns)."""
+    from .grid import Grid
+
+    config = manifest.get("config") or {}
+    try:
+        grid = Grid.from_config(config["grid"])
+    except (KeyError, TypeError, ConfigError):
+        return None
+    return grid if grid.size == manifest.get("points") else None
+
+
+def _axes(table, grid, m: float | None) -> dict:
+    """Every key axis as (values, code of each row): from ``idx`` and the run's grid (no
+    float comparisons), or from the columns themselves. ``omega0`` shares the codes of kv."""
+    if grid is not None:
+        subs = np.unravel_index(numbers(table, "idx").astype(np.int64), grid.shape)
+        by_name = {a.name: (a.si(), k.astype(np.int64)) for a, k in zip(grid.axes, subs)}
+        axes = {col: by_name[name] for col, name in AXES.items()}
+        kv_values, kv_codes = axes["kv"]
+        axes["omega0"] = (np.sqrt(kv_values / m), kv_codes)
+        return axes
+    axes = {col: encode(numbers(table, col)) for col in AXES}
+    axes["omega0"] = encode(numbers(table, "omega0"))
+    return axes
+
+
+def column(axes: dict, name: str) -> np.ndarray:
+    """The values of key axis ``name`` row by row."""
+    values, codes = axes[name]
+    return values[codes]
+
+
+#: The values of a key of valid bits over n readings.
+_BITS = {n: np.arange(2 ** n, dtype=np.float64) for n in range(1, 9)}
+
+
+def _empty(readings, main, touchdown_pitch, alt_pitch, tables_for) -> SweepStats:
+    s = SweepStats(readings=readings, main=main, touchdown_pitch=touchdown_pitch,
+                   alt_pitch=alt_pitch)
+    s.by_reading = {r: np.zeros(len(SWEEP_STATUS), dtype=np.int64) for r in readings}
+    s.table_readings = tuple(tables_for)
+    s.table = Grouped(tuple(PE_COLUMNS), ("block", "valid"))
+    s.alt_table = Grouped(tuple(PE_COLUMNS), ("block", "valid")) if alt_pitch else None
+    s.plane = Grouped(tuple(PLANE_COLUMNS), ("omega0", "alpha_rel"))
+    s.hist = Histogram(tuple(PE_COLUMNS))
+    s.compression = Histogram(("c",), np.linspace(0.0, 1.0, 1001))
+    s.where = Grouped((), ("z_a", "xd_a", "kv", "valid"))  # valid: bit k = reading k
+    return s
+
+
+def _fold(s: SweepStats, table, grid, model, tables_for) -> None:
+    """Fold one batch of rows into the partial statistics ``s``."""
+    readings, main = s.readings, s.main
+    s.rows += table.num_rows
+    st_own = labels(table.column("status"))
+    for k, name in enumerate(st_own.names):
+        s.counts[name] = s.counts.get(name, 0) + int(np.count_nonzero(st_own.codes == k))
+    cols = _status_inputs(table)
+    axes = _axes(table, grid, model.m if model is not None else None)
+    block = (column(axes, "thetadot_a") != 0.0).astype(np.float64)
+    codes = {r: status_codes(cols, v) for r, v in readings.items()}
+    valid = {r: c == CODE["valid"] for r, c in codes.items()}
+    bits = np.zeros(table.num_rows, dtype=np.int64)
+    for k, r in enumerate(readings):
+        s.by_reading[r] += np.bincount(codes[r], minlength=len(SWEEP_STATUS))
+        bits |= valid[r].astype(np.int64) << k
+    s.where.add((axes["z_a"], axes["xd_a"], axes["kv"], (_BITS[len(readings)], bits)))
+    tbits = np.zeros(table.num_rows, dtype=np.int64)
+    for k, r in enumerate(tables_for):
+        tbits |= valid[r].astype(np.int64) << k
+    keep = tbits != 0
+    pe = _matrix(table, PE_COLUMNS, keep)
+    s.table.add((block[keep], (_BITS[len(tables_for)], tbits[keep])), pe)
+    zero = valid[main] & (block == 0.0)
+    ok = zero[keep]
+    s.plane.add((subset(axes["omega0"], zero), subset(axes["alpha_rel"], zero)),
+                pe[[PE_COLUMNS.index(c) for c in PLANE_COLUMNS]][:, ok])
+    s.hist.add(pe[:, ok])
+    s.compression.add(cols["num_compression_v"][valid[main]])
+    rule = readings[main].max_compression
+    with np.errstate(invalid="ignore"):
+        inside = cols["num_compression_v"] <= (rule if rule is not None else np.inf)
+    u, inv = axes["kv"]
+    top = np.full(len(u), -np.inf)
+    np.maximum.at(top, inv[inside], column(axes, "z_a")[inside])
+    present = np.bincount(inv, minlength=len(u)) > 0
+    for value, t in zip(u[present].tolist(), top[present].tolist()):
+        s.passing_apex[value] = max(s.passing_apex.get(value, -np.inf), t)
+    if s.alt_pitch:
+        _alt_block(s, table, cols, axes, block, tables_for, model)
+
+
+def _merge(a: SweepStats, b: SweepStats) -> SweepStats:
+    """The statistics of two disjoint parts of a store, as if folded in one pass."""
+    a.rows += b.rows
+    for k, v in b.counts.items():
+        a.counts[k] = a.counts.get(k, 0) + v
+    for r in a.by_reading:
+        a.by_reading[r] += b.by_reading[r]
+    a.table.merge(b.table)
+    if a.alt_table is not None:
+        a.alt_table.merge(b.alt_table)
+    a.plane.merge(b.plane)
+    a.where.merge(b.where)
+    a.hist.counts += b.hist.counts
+    a.compression.counts += b.compression.counts
+    for k, v in b.passing_apex.items():
+        a.passing_apex[k] = max(a.passing_apex.get(k, -np.inf), v)
+    return a
+
+
+def sweep_stats(run: Path, readings: dict[str, Validity], main: str, model: dict | None,
                 touchdown_pitch: str = "touchdown", alt_pitch: str | None = "apex",
-                partial: bool = False, kind: str = "sweep") -> SweepStats:
+                partial: bool = False, kind: str = "sweep",
+                workers: int = FOLD_THREADS) -> SweepStats:
     """Stream a sweep's store once and return every statistic the report shows.
 
     ``readings`` are the validity readings whose status counts are computed; Table 6.2 is
-    accumulated for ``main`` and every other reading whose name is in ``readings`` and is a
-    preset (``thesis``, ``physical``). ``alt_pitch``: recompute the approximation of the
-    theta-dot != 0 rows under that touchdown reading (None: skip).
+    accumulated for ``main`` and for the presets ``thesis`` and ``physical`` among them.
+    ``alt_pitch``: recompute the approximation of the theta-dot != 0 rows under that
+    touchdown reading (None, or no ``model``: skip). ``workers`` threads fold batches into
+    partial statistics at once (numpy releases the GIL), merged at the end; the result does
+    not depend on their number beyond round-off.
     """
     from .model import Model
     from .runs import RunFolder
@@ -383,106 +608,87 @@ def sweep_stats(run: Path, readings: dict[str, Validity], main: str, model: dict
     tables_for = [r for r in ("thesis", "physical") if r in readings] or [main]
     if main not in tables_for:
         tables_for.insert(0, main)
-    s = SweepStats(readings=readings, main=main, touchdown_pitch=touchdown_pitch,
-                   alt_pitch=alt_pitch if alt_pitch != touchdown_pitch else None)
-    s.by_reading = {r: np.zeros(len(SWEEP_STATUS), dtype=np.int64) for r in readings}
-    s.table = {r: Grouped(tuple(PE_COLUMNS), ("block",)) for r in tables_for}
-    s.alt_table = ({r: Grouped(tuple(PE_COLUMNS), ("block",)) for r in tables_for}
-                   if s.alt_pitch else {})
-    s.plane = Grouped(tuple(PE_COLUMNS), ("omega0", "alpha_rel"))
-    s.hist = Histogram(tuple(PE_COLUMNS))
-    s.compression = Histogram(("c",), np.linspace(0.0, 1.0, 1001))
-    s.where = {r: Grouped((), ("z_a", "xd_a", "kv")) for r in readings}
-    s.grid = Grouped((), ("z_a", "xd_a", "kv"))
-    passing: dict[float, float] = {}
-    own: dict[str, int] = {}
-    the_model = Model(**model) if s.alt_pitch else None
-    columns = list(dict.fromkeys([*STATUS_COLUMNS, *INPUTS, *PE_COLUMNS,
-                                  *(ALT_INPUTS if s.alt_pitch else ())]))
+    alt = alt_pitch if alt_pitch != touchdown_pitch and model else None
+    the_model = Model(**model) if model else None
     folder = RunFolder(Path(run), kind)
-    seen = False
-    for table in ahead(folder.scan(columns, partial=partial)):
-        seen = True
-        s.rows += table.num_rows
-        st_own = labels(table.column("status"))
-        for k, name in enumerate(st_own.names):
-            own[name] = own.get(name, 0) + int(np.count_nonzero(st_own.codes == k))
-        cols = _status_inputs(table)
-        thd = numbers(table, "thetadot_a")
-        block = (thd != 0.0).astype(np.float64)
-        z, kv = numbers(table, "z_a"), numbers(table, "kv")
-        axes = (encode(z), encode(numbers(table, "xd_a")), encode(kv))
-        s.grid.add(axes)
-        codes = {r: status_codes(cols, v) for r, v in readings.items()}
-        valid = {r: c == CODE["valid"] for r, c in codes.items()}
-        for r in readings:
-            s.by_reading[r] += np.bincount(codes[r], minlength=len(SWEEP_STATUS))
-            s.where[r].add(tuple(subset(a, valid[r]) for a in axes))
-        keep = np.logical_or.reduce([valid[r] for r in tables_for])
-        pe = _matrix(table, PE_COLUMNS, keep)
-        blk = block[keep]
-        for r in tables_for:
-            ok = valid[r][keep]
-            s.table[r].add((blk[ok],), pe[:, ok])
-        ok = (valid[main] & (block == 0.0))[keep]
-        s.plane.add((numbers(table, "omega0")[keep][ok], numbers(table, "alpha_rel")[keep][ok]),
-                    pe[:, ok])
-        s.hist.add(pe[:, ok])
-        s.compression.add(cols["num_compression_v"][valid[main]])
-        rule = readings[main].max_compression
-        with np.errstate(invalid="ignore"):
-            inside = cols["num_compression_v"] <= (rule if rule is not None else np.inf)
-        u, inv = axes[2]
-        top = np.full(len(u), -np.inf)
-        np.maximum.at(top, inv[inside], z[inside])
-        for value, t in zip(u.tolist(), top.tolist()):
-            passing[value] = max(passing.get(value, -np.inf), t)
-        if s.alt_pitch:
-            _alt_block(s, table, cols, thd, tables_for, the_model)
-    if not seen:
+    grid = _grid_of(folder.require()) if model else None
+    keys = ["idx"] if grid is not None else [*AXES, "omega0"]
+    columns = list(dict.fromkeys([*STATUS_COLUMNS, "status", *keys, *PE_COLUMNS,
+                                  *(ALT_INPUTS if alt else ())]))
+    scan = folder.scan(columns, partial=partial, threads=READ_THREADS,
+                       dictionary=["status", "num_outcome", "approx_status"])
+    batches = batched(scan, BATCH_ROWS)
+    parts = [_empty(readings, main, touchdown_pitch, alt, tables_for)
+             for _ in range(max(workers, 1))]
+    if len(parts) == 1:
+        for table in ahead(batches, depth=1):
+            _fold(parts[0], table, grid, the_model, tables_for)
+    else:
+        from concurrent.futures import ThreadPoolExecutor
+
+        lock = threading.Lock()
+
+        def work(part):
+            while True:
+                with lock:
+                    table = next(batches, None)
+                if table is None:
+                    return
+                _fold(part, table, grid, the_model, tables_for)
+
+        with ThreadPoolExecutor(len(parts)) as pool:
+            for job in [pool.submit(work, p) for p in parts]:
+                job.result()
+    s = parts[0]
+    for other in parts[1:]:
+        _merge(s, other)
+    if not s.rows:
         raise ConfigError(f"{run} holds no readable chunks")
-    s.counts = own
     s.by_reading = {r: {name: int(c[k]) for k, name in enumerate(SWEEP_STATUS)}
                     for r, c in s.by_reading.items()}
-    s.passing_apex = {k: (v if np.isfinite(v) else math.nan) for k, v in sorted(passing.items())}
+    s.passing_apex = {k: (v if np.isfinite(v) else math.nan)
+                      for k, v in sorted(s.passing_apex.items())}
     return s
 
 
-def _alt_block(s: SweepStats, table, cols: dict, thd: np.ndarray, tables_for, model) -> None:
+def _alt_block(s: SweepStats, table, cols: dict, axes: dict, block: np.ndarray, tables_for,
+               model) -> None:
     """Table 6.2's theta-dot != 0 block under the other touchdown reading: the approximation
     recomputed (``tslip.sweep.approximate_columns``) for the rows the numerical rules keep."""
     from .sweep import approximate_columns
 
-    numeric = {r: status_codes(cols, s.readings[r], approximation=False) == CODE["valid"]
-               for r in tables_for}
-    rows = (thd != 0.0) & np.logical_or.reduce(list(numeric.values()))
+    numeric = [status_codes(cols, s.readings[r], approximation=False) == CODE["valid"]
+               for r in tables_for]
+    rows = (block != 0.0) & np.logical_or.reduce(numeric)
     if not rows.any():
         return
-    inputs = {k: numbers(table, c)[rows] for k, c in (
-        ("z_a", "z_a"), ("xd_a", "xd_a"), ("theta_a", "theta_a"), ("thetadot_a", "thetadot_a"),
-        ("alpha", "alpha"), ("kv", "kv"))}
+    inputs = {k: column(axes, k)[rows] for k in ("z_a", "xd_a", "theta_a", "thetadot_a", "kv")}
+    inputs["alpha"] = numbers(table, "alpha")[rows]
     num = {k[4:]: numbers(table, k)[rows] for k in ALT_INPUTS if k.startswith("num_")}
     num["apex_z"] = cols["num_apex_z"][rows]
     alt = approximate_columns(inputs, num, model, s.alt_pitch)
     sub = {c: (v[rows] if isinstance(v, np.ndarray) else Labels(v.codes[rows], v.names))
            for c, v in cols.items()}
     sub["approx_status"] = Labels.of(alt["approx_status"])
-    pe = np.vstack([alt[c] for c in PE_COLUMNS])
-    for r in tables_for:
-        ok = status_codes(sub, s.readings[r]) == CODE["valid"]
-        s.alt_table[r].add((np.ones(int(ok.sum())),), pe[:, ok])
+    tbits = np.zeros(int(rows.sum()), dtype=np.int64)
+    for k, r in enumerate(tables_for):
+        tbits |= (status_codes(sub, s.readings[r]) == CODE["valid"]).astype(np.int64) << k
+    keep = tbits != 0
+    pe = np.vstack([alt[c] for c in PE_COLUMNS])[:, keep]
+    s.alt_table.add((np.ones(int(keep.sum())), (_BITS[len(tables_for)], tbits[keep])), pe)
 
 
-def count_table(where: Grouped, grid: Grouped, axis: str, bands=None) -> pd.DataFrame:
-    """Valid counts (``where``) beside all points (``grid``) per value of one axis, or per
-    band [low, high) of it."""
-    def pooled(g: Grouped) -> pd.Series:
-        at = g.by.index(axis)
-        keys = np.array([t[at] for t in g.rows]) if g.rows else np.zeros(0)
-        if bands is not None:
-            keys = np.searchsorted(np.asarray(bands), keys, side="right") - 1
-        return pd.Series(g.count, index=keys).groupby(level=0).sum()
-
-    total = pooled(grid)
-    valid = pooled(where).reindex(total.index, fill_value=0)
-    return pd.DataFrame({"points": total, "valid": valid})
+def count_table(stats: SweepStats, reading: str, axis: str, bands=None) -> pd.DataFrame:
+    """Points and valid points under ``reading`` per value of one axis (z_a, xd_a or kv), or
+    per band [low, high) of it."""
+    g = stats.where
+    if not g.count.any():
+        return pd.DataFrame({"points": [], "valid": []})
+    bit = 1 << list(stats.readings).index(reading)
+    keys = g.key_values(axis)
+    if bands is not None:
+        keys = np.searchsorted(np.asarray(bands), keys, side="right") - 1
+    counts = g.count[g.present]
+    valid = (g.key_values("valid").astype(np.int64) & bit) != 0
+    frame = pd.DataFrame({"key": keys, "points": counts, "valid": np.where(valid, counts, 0)})
+    return frame.groupby("key")[["points", "valid"]].sum().rename_axis(None)
