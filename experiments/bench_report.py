@@ -1,17 +1,34 @@
-"""Benchmark: `tslip report` on a synthetic 5.25-million-row store with the sweep's schema.
+"""Benchmark: `tslip report` on a synthetic store of the full Table 6.1 grid, beside a
+baseline version of tslip, in the same run.
 
-    python experiments/bench_report.py [--rows 5250000] [--keep DIR]
+    python experiments/bench_report.py [--runs 3] [--baseline main] [--scale 1] [--keep DIR]
 
-The generator takes the exact columns and types of a real sweep chunk (computed on a few
-points) and fills 263 chunk files of 20,000 rows with random values: 71 % of the rows valid
-(the thesis' share), theta-dot in {0, 15} deg/s, alpha_rel and k_v on the Table 6.1 values,
-log-normal PEs. It then times `tslip report run=...` in a fresh process and samples the peak
-memory of its process tree. Targets: 60 s or less, below 2 GiB.
+The store has the exact columns of a real sweep chunk (computed on a few points), the grid
+inputs of `grid=table6_1` in ``idx`` order, 263 chunks of 20,000 rows, the statuses' columns
+filled so that every validity reading keeps a realistic share (about 9 % valid under the
+thesis' rules, as the real sweep's 8.6 %), no states for failed strides, log-normal PEs, and
+a complete manifest with each chunk's rows and sha256, so every version's reader verifies it
+as a real one. ``--store DIR`` benchmarks an existing sweep store instead (e.g.
+results/full/sweep).
+
+Each version runs ``python -m tslip report run=<store>`` in a fresh process after one
+untimed warm-up (numba's cache, matplotlib's font cache); the medians of ``--runs`` timed runs
+of wall time and of the peak resident memory of the whole process tree (parent, figure
+processes) are printed. The baseline is ``--baseline`` (a git revision) checked out into a
+temporary folder and run from there with its own numba cache; ``--baseline none`` skips it.
+
+``--scale N`` makes the store N times as long (N x 263 chunks: hard links to the same
+chunk files, so a 10x store costs no disk) to show that the report's peak memory does not
+grow with the store; only this version runs on it (the baseline holds every valid row in
+memory). Targets (issue 12): <= 5 s on the full store, < 1 GiB at 10x.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import statistics
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -21,59 +38,140 @@ import pandas as pd
 
 from _measure import run_measured
 
+ROOT = Path(__file__).resolve().parents[1]
+CHUNK = 20_000
 
-def make_store(path: Path, rows: int, chunk: int = 20_000, seed: int = 0) -> None:
+
+def make_store(path: Path, scale: int = 1, seed: int = 0) -> int:
+    """A synthetic, verifiable full-grid store at ``path``; returns its row count."""
     from tslip import config, store
-    from tslip.prediction import SWEEP_STATUS
+    from tslip.grid import Grid
     from tslip.sweep import compute_chunk, settings_from
 
-    settings = settings_from(config.compose("sweep", ["grid=smoke"]))
-    template = compute_chunk(settings.science, 0, 6)
+    settings = settings_from(config.compose("sweep", ["grid=table6_1", f"out={path}"]))
+    grid = Grid.from_config(settings.resolved["grid"])
+    template = compute_chunk(settings_from(config.compose("sweep", ["grid=smoke"])).science,
+                             0, 6)
     rng = np.random.default_rng(seed)
-    alpha_rel = np.round(np.arange(-0.4, 0.2001, 0.025), 6)
-    omega0 = np.sqrt(np.arange(8, 33) * 1000.0 / 80.0)
-    others = [s for s in SWEEP_STATUS if s != "valid"]
+    outcomes = np.array(["ok", "falls", "liftoff_downward", "no_touchdown"])
     (path / "data").mkdir(parents=True)
-    for k, start in enumerate(range(0, rows, chunk)):
-        n = min(chunk, rows - start)
+    entries = []
+    chunks = grid.chunks(CHUNK)
+    for k, (start, stop) in enumerate(chunks):
+        n = stop - start
+        pts = grid.points(start, stop)
         cols = {}
         for name, dtype in template.dtypes.items():
             if name == "idx":
-                cols[name] = np.arange(start, start + n, dtype=np.int64)
-            elif name == "status":
-                valid = rng.random(n) < 0.7126
-                cols[name] = np.where(valid, "valid", rng.choice(others, n))
+                cols[name] = pts["idx"]
+            elif name in ("z_a", "xd_a", "theta_a", "thetadot_a", "alpha_rel", "kv"):
+                cols[name] = pts[{"z_a": "z", "xd_a": "xd", "theta_a": "theta",
+                                  "thetadot_a": "thetadot"}.get(name, name)]
+            elif name == "omega0":
+                cols[name] = np.sqrt(pts["kv"] / 80.0)
+            elif name == "num_outcome":
+                cols[name] = rng.choice(outcomes, n, p=[0.7, 0.14, 0.15, 0.01])
+            elif name in ("status", "num_status"):
+                cols[name] = np.full(n, "valid")
+            elif name == "approx_status":
+                cols[name] = np.where(rng.random(n) < 0.999, "ok", "approx_no_liftoff")
+            elif name == "num_pull_at_touchdown":
+                cols[name] = rng.random(n) < 0.3
+            elif name == "alpha_n":
+                cols[name] = np.where(rng.random(n) < 0.93, 1.95 + 0.1 * rng.random(n), np.nan)
+            elif name == "num_apex_z":
+                cols[name] = 0.8 + 3.0 * rng.random(n)
+            elif name.startswith("num_compression"):
+                cols[name] = rng.lognormal(-0.85, 0.5, n)
+            elif name.startswith("pe_"):
+                cols[name] = np.round(rng.lognormal(0.7, 0.8, n), 4)
             elif not pd.api.types.is_numeric_dtype(dtype):
                 cols[name] = np.full(n, "ok")
-            elif name.startswith("pe_"):
-                cols[name] = rng.lognormal(0.7, 0.8, n)
-            elif name == "thetadot_a":
-                cols[name] = rng.choice([0.0, np.deg2rad(15.0)], n)
-            elif name == "alpha_rel":
-                cols[name] = rng.choice(alpha_rel, n)
-            elif name == "omega0":
-                cols[name] = rng.choice(omega0, n)
             else:
                 cols[name] = rng.random(n)
-        store.write_table(pd.DataFrame(cols)[list(template.columns)],
-                          path / "data" / f"chunk-{k:06d}.parquet")
-    store.write_json({"config_hash": "synthetic", "points": rows, "tslip_version": "bench",
-                      "git_revision": "bench", "config": settings.resolved},
+        frame = pd.DataFrame(cols)[list(template.columns)]
+        from tslip.prediction import Validity, sweep_status
+
+        # as in a real store, a stride that failed has no states and no PEs
+        failed = (frame.num_outcome != "ok") | frame.alpha_n.isna()
+        states = [c for c in frame.columns if c.startswith(("num_lo", "num_apex", "num_td",
+                                                            "num_t_", "pe_", "none_",
+                                                            "saranli_", "arslan_"))]
+        frame.loc[failed, states] = np.nan
+        frame["status"] = sweep_status(frame, Validity())
+        name = f"data/chunk-{k:06d}.parquet"
+        entries.append({"file": name, "start": start, "stop": stop,
+                        **store.write_table(frame, path / name)})
+    for copy in range(1, scale):  # hard links: the same bytes, another chunk of the store
+        for k, e in enumerate(entries[:len(chunks)]):
+            name = f"data/chunk-{copy * len(chunks) + k:06d}.parquet"
+            os.link(path / e["file"], path / name)
+            entries.append({**e, "file": name})
+    store.write_json({"kind": "sweep", "config_hash": "synthetic", "points": grid.size,
+                      "tslip_version": "bench", "git_revision": "bench",
+                      "config": settings.resolved, "complete": True, "chunks": entries},
                      path / "manifest.json")
+    return grid.size * scale
+
+
+def checkout(rev: str, where: Path) -> Path:
+    """tslip at git revision ``rev`` as an importable folder (the package and its conf)."""
+    where.mkdir(parents=True)
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "tslip", "conf"],
+                             capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(where)], input=archive, check=True)
+    (where / "conf").rename(where / "tslip" / "conf")
+    return where
+
+
+def measure(label: str, run: Path, runs: int, env: dict) -> tuple[float, float]:
+    out = Path(tempfile.gettempdir()) / f"tslip-bench-report-{label.replace(' ', '-')}"
+    cmd = [sys.executable, "-m", "tslip", "report", f"run={run}", f"out={out}"]
+    run_measured(cmd, env=env)  # warm-up: numba cache, font cache
+    walls, peaks = [], []
+    for _ in range(runs):
+        wall, peak = run_measured(cmd, env=env)
+        walls.append(wall)
+        peaks.append(peak)
+    w, p = statistics.median(walls), statistics.median(peaks)
+    print(f"{label:>22}: median {w:6.2f} s wall, peak {p:6.0f} MiB  (runs: "
+          + ", ".join(f"{x:.2f}" for x in walls) + ")", flush=True)
+    return w, p
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rows", type=int, default=5_250_000)
-    ap.add_argument("--keep", default=None, help="build the store here and keep it")
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--baseline", default="main", help="git revision, or none")
+    ap.add_argument("--scale", type=int, default=1, help="also measure a store this many "
+                                                          "times as long (ours only)")
+    ap.add_argument("--keep", default=None, help="build the stores here and keep them")
+    ap.add_argument("--store", default=None, help="an existing sweep store to measure on")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        run = Path(args.keep) if args.keep else Path(tmp) / "synthetic"
+        base = Path(args.keep) if args.keep else Path(tmp)
+        run = Path(args.store) if args.store else base / "synthetic" / "sweep"
         if not (run / "manifest.json").exists():
-            make_store(run, args.rows)
-        wall, peak = run_measured([sys.executable, "-m", "tslip", "report", f"run={run}"])
-    print(f"tslip report on a synthetic {args.rows:,}-row store: {wall:.1f} s wall "
-          f"(target <= 60 s), peak memory {peak:.0f} MiB (target < 2048 MiB)")
+            rows = make_store(run)
+            print(f"synthetic store: {rows:,} rows in {run}")
+        env = {**os.environ, "PYTHONPATH": str(ROOT)}
+        print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
+        ours = measure("this checkout", run, args.runs, env)
+        if args.baseline != "none":
+            code = checkout(args.baseline, Path(tmp) / "baseline")
+            benv = {**os.environ, "PYTHONPATH": str(code),
+                    "NUMBA_CACHE_DIR": str(Path(tmp) / "baseline-numba")}
+            old = measure(f"baseline {args.baseline}", run, args.runs, benv)
+            print(f"ratio: {old[0] / ours[0]:.2f}x faster, peak memory {ours[1] / old[1]:.2f}x "
+                  "of the baseline's")
+        if args.scale > 1:
+            big = base / f"synthetic-x{args.scale}" / "sweep"
+            if not (big / "manifest.json").exists():
+                rows = make_store(big, scale=args.scale)
+                print(f"synthetic store x{args.scale}: {rows:,} rows (hard-linked chunks)")
+            w, p = measure(f"this checkout x{args.scale}", big, 1, env)
+            print(f"peak memory at {args.scale}x the grid: {p:.0f} MiB (target < 1024 MiB)")
+        print(f"load average after: {os.getloadavg()[0]:.2f}")
 
 
 if __name__ == "__main__":

@@ -57,7 +57,10 @@ def main() -> None:
               "|---|---:|---:|"]
     lines += [f"| {r['status']} | {int(r['count']):,} | {float(r['percent']):.2f} |"
               for r in status]
-    lines += ["", f"Valid: {head['valid']:,} (thesis: {head['thesis_valid']:,}).", "",
+    readings = head.get("valid_by_reading", {})
+    lines += ["", f"Valid: {head['valid']:,} (thesis: {head['thesis_valid']:,}); by reading: "
+              + ", ".join(f"{k} {v:,}" for k, v in readings.items())
+              + f". The report ({root}/report/report.md) explains each.", "",
               "## Headline numbers", "", "```json", json.dumps(head, indent=2), "```", ""]
     (root / "RUN.md").write_text("\n".join(lines))
 

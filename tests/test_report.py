@@ -295,3 +295,58 @@ def test_bad_run_folders_exit_2(tmp_path, make):
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
     assert not (run / "report").exists()
+
+
+def test_stats_do_not_depend_on_threads_batches_or_key_source(tmp_path):
+    """The grid path (keys from idx and the run's grid) and the column path, one or two
+    folding threads, one or two reading threads, batch sizes: the same statistics."""
+    import shutil
+
+    from tslip import stats
+    from tslip.runs import RunFolder
+
+    run = tmp_path / "smoke"
+    assert tslip("sweep", "grid=smoke", "chunk_size=6", f"out={run}",
+                 "--no-progress").returncode == 0
+    manifest = json.loads((run / "manifest.json").read_text())
+    model = manifest["config"]["model"]
+    rd = readings(presets())
+    ref = stats.sweep_stats(run, rd, "thesis", model, workers=1)
+    assert stats._grid_of(manifest) is not None
+    # the column path: the same store without its grid config
+    bare = tmp_path / "bare"
+    shutil.copytree(run, bare)
+    m = json.loads((bare / "manifest.json").read_text())
+    m["config"].pop("grid")
+    (bare / "manifest.json").write_text(json.dumps(m))
+    old = stats.BATCH_ROWS
+    try:
+        stats.BATCH_ROWS = 7
+        variants = [stats.sweep_stats(run, rd, "thesis", model, workers=2),
+                    stats.sweep_stats(bare, rd, "thesis", model, workers=2)]
+    finally:
+        stats.BATCH_ROWS = old
+    for s in variants:
+        assert s.by_reading == ref.by_reading and s.counts == ref.counts
+        for r in ("thesis", "physical"):
+            a, b = ref.table6_2(r), s.table6_2(r)
+            assert (a["n"] == b["n"]).all()
+            np.testing.assert_allclose(b["mean"], a["mean"], rtol=1e-12)
+            np.testing.assert_allclose(b["std"].fillna(-1), a["std"].fillna(-1), rtol=1e-10)
+            np.testing.assert_array_equal(b["max"], a["max"])
+            np.testing.assert_allclose(s.alt_table6_2(r)["mean"], ref.alt_table6_2(r)["mean"],
+                                       rtol=1e-12)
+        np.testing.assert_allclose(s.plane.collapse("omega0")[("pe_p_a_arslan", "mean")],
+                                   ref.plane.collapse("omega0")[("pe_p_a_arslan", "mean")],
+                                   rtol=1e-12)
+        assert s.passing_apex == ref.passing_apex
+        assert (s.hist.counts == ref.hist.counts).all()
+    # the reader: two threads and dictionary-decoded strings give the same tables, in order
+    folder = RunFolder(run, "sweep")
+    one = [t.to_pandas() for t in folder.scan(["idx", "status", "pe_t_s_none"])]
+    two = [t.to_pandas() for t in folder.scan(["idx", "status", "pe_t_s_none"], threads=2,
+                                              dictionary=["status"])]
+    assert len(one) == len(two) == 8
+    for a, b in zip(one, two):
+        b["status"] = b["status"].astype(str)
+        pd.testing.assert_frame_equal(a, b)

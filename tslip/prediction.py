@@ -84,24 +84,34 @@ CODE = {name: k for k, name in enumerate(SWEEP_STATUS)}
 
 @dataclass(frozen=True)
 class Labels:
-    """A column of names as integer codes into ``names`` (as a dictionary-encoded column)."""
+    """A column of names as integer codes into ``names`` (as a dictionary-encoded column).
+
+    ``eq`` remembers its masks, so rules asked again (one set per validity reading) are
+    computed once per column.
+    """
 
     codes: np.ndarray
     names: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_masks", {})
 
     @classmethod
     def of(cls, values) -> Labels:
         if isinstance(values, Labels):
             return values
-        names, codes = np.unique(np.asarray(values, dtype=object).astype(str),
-                                 return_inverse=True)
-        return cls(codes.reshape(-1), tuple(str(n) for n in names))
+        import pandas as pd
+
+        codes, names = pd.factorize(np.asarray(values, dtype=object).reshape(-1))
+        return cls(codes, tuple(str(n) for n in names))
 
     def eq(self, name: str) -> np.ndarray:
         """Mask of the rows whose name is ``name``."""
-        if name not in self.names:
-            return np.zeros(len(self.codes), dtype=bool)
-        return self.codes == self.names.index(name)
+        masks = self._masks
+        if name not in masks:
+            masks[name] = (self.codes == self.names.index(name) if name in self.names
+                           else np.zeros(len(self.codes), dtype=bool))
+        return masks[name]
 
 
 def status_codes(cols, validity: Validity, approximation: bool = True) -> np.ndarray:
@@ -112,34 +122,27 @@ def status_codes(cols, validity: Validity, approximation: bool = True) -> np.nda
     ``Labels``. Without ``approximation`` the two rules of the approximate map are left out
     (the numerical rules alone).
     """
-    n = len(cols["alpha_n"])
-    status = np.zeros(n, dtype=np.int8)
-    decided = np.zeros(n, dtype=bool)
-
-    def mark(mask, name):
-        nonlocal decided
-        mask = np.asarray(mask, dtype=bool) & ~decided
-        status[mask] = CODE[name]
-        decided |= mask
-
     outcome = Labels.of(cols["num_outcome"])
-    mark(~np.isfinite(np.asarray(cols["alpha_n"], dtype=float)), "no_neutral_angle")
-    mark(outcome.eq("no_touchdown"), "no_touchdown")
+    rules = [(~np.isfinite(np.asarray(cols["alpha_n"], dtype=float)), "no_neutral_angle"),
+             (outcome.eq("no_touchdown"), "no_touchdown")]
     if validity.exclude_pull_at_touchdown:
-        mark(np.asarray(cols["num_pull_at_touchdown"], dtype=bool), "pull_at_touchdown")
-    for name, final in _OUTCOME_FAILURE.items():
-        mark(outcome.eq(name), final)
+        rules.append((np.asarray(cols["num_pull_at_touchdown"], dtype=bool),
+                      "pull_at_touchdown"))
+    rules += [(outcome.eq(name), final) for name, final in _OUTCOME_FAILURE.items()]
     with np.errstate(invalid="ignore"):
-        mark(~(np.asarray(cols["num_apex_z"], dtype=float) >= validity.min_apex_z),
-             "excluded_apex_low")
+        rules.append((~(np.asarray(cols["num_apex_z"], dtype=float) >= validity.min_apex_z),
+                      "excluded_apex_low"))
         if validity.max_compression is not None:
             key = "num_compression_v" if validity.compression == "virtual" else "num_compression"
-            mark(~(np.asarray(cols[key], dtype=float) <= validity.max_compression),
-                 "excluded_compression")
+            rules.append((~(np.asarray(cols[key], dtype=float) <= validity.max_compression),
+                          "excluded_compression"))
     if approximation:
         approx = Labels.of(cols["approx_status"])
-        mark(approx.eq("no_touchdown"), "no_touchdown")
-        mark(~approx.eq("ok"), "approx_no_liftoff")
+        rules += [(approx.eq("no_touchdown"), "no_touchdown"),
+                  (~approx.eq("ok"), "approx_no_liftoff")]
+    status = np.zeros(len(rules[0][0]), dtype=np.int8)  # "valid"
+    for mask, name in reversed(rules):  # the last write is the first rule that applies
+        np.copyto(status, CODE[name], where=mask)
     return status
 
 

@@ -12,6 +12,7 @@ that name).
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +22,9 @@ from . import report_sections as rs
 from .model import ConfigError
 from .runs import RunFolder
 from .settings import Interval, Spec, axis, check_table, choice, flag, group, register, whole
-from .sweep import KIND
+
+KIND = "sweep"  # the run kind the report reads (``tslip.sweep.KIND``; not imported: it loads
+#                the kernels, which only Fig. 5.1 and the other touchdown reading need)
 
 TITLE = "tslip report"
 
@@ -85,24 +88,45 @@ class Context:
     cache: dict = field(default_factory=dict)     # data shared between sections
     pool: object | None = None                    # processes drawing the figures
     drawing: list = field(default_factory=list)   # their pending figures
+    staging: Path | None = None                   # where figures go before ``out`` exists
+    staged: list = field(default_factory=list)    # (drawing, staged stem, final stem)
 
     def draw(self, fn: Callable, *args) -> list[Path]:
         """``fn(*args)`` draws a figure whose stem is its last argument; in the figure
-        processes when there are any (the files exist once ``finish`` returns)."""
-        if self.pool is None:
-            return fn(*args)
-        self.drawing.append(self.pool.submit(fn, *args))
+        processes when there are any (the files exist once ``finish`` returns), into the
+        staging folder while there is one (moved to ``out`` by ``unstage``)."""
         stem = Path(args[-1])
-        return [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
+        final = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
+        if self.staging is not None:
+            args = (*args[:-1], self.staging / stem.name)
+        job = self.pool.submit(fn, *args) if self.pool is not None else None
+        if job is None:
+            fn(*args)
+        else:
+            self.drawing.append(job)
+        if self.staging is not None:
+            self.staged.append((job, Path(args[-1]), stem))
+        return final
 
-    def finish(self) -> None:
-        """Wait for every figure (re-raising a failed one) and stop the figure processes."""
-        try:
-            for job in self.drawing:
+    def unstage(self) -> None:
+        """Move the staged figures into ``out`` (waiting for each) and stop staging."""
+        for job, staged, stem in self.staged:
+            if job is not None:
                 job.result()
+            for suffix in (".png", ".pdf"):
+                shutil.move(staged.with_suffix(suffix), stem.with_suffix(suffix))
+        self.staged, self.staging = [], None
+
+    def finish(self, cancel: bool = False) -> None:
+        """Wait for every figure (re-raising a failed one; ``cancel``: drop them) and stop
+        the figure processes."""
+        try:
+            if not cancel:
+                for job in self.drawing:
+                    job.result()
         finally:
             if self.pool is not None:
-                self.pool.shutdown(cancel_futures=True)
+                self.pool.shutdown(wait=True, cancel_futures=True)
             self.pool, self.drawing = None, []
 
     def once(self, key: str, make: Callable):
@@ -148,7 +172,11 @@ def figure_pool(n: int):
 
     from .figures import warm
 
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+    # a fork server that has imported matplotlib once forks the figure processes (no thread
+    # of this process is copied, and no process imports matplotlib again)
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(["tslip.figures", "tslip.figures_gait"])
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=context)
     for _ in range(n):
         pool.submit(warm)
     return pool
@@ -159,43 +187,49 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
           thresholds=(1e-3, 1e-4, 1e-5), sections=None, n_jobs: int = 0) -> Context:
     """Write the whole report of sweep ``run`` into ``out`` (default ``<run>/report``).
 
-    The store is streamed (and verified) before anything is written. ``runs`` names the
-    other run folders; a missing entry means the sibling folder of that name. ``n_jobs``
-    processes draw the figures while the sections are computed (0: this process draws).
+    The sweep's store streams (and is verified) in a thread while the figures that do not
+    need it are prepared and drawn into a staging folder; nothing lands in ``out`` before the
+    store has been read in full. ``runs`` names the other run folders; a missing entry means
+    the sibling folder of that name. ``n_jobs`` processes draw the figures (0: this process).
     """
     import json
+    import tempfile
+    from concurrent.futures import ThreadPoolExecutor
 
     from .store import write_json, write_table, write_text
 
     manifest = open_run(run, partial)
-    pool = figure_pool(n_jobs)
-    try:
-        stats = sweep_statistics(run, manifest, validity, partial)
-    except BaseException:
-        if pool is not None:
-            pool.shutdown(cancel_futures=True)
-        raise
     out = Path(out) if out is not None else Path(run) / "report"
     siblings = {k: Path(run).parent / k for k in RUNS}
     siblings.update({k: Path(v) for k, v in (runs or {}).items() if v is not None})
-    ctx = Context(run=Path(run), out=out, manifest=manifest, stats=stats, runs=siblings,
+    ctx = Context(run=Path(run), out=out, manifest=manifest, stats=None, runs=siblings,
                   fig6_6=Path(fig6_6_run) if fig6_6_run is not None
                   else Path(run).parent / "fig6_6",
                   settings={"validity": validity, "thresholds": tuple(thresholds),
-                            "partial": partial}, pool=pool)
+                            "partial": partial}, pool=figure_pool(n_jobs))
+    ctx.staging = Path(tempfile.mkdtemp(prefix="tslip-report-"))
     try:
+        with ThreadPoolExecutor(1) as reader:
+            job = reader.submit(sweep_statistics, run, manifest, validity, partial)
+            try:
+                rs.early_figures(ctx)
+            finally:
+                ctx.stats = job.result()
         out.mkdir(parents=True, exist_ok=True)
+        ctx.unstage()
         done = [render.Section(spec.title, spec.build(ctx))
                 for spec in (sections or SECTIONS)]
-    finally:
         ctx.finish()
+    finally:
+        ctx.finish(cancel=True)
+        shutil.rmtree(ctx.staging, ignore_errors=True)
     md = render.markdown(TITLE, rs.preamble(ctx), done)
     write_text(md, out / "report.md")
     write_text(render.html(md, out, TITLE), out / "report.html")
-    both = rs.compare(stats.table6_2(validity))
+    both = rs.compare(ctx.stats.table6_2(validity))
     write_table(both, out / "table6_2.csv")
     write_text(rs.table6_2_markdown(ctx) + "\n", out / "table6_2.md")
-    write_table(rs.status_frame(stats), out / "status.csv")
+    write_table(rs.status_frame(ctx.stats), out / "status.csv")
     write_json(json.loads(json.dumps(ctx.summary, default=float)), out / "summary.json")
     ctx.cache["sections"] = done
     return ctx

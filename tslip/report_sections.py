@@ -858,15 +858,27 @@ def _fig(number: str, title: str, paths, caption: str) -> Figure:
     return Figure(number, title, paths, caption, thesis.FIGURES.get(number, ""))
 
 
+def _figure(ctx, number, draw) -> list:
+    try:
+        got = draw(ctx)
+    except FileNotFoundError as exc:
+        got = Skipped(f"Figure {number}", f"its data is missing ({exc.filename})")
+    return got if isinstance(got, list) else [got]
+
+
+def early_figures(ctx) -> None:
+    """The figures that do not need the sweep's statistics, prepared (and handed to the
+    figure processes) while the store streams."""
+    ctx.cache["early"] = {number: _figure(ctx, number, draw)
+                          for number, draw, needs_stats in FIGURES if not needs_stats}
+
+
 def figures(ctx) -> list:
     """Every figure the runs allow, in the thesis' order, each with its caption."""
+    early = ctx.cache.get("early", {})
     out = []
-    for number, draw in FIGURES:
-        try:
-            got = draw(ctx)
-        except FileNotFoundError as exc:
-            got = Skipped(f"Figure {number}", f"its data is missing ({exc.filename})")
-        out.extend(got if isinstance(got, list) else [got])
+    for number, draw, _ in FIGURES:
+        out.extend(early[number] if number in early else _figure(ctx, number, draw))
     return out
 
 
@@ -1012,17 +1024,14 @@ def fig3_8(ctx):
 
 
 def fig3_9(ctx):
-    import shutil
+    from .figures import copy_figure
 
     path = ctx.runs["basin"]
     b = _basin(ctx)
     if not b or not (path / "fig3_9.png").is_file():
         return Skipped("Figure 3.9", f"no basin run at {path}; produce it with "
                                      f"`tslip basin out={path}`")
-    paths = []
-    for suffix in (".png", ".pdf"):
-        shutil.copyfile(path / f"fig3_9{suffix}", ctx.out / f"fig3_9{suffix}")
-        paths.append(ctx.out / f"fig3_9{suffix}")
+    paths = ctx.draw(copy_figure, path / "fig3_9", ctx.out / "fig3_9")
     fr = ", ".join(f"({c}) {100 * v:.1f} %" for c, v in b["stable_fraction"].items())
     return _fig("3.9", "basins of attraction", paths,
                 f"Drawn by `tslip basin` from its store `{path}`: initial (ẋ, z) from which "
@@ -1230,12 +1239,14 @@ def fig6_8(ctx):
                 "full Jacobian, for each M (the section on the embedded λ_max tabulates it).")
 
 
-#: The figures in the thesis' order: (number, drawing function of the context).
-FIGURES = (("3.2", fig3_2), ("3.3", fig3_3), ("3.4", fig3_4), ("3.5", fig3_5),
-           ("3.6", fig3_6), ("3.7", fig3_7), ("3.8", fig3_8), ("3.9", fig3_9),
-           ("5.1", fig5_1), ("6.1", fig6_1), ("6.2", fig6_2), ("6.3", fig6_3),
-           ("6.4", fig6_4), ("6.5", fig6_5), ("6.6", fig6_6), ("6.7", fig6_7),
-           ("6.8", fig6_8))
+#: The figures in the thesis' order: (number, drawing function of the context, whether it
+#: needs the sweep's statistics).
+FIGURES = (("3.2", fig3_2, False), ("3.3", fig3_3, False), ("3.4", fig3_4, False),
+           ("3.5", fig3_5, False), ("3.6", fig3_6, False), ("3.7", fig3_7, False),
+           ("3.8", fig3_8, False), ("3.9", fig3_9, False), ("5.1", fig5_1, False),
+           ("6.1", fig6_1, True), ("6.2", fig6_2, True), ("6.3", fig6_3, True),
+           ("6.4", fig6_4, True), ("6.5", fig6_5, True), ("6.6", fig6_6, False),
+           ("6.7", fig6_7, False), ("6.8", fig6_8, False))
 
 
 # ---------------------------------------------------------------- status counts

@@ -50,9 +50,9 @@ ALT_INPUTS = ("alpha", "num_lo_x", "num_lo_z", "num_lo_xd", "num_lo_zd",
 #: z_a bands (m) of the "where the valid set lies" table: [low, high).
 Z_BANDS = (1.0, 2.0, 3.0, 4.0, 5.0 + 1e-9)
 #: Rows folded in at once: chunks are read (and verified) one by one, then joined into
-#: batches of about this many rows, so the arithmetic's overhead per call is paid ~40 times
-#: over the full grid, not 263 times, while memory stays bounded by the batch.
-BATCH_ROWS = 131_072
+#: batches of at least this many rows (two chunks of the full grid), which halves the
+#: arithmetic's calls while memory stays bounded by a few batches.
+BATCH_ROWS = 32_768
 #: Chunks read, hashed and decoded at once (``RunFolder.scan(threads=...)``).
 READ_THREADS = 2
 #: Threads folding batches into partial statistics at once.
@@ -323,8 +323,9 @@ def labels(column) -> Labels:
         column = column.combine_chunks()
     if not pa.types.is_dictionary(column.type):
         column = column.dictionary_encode()
-    codes = column.indices.fill_null(-1).to_numpy(zero_copy_only=False).astype(np.int64)
-    return Labels(codes, tuple(str(v) for v in column.dictionary.to_pylist()))
+    indices = column.indices if column.null_count == 0 else column.indices.fill_null(-1)
+    return Labels(indices.to_numpy(zero_copy_only=False),
+                  tuple(str(v) for v in column.dictionary.to_pylist()))
 
 
 def numbers(table, name: str) -> np.ndarray:
@@ -493,7 +494,8 @@ def _axes(table, grid, m: float | None) -> dict:
     """Every key axis as (values, code of each row): from ``idx`` and the run's grid (no
     float comparisons), or from the columns themselves. ``omega0`` shares the codes of kv."""
     if grid is not None:
-        subs = np.unravel_index(numbers(table, "idx").astype(np.int64), grid.shape)
+        subs = np.unravel_index(np.asarray(table.column("idx").to_numpy(), dtype=np.int64),
+                                grid.shape)
         by_name = {a.name: (a.si(), k.astype(np.int64)) for a, k in zip(grid.axes, subs)}
         axes = {col: by_name[name] for col, name in AXES.items()}
         kv_values, kv_codes = axes["kv"]
