@@ -17,27 +17,23 @@ chunk -> manifest.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from .grid import GRID_SETTINGS, Grid, grid_size
-from .model import MODEL_SETTINGS, TOLERANCE_SETTINGS
-from .prediction import STATUS_COLUMNS, SWEEP_STATUS, VALIDITY_SETTINGS
+from .grid import Grid, grid_size
+from .prediction import STATUS_COLUMNS, SWEEP_STATUS
 from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
 from .settings import (
     ConfigError,
     Interval,
-    Spec,
     axis,
     check_table,
-    group,
     register,
-    whole,
 )
-from .sweep import APPROXIMATION_SETTINGS, NEUTRAL_SETTINGS, Science, compute_chunk
+from .sweep import SWEEP_SETTINGS, Science, compute_chunk
 
 KIND = "mass-sweep"
 #: The columns each row keeps: the grid inputs, the mass, and what the status rules read.
@@ -45,19 +41,13 @@ KEEP = ("idx", "z_a", "xd_a", "theta_a", "thetadot_a", "alpha_rel", "kv", "omega
         *STATUS_COLUMNS, "status")
 
 
+#: The sweep's own settings (``tslip.sweep.SWEEP_SETTINGS``) but its backend, and the masses.
 MASS_SWEEP_SETTINGS = register("mass_sweep", {
-    "model": group(MODEL_SETTINGS),
-    "integrator": group(TOLERANCE_SETTINGS),
-    "grid": group(GRID_SETTINGS),
-    "validity": group(VALIDITY_SETTINGS),
-    "approximation": group(APPROXIMATION_SETTINGS),
-    "neutral": group(NEUTRAL_SETTINGS),
+    **{k: SWEEP_SETTINGS[k] for k in ("model", "integrator", "grid", "validity",
+                                      "approximation", "neutral", "n_jobs", "chunk_size",
+                                      "max_points", "out")},
     "masses": axis(Interval(0.0, 1e4, closed_low=False), "kg", max_count=100,
                    help="body masses; J scales with m"),
-    "n_jobs": whole(1, 512, help="worker processes (capped at the CPUs and the chunks)"),
-    "chunk_size": whole(1, 10_000_000, help="points per Parquet file"),
-    "max_points": whole(1, 10**10, help="refuse a larger total (masses x grid points)"),
-    "out": Spec("out", help="the run folder"),
 }, config="mass_sweep", cross=(
     lambda v: None if v["model"]["name"] == "embedded" else
     "the mass sweep runs the embedded model: use model=embedded",
@@ -66,34 +56,27 @@ MASS_SWEEP_SETTINGS = register("mass_sweep", {
 
 @dataclass(frozen=True)
 class MassSweep:
-    """A validated mass sweep: one sweep ``Science`` per mass over one grid."""
+    """A validated mass sweep: the sweep's science at the model's own mass, and the masses."""
 
-    model: dict
-    integrator: dict
-    grid: dict
-    neutral: dict
-    validity: dict
-    approximation: dict
+    base: Science
     masses: tuple[float, ...]
-    chunk_size: int
 
     def digest(self) -> str:
-        return config_digest(asdict(self))
+        return config_digest({"base": asdict(self.base), "masses": list(self.masses)})
 
     @property
     def grid_(self) -> Grid:
-        return Grid.from_config(self.grid)
+        return self.base.grid_
 
-    def science(self, mass: float):
+    def science(self, mass: float) -> Science:
         """The sweep science of one mass (J scaled with m)."""
-        model = {**self.model, "m": mass, "J": self.model["J"] * mass / self.model["m"]}
-        return Science(model=model, integrator=self.integrator, grid=self.grid,
-                       neutral=self.neutral, validity=self.validity,
-                       approximation=self.approximation, chunk_size=self.chunk_size)
+        model = self.base.model
+        return replace(self.base, model={**model, "m": mass,
+                                         "J": model["J"] * mass / model["m"]})
 
     def chunks(self) -> list[tuple[int, int, int]]:
         """(mass index, first grid index, end grid index) of every chunk."""
-        ranges = self.grid_.chunks(self.chunk_size)
+        ranges = self.grid_.chunks(self.base.chunk_size)
         return [(k, s, e) for k in range(len(self.masses)) for s, e in ranges]
 
 
@@ -107,11 +90,10 @@ def mass_sweep_from(cfg) -> tuple[MassSweep, dict, dict]:
     if points > v["max_points"]:
         raise ConfigError(f"the mass sweep has {points:,} points, more than max_points = "
                           f"{v['max_points']:,}; coarsen the grid or raise max_points")
-    model = {k: val for k, val in v["model"].items() if k != "kv"}
-    study = MassSweep(model=model, integrator=v["integrator"], grid=raw["grid"],
-                      neutral=v["neutral"], validity=v["validity"],
-                      approximation=v["approximation"], masses=v["masses"],
-                      chunk_size=v["chunk_size"])
+    base = Science(model={k: val for k, val in v["model"].items() if k != "kv"},
+                   grid=raw["grid"], **{k: v[k] for k in ("integrator", "neutral", "validity",
+                                                          "approximation", "chunk_size")})
+    study = MassSweep(base=base, masses=v["masses"])
     check_target(RunFolder(v["out"], KIND), study.digest())
     return study, raw, v
 
@@ -172,7 +154,7 @@ def plan(cfg):
     def lines(s):
         fr = ", ".join(f"{m} kg {100 * f:.1f} %" for m, f in s["valid_fraction"].items())
         return [f"mass sweep in {out}: {s['points']:,} points in {s['wall_time_s']:.1f} s; "
-                f"valid under {study.validity['name']}: {fr}"]
+                f"valid under {study.base.validity['name']}: {fr}"]
 
     return Plan("mass-sweep", out,
                 lambda progress=None: run_mass_sweep(study, raw, out, v["n_jobs"], progress),

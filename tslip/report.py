@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import render
+from . import report_figures as rf
 from . import report_sections as rs
 from .model import ConfigError
 from .runs import RunFolder
@@ -51,7 +52,7 @@ SECTIONS: tuple[SectionSpec, ...] = (
     SectionSpec("Reproducibility: the text's claims, checked", rs.claims),
     SectionSpec("Reproducibility: what moves the embedded λ_max", rs.embedded,
                 ("fixed_points_embedded",)),
-    SectionSpec("Figures, in the thesis' order", rs.figures,
+    SectionSpec("Figures, in the thesis' order", rf.figures,
                 ("fixed_points_cpp", "fixed_points_embedded", "simulate", "basin")),
     SectionSpec("Status counts", rs.statuses),
 )
@@ -212,7 +213,7 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
         with ThreadPoolExecutor(1) as reader:
             job = reader.submit(sweep_statistics, run, manifest, validity, partial)
             try:
-                rs.early_figures(ctx)
+                rf.early_figures(ctx)
             finally:
                 ctx.stats = job.result()
         out.mkdir(parents=True, exist_ok=True)
