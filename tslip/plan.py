@@ -19,6 +19,7 @@ COMMANDS = {
     "simulate": ("simulate", "simulation"),
     "basin": ("basin", "basin"),
     "control": ("control", "control_study"),
+    "mass-sweep": ("mass_sweep", "mass_sweep"),
     "report": ("report", "report"),
 }
 

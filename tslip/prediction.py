@@ -65,39 +65,102 @@ class Validity:
 #: The store columns ``sweep_status`` reads.
 STATUS_COLUMNS = ("alpha_n", "num_outcome", "num_pull_at_touchdown", "num_apex_z",
                   "num_compression_v", "num_compression", "approx_status")
+#: Index of each status in ``SWEEP_STATUS`` (``status_codes`` returns these).
+CODE = {name: k for k, name in enumerate(SWEEP_STATUS)}
+
+
+@dataclass(frozen=True)
+class Labels:
+    """A column of names as integer codes into ``names`` (as a dictionary-encoded column).
+
+    ``eq`` remembers its masks, so rules asked again (one set per validity reading) are
+    computed once per column.
+    """
+
+    codes: np.ndarray
+    names: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_masks", {})
+
+    @classmethod
+    def of(cls, values) -> Labels:
+        if isinstance(values, Labels):
+            return values
+        import pandas as pd
+
+        codes, names = pd.factorize(np.asarray(values, dtype=object).reshape(-1))
+        return cls(codes, tuple(str(n) for n in names))
+
+    def eq(self, name: str) -> np.ndarray:
+        """Mask of the rows whose name is ``name``."""
+        masks = self._masks
+        if name not in masks:
+            masks[name] = (self.codes == self.names.index(name) if name in self.names
+                           else np.zeros(len(self.codes), dtype=bool))
+        return masks[name]
+
+
+def status_codes(cols, validity: Validity, approximation: bool = True) -> np.ndarray:
+    """The final status of each point under ``validity`` as an index into ``SWEEP_STATUS``
+    (int8); the first rule that applies wins.
+
+    ``cols`` maps each of ``STATUS_COLUMNS`` to an array; the two name columns may also be
+    ``Labels``. Without ``approximation`` the two rules of the approximate map are left out
+    (the numerical rules alone).
+    """
+    outcome = Labels.of(cols["num_outcome"])
+    rules = [(~np.isfinite(np.asarray(cols["alpha_n"], dtype=float)), "no_neutral_angle"),
+             (outcome.eq("no_touchdown"), "no_touchdown")]
+    if validity.exclude_pull_at_touchdown:
+        rules.append((np.asarray(cols["num_pull_at_touchdown"], dtype=bool),
+                      "pull_at_touchdown"))
+    rules += [(outcome.eq(name), final) for name, final in _OUTCOME_FAILURE.items()]
+    with np.errstate(invalid="ignore"):
+        rules.append((~(np.asarray(cols["num_apex_z"], dtype=float) >= validity.min_apex_z),
+                      "excluded_apex_low"))
+        if validity.max_compression is not None:
+            key = "num_compression_v" if validity.compression == "virtual" else "num_compression"
+            rules.append((~(np.asarray(cols[key], dtype=float) <= validity.max_compression),
+                          "excluded_compression"))
+    if approximation:
+        approx = Labels.of(cols["approx_status"])
+        rules += [(approx.eq("no_touchdown"), "no_touchdown"),
+                  (~approx.eq("ok"), "approx_no_liftoff")]
+    status = np.zeros(len(rules[0][0]), dtype=np.int8)  # "valid"
+    for mask, name in reversed(rules):  # the last write is the first rule that applies
+        np.copyto(status, CODE[name], where=mask)
+    return status
 
 
 def sweep_status(cols, validity: Validity) -> np.ndarray:
-    """The final status name of each point under ``validity``; the first rule that applies
-    wins. ``cols`` maps each of ``STATUS_COLUMNS`` to an array."""
-    n = len(cols["alpha_n"])
-    status = np.full(n, "valid", dtype=object)
-    decided = np.zeros(n, dtype=bool)
+    """The final status name of each point under ``validity`` (``status_codes`` as names)."""
+    return np.asarray(SWEEP_STATUS, dtype=object)[status_codes(cols, validity)]
 
-    def mark(mask, name):
-        nonlocal decided
-        mask = np.asarray(mask, dtype=bool) & ~decided
-        status[mask] = name
-        decided |= mask
 
-    outcome = np.asarray(cols["num_outcome"], dtype=object)
-    mark(~np.isfinite(np.asarray(cols["alpha_n"], dtype=float)), "no_neutral_angle")
-    mark(outcome == "no_touchdown", "no_touchdown")
-    if validity.exclude_pull_at_touchdown:
-        mark(np.asarray(cols["num_pull_at_touchdown"], dtype=bool), "pull_at_touchdown")
-    for name, final in _OUTCOME_FAILURE.items():
-        mark(outcome == name, final)
-    with np.errstate(invalid="ignore"):
-        mark(~(np.asarray(cols["num_apex_z"], dtype=float) >= validity.min_apex_z),
-             "excluded_apex_low")
-        if validity.max_compression is not None:
-            key = "num_compression_v" if validity.compression == "virtual" else "num_compression"
-            mark(~(np.asarray(cols[key], dtype=float) <= validity.max_compression),
-                 "excluded_compression")
-    approx_status = np.asarray(cols["approx_status"], dtype=object)
-    mark(approx_status == "no_touchdown", "no_touchdown")
-    mark(approx_status != "ok", "approx_no_liftoff")
-    return status
+def readings(presets: dict[str, Validity]) -> dict[str, Validity]:
+    """The four readings the report compares (NOTES §3), from the ``thesis`` and ``physical``
+    presets: those two, ``no_compression`` (the thesis' rules without the compression rule:
+    the ceiling of any reading at this mass) and ``physical_leg`` (the thesis' rules with the
+    compression of the physical leg, hip to toe against r0, instead of the virtual one)."""
+    thesis = presets["thesis"]
+    return {"thesis": thesis, "physical": presets["physical"],
+            "no_compression": thesis.variant("no_compression", max_compression=None),
+            "physical_leg": thesis.variant("physical_leg", compression="physical")}
+
+
+def presets() -> dict[str, Validity]:
+    """The validity presets of ``conf/validity/`` (name -> ``Validity``), read as data."""
+    from importlib import resources
+
+    import yaml
+
+    folder = resources.files("tslip.conf").joinpath("validity")
+    out = {}
+    for entry in sorted(folder.iterdir(), key=lambda e: e.name):
+        if entry.name.endswith(".yaml"):
+            out[entry.name[:-5]] = Validity.from_mapping(yaml.safe_load(entry.read_text()))
+    return out
 
 
 def percentage_error(num: np.ndarray, approx: np.ndarray) -> np.ndarray:

@@ -339,11 +339,32 @@ def _sweep_run(v: dict) -> str | None:
     return None
 
 
+#: The studies the report reads beside the sweep (``runs.<name>``); ``tslip.report.SECTIONS``
+#: names which section reads which (a test checks the two agree).
+REPORT_RUNS = ("fixed_points_cpp", "fixed_points_embedded", "simulate", "basin", "mass_sweep",
+               "control")
 REPORT_SETTINGS = register("report", {
     "run": Spec("dir", help="the sweep's out="),
     "out": Spec("out", optional=True, help="default: <run>/report"),
     "fig6_6_run": _RUN,
-    "runs": group({k: _RUN for k in ("fixed_points_cpp", "fixed_points_embedded", "simulate",
-                                     "basin")}),
+    "runs": group({k: _RUN for k in REPORT_RUNS}),
+    "validity": choice("thesis", "physical", help="the reading of Table 6.2's first table"),
+    "thresholds": axis(Interval(0.0, 1.0, closed_low=False), max_count=10,
+                       help="thresholds M of eq. 3.8 to filter the embedded fixed points by"),
     "partial": flag(help="report what an incomplete store holds, with a banner"),
+    "n_jobs": whole(0, 64, help="processes drawing the figures while the sections are "
+                                "computed (0: this process draws them)"),
 }, config="report", cross=(_sweep_run,))
+
+# --- tslip mass-sweep ------------------------------------------------------------------------
+#: The sweep's own settings but its backend, and the masses (``tslip.mass_sweep``).
+MASS_SWEEP_SETTINGS = register("mass_sweep", {
+    **{k: SWEEP_SETTINGS[k] for k in ("model", "integrator", "grid", "validity",
+                                      "approximation", "neutral", "n_jobs", "chunk_size",
+                                      "max_points", "out")},
+    "masses": axis(Interval(0.0, 1e4, closed_low=False), "kg", max_count=100,
+                   help="body masses; J scales with m"),
+}, config="mass_sweep", cross=(
+    lambda v: None if v["model"]["name"] == "embedded" else
+    "the mass sweep runs the embedded model: use model=embedded",
+))

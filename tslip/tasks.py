@@ -16,7 +16,7 @@ import importlib
 from .plan import COMMANDS, Plan, check  # noqa: F401  (the task API)
 
 #: The commands a ``reproduce`` stage may run.
-STAGES = ("sweep", "fixed-points", "simulate", "basin", "control")
+STAGES = ("sweep", "fixed-points", "simulate", "basin", "control", "mass-sweep")
 
 
 def plan(command: str, overrides=(), cfg=None, **options) -> Plan:
