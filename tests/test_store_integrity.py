@@ -132,3 +132,27 @@ def test_files_follow_the_umask(tmp_path):
     assert res.returncode == 0, res.stderr
     for path in [out / "manifest.json", *sorted((out / "data").iterdir())]:
         assert path.stat().st_mode & 0o777 == 0o644, path
+
+
+def test_partial_report_of_a_complete_store_with_a_damaged_chunk_says_so(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    _damage(run / "data" / "chunk-000001.parquet", "bit_flipped")
+    res = tslip("report", f"run={run}", "--partial")
+    assert res.returncode == 0, res.stderr
+    md = (run / "report" / "report.md").read_text()
+    assert "PARTIAL REPORT: 3 of 4 chunks verified and read, 36 of 48 points" in md
+    assert "data/chunk-000001.parquet` (damaged)" in md
+    summary = json.loads((run / "report" / "summary.json").read_text())
+    assert sum(summary["counts"].values()) == 36
+
+
+def test_a_resume_never_mixes_two_versions_of_the_code(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    manifest = json.loads((run / "manifest.json").read_text())
+    manifest["chunks"][0]["git_revision"] = "0" * 40  # as if written by another revision
+    (run / "manifest.json").write_text(json.dumps(manifest))
+    res = tslip(*ARGS, f"out={run}")
+    assert res.returncode == 0, res.stderr
+    assert "recomputing data/chunk-000000.parquet: written by tslip" in res.stderr
+    assert "12 computed" in res.stdout
+    pd.testing.assert_frame_equal(load(run), load(reference))

@@ -26,11 +26,15 @@ k_v,d = k_v,c every formula is the thesis' own.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
+from .dynamics import P_D, P_G, P_M, P_R0
 from .geometry import (
     ascent,
     cartesian_to_virtual,
+    decompression_stiffness,
     jit,
     natural_frequency,
     virtual_to_cartesian,
@@ -127,7 +131,7 @@ def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, kv_d, apex_pitch, phys,
 
     ``apex_pitch``: place the toe with theta_a instead of theta_td (the earlier reading).
     """
-    m, g, d_hip, r0 = phys[0], phys[2], phys[3], phys[4]
+    m, g, d_hip, r0 = phys[P_M], phys[P_G], phys[P_D], phys[P_R0]
     out[:] = np.nan
     # Descent: t_td from eq. 5.27 (apex zdot = 0, pitch rate ignored there)
     z_hip_td = r0 * np.sin(alpha)
@@ -146,7 +150,7 @@ def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, kv_d, apex_pitch, phys,
     # T_c->v (B.11); r0v := r_v,td, w0 = sqrt(kv / m) (eq. 4.4)
     r0v, rvd_td, thv_td, thvd_td = cartesian_to_virtual(x_rel, z_td, xd_a, zd_td)
     w_c = natural_frequency(kv, m)
-    w_d = natural_frequency(kv_d if kv_d > 0.0 else kv, m)
+    w_d = natural_frequency(decompression_stiffness(kv, kv_d), m)
     amp = -rvd_td / w_c  # Delta r_max = |rdot_v,td| / w_c (NOTES §2)
     t_b = 0.5 * np.pi / w_c  # eq. 5.9
     shared = (t_td, x_toe, x_td, z_td, xd_a, zd_td, th_td, thd_a, r0v, rvd_td, thv_td,
@@ -247,9 +251,10 @@ def virtual_trajectory(apex, alpha, kv, phys, t, kv_d=None, touchdown_pitch="tou
         return None
     sh = res["shared"]
     r0v, rvd, thv, thvd = sh["td_rv"], sh["td_rvd"], sh["td_thv"], sh["td_thvd"]
-    m, g = float(phys[0]), float(phys[2])
+    m, g = float(phys[P_M]), float(phys[P_G])
     w_c = float(natural_frequency(kv, m))
-    w_d = float(natural_frequency(kv if kv_d is None or not kv_d > 0 else kv_d, m))
+    w_d = float(natural_frequency(decompression_stiffness(kv, math.nan if kv_d is None else kv_d),
+                                  m))
     amp = -rvd / w_c
     t = np.asarray(t, dtype=np.float64)
     curves = {"r_v": np.array([_radial(ti, r0v, amp, w_c, w_d)[0] for ti in t]),

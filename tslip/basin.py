@@ -90,7 +90,7 @@ def _work(basin: Basin, gait: Gait, chunk: Chunk) -> pd.DataFrame:
 
 
 def summarize(folder: RunFolder) -> dict:
-    frame = folder.read(["case", "stable", "failed"], partial=True)
+    frame = folder.read(["case", "stable", "failed"], incomplete_ok=True)
     return {"points": len(frame),
             "stable": {c: int(g.stable.sum()) for c, g in frame.groupby("case")},
             "failed": {c: int(g.failed.sum()) for c, g in frame.groupby("case")}}

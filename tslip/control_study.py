@@ -352,7 +352,7 @@ def metrics(frame: pd.DataFrame, tolerance: float) -> dict:
 
 
 def summarize(folder: RunFolder) -> dict:
-    frame = folder.read(order=None, partial=True)
+    frame = folder.read(order=None, incomplete_ok=True)
     return {"rows": len(frame), "controllers": sorted(frame.controller.unique())}
 
 

@@ -17,7 +17,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .geometry import hip_height_in_flight, hip_position, inline, jit, leg_jacobians
+from .geometry import (
+    decompression_stiffness,
+    hip_height_in_flight,
+    hip_position,
+    inline,
+    jit,
+    leg_jacobians,
+)
 
 #: Columns of a controls row, the inputs of one stride, shared by every kernel and caller.
 #: ``kv`` is the template stiffness k_v (eq. 4.4); ``kv_d`` is the stiffness after the bottom
@@ -43,7 +50,7 @@ def load_params(p, phys, ctrl):
     p[P_MODEL] = ctrl[C_MODEL]
     p[P_KV] = ctrl[C_KV]
     kv_d = ctrl[C_KV_D]
-    p[P_KV_D] = kv_d if kv_d > 0.0 else ctrl[C_KV]  # NaN: no stiffness switch
+    p[P_KV_D] = decompression_stiffness(ctrl[C_KV], kv_d)  # NaN: no stiffness switch
     p[P_DAMP] = ctrl[C_DAMPING]
     p[P_KP] = ctrl[C_KP]
     p[P_KD] = ctrl[C_KD]

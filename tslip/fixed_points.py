@@ -76,8 +76,9 @@ def search_from(cfg) -> tuple[Search, dict, dict]:
     return search, raw, v
 
 
-def _candidates(model, tol, theta, alpha, search) -> list[tuple[float, float]]:
-    """(z, xdot) at one (alpha, theta) with z_next = z and ||X - F(X)|| < M (eq. 3.8).
+def _candidates(model, tol, theta, alpha, search) -> list[tuple[float, float, float]]:
+    """(z, xdot, ||X - F(X)||) at one (alpha, theta) with z_next = z and residual < M
+    (eq. 3.8).
 
     On the CPP's curves a conserved energy makes xdot_next = xdot follow from z_next = z (to
     round-off). The embedded map conserves it only nearly: along z_next = z the remaining
@@ -88,8 +89,9 @@ def _candidates(model, tol, theta, alpha, search) -> list[tuple[float, float]]:
     for z in search.z:
         for xd in line_roots(model, tol, z, theta, alpha, np.asarray(search.xd)):
             Y, ok = next_apex(model, [[z, xd, theta, 0.0]], tol, alpha)
-            if ok[0] and np.linalg.norm(Y[0] - [z, xd, theta, 0.0]) < search.threshold:
-                found.append((z, xd))
+            residual = float(np.linalg.norm(Y[0] - [z, xd, theta, 0.0])) if ok[0] else math.inf
+            if residual < search.threshold:
+                found.append((z, xd, residual))
     return found
 
 
@@ -107,9 +109,14 @@ def _closed_loop_radius(search: Search, model: Model, X, alpha: float) -> float:
     return spectral_radius(closed_loop_jacobian(gait, g.tol, g.steps[0]))
 
 
-def search_alpha(search: Search, alpha_deg: float, kv_kn: float | None = None) -> pd.DataFrame:
+#: Rows one chunk may hold (its ``idx`` values are key * ROWS_PER_CHUNK + row).
+ROWS_PER_CHUNK = 1_000_000
+
+
+def search_alpha(search: Search, alpha_deg: float, kv_kn: float | None = None,
+                 key: int = 0) -> pd.DataFrame:
     """All fixed points at one touchdown angle (and k_v), with residuals, Jacobians and
-    eigenvalues."""
+    eigenvalues; chunk ``key`` numbers its rows."""
     model = Model(**{**search.model, "kv": 1000.0 * (search.kv[0] if kv_kn is None else kv_kn)})
     tol = Tolerances(**search.integrator)
     tight = Tolerances(rtol=search.jacobian["rtol"], atol=search.jacobian["atol"],
@@ -118,12 +125,8 @@ def search_alpha(search: Search, alpha_deg: float, kv_kn: float | None = None) -
     ctrl = controls_for(model, alpha)
     rows = []
     for theta in np.deg2rad(search.theta_deg):
-        for z, xd in _candidates(model, tol, theta, alpha, search):
+        for z, xd, residual in _candidates(model, tol, theta, alpha, search):
             X = np.array([z, xd, theta, 0.0])
-            Y, ok = next_apex(model, X[None, :], tol, alpha)
-            residual = float(np.linalg.norm(Y[0] - X)) if ok[0] else math.inf
-            if not residual < search.threshold:
-                continue
             pull = apex_map_batch(X[None, :], ctrl[None, :], model.physical(), tol)[1][0] \
                 == PULL_AT_TOUCHDOWN
             J = state_jacobian(model, X, alpha, tight, search.jacobian["step"])
@@ -147,19 +150,18 @@ def search_alpha(search: Search, alpha_deg: float, kv_kn: float | None = None) -
             rows.append(row)
     frame = pd.DataFrame(rows, columns=COLUMNS[2:]).astype(
         {c: np.float64 for c in COLUMNS[2:]})
-    frame.insert(0, "idx", np.arange(len(frame), dtype=np.int64)
-                 + (int(round(model.kv)) * 10_000_000 + int(round(alpha_deg * 1e4))) * 100_000)
+    frame.insert(0, "idx", np.arange(len(frame), dtype=np.int64) + key * ROWS_PER_CHUNK)
     frame.insert(1, "model", pd.array([model.name] * len(frame), dtype="string"))
     return frame
 
 
 def _work(search: Search, chunk: Chunk) -> pd.DataFrame:
     kv, alpha_deg = search.chunks()[chunk.key]
-    return search_alpha(search, alpha_deg, kv)
+    return search_alpha(search, alpha_deg, kv, chunk.key)
 
 
 def summarize(folder: RunFolder) -> dict:
-    frame = folder.read(["lambda_max_zx", "lambda_max"], partial=True)
+    frame = folder.read(["lambda_max_zx", "lambda_max"], incomplete_ok=True)
     return {"fixed_points": len(frame),
             "min_lambda_max_zx": float(frame.lambda_max_zx.min()) if len(frame) else None,
             "min_lambda_max": float(frame.lambda_max.min()) if len(frame) else None}

@@ -146,6 +146,13 @@ def natural_frequency(kv, m):
 
 
 @inline
+def decompression_stiffness(kv, kv_d):
+    """k_v,d of a stride: the stiffness after the bottom event, where NaN (or a non-positive
+    value) means the thesis' single stiffness k_v."""
+    return kv_d if kv_d > 0.0 else kv
+
+
+@inline
 def ascent(x, z, xd, zd, theta, thetadot, g):
     """Ballistic ascent from liftoff to the next apex (eq. 5.29, t_a+1 - t_lo = zdot_lo / g).
 

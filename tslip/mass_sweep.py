@@ -97,7 +97,7 @@ def summarize(folder: RunFolder) -> dict:
 
     valid: dict[float, int] = {}
     points: dict[float, int] = {}
-    for table in folder.scan(["mass", "status"], partial=True):
+    for table in folder.scan(["mass", "status"], incomplete_ok=True):
         mass = table.column("mass").to_numpy()
         ok = pc.equal(table.column("status"), "valid").to_numpy(zero_copy_only=False)
         for m in np.unique(mass):
@@ -131,8 +131,8 @@ def load(out: Path, columns: list[str] | None = None, partial: bool = False):
 
 def plan(cfg):
     """`tslip mass-sweep` as a task (``tslip.tasks``)."""
+    from .plan import Plan
     from .runs import is_complete
-    from .tasks import Plan
 
     study, raw, v = mass_sweep_from(cfg)
     out = v["out"]

@@ -196,7 +196,7 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
                   else Path(run).parent / "fig6_6",
                   settings={"validity": validity, "thresholds": tuple(thresholds),
                             "partial": partial}, pool=figure_pool(n_jobs))
-    ctx.staging = Path(tempfile.mkdtemp(prefix="tslip-report-"))
+    staging = ctx.staging = Path(tempfile.mkdtemp(prefix="tslip-report-"))
     try:
         with ThreadPoolExecutor(1) as reader:
             job = reader.submit(sweep_statistics, run, manifest, validity, partial)
@@ -211,7 +211,7 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
         ctx.finish()
     finally:
         ctx.finish(cancel=True)
-        shutil.rmtree(ctx.staging, ignore_errors=True)
+        shutil.rmtree(staging, ignore_errors=True)
     md = render.markdown(TITLE, rs.preamble(ctx), done)
     write_text(md, out / "report.md")
     write_text(render.html(md, out, TITLE), out / "report.html")

@@ -18,7 +18,7 @@ from .methods import METHODS
 from .prediction import LABELS as QUANTITY
 from .prediction import QUANTITIES, SWEEP_STATUS
 from .render import Figure, Skipped, Table, Text, count, num, percent, signed
-from .stats import BLOCKS, Z_BANDS, count_table
+from .stats import BLOCKS, count_table, z_bands
 
 #: The embedded search's k_v the thesis uses for its fixed points (N/m).
 KV_THESIS = thesis.numbers()["embedded_fixed_point"]["kv"]
@@ -141,13 +141,15 @@ def preamble(ctx) -> list:
     m, s = ctx.manifest, ctx.stats
     total = s.rows
     blocks = []
-    if not m.get("complete"):
+    if not m.get("complete") or s.skipped:
         entries = m.get("chunks", [])
+        read = len(entries) - len(s.skipped)
+        names = ", ".join(f"`{f}` ({why})" for f, why in s.skipped[:8])
+        more = f" and {len(s.skipped) - 8} more" if len(s.skipped) > 8 else ""
         blocks.append(Text(
-            f"**PARTIAL REPORT: the store is incomplete "
-            f"({sum('sha256' in e for e in entries)} of {len(entries)} chunks, {total:,} of "
-            f"{m.get('points', 0):,} points); every number below covers only the chunks that "
-            "exist.**"))
+            f"**PARTIAL REPORT: {read} of {len(entries)} chunks verified and read, {total:,} "
+            f"of {m.get('points', 0):,} points; every number below covers only those.** "
+            + (f"Not read: {names}{more}." if s.skipped else "")))
     t = thesis.numbers()
     valid = s.by_reading[s.main]["valid"]
     blocks.append(Text(
@@ -205,6 +207,13 @@ def _basin(ctx) -> dict:
             "cases": cfg.get("cases", {})}
 
 
+def _run_mass(ctx) -> float:
+    """The body mass of the sweep's model config (kg)."""
+    from .model import Model
+
+    return float(((ctx.manifest.get("config") or {}).get("model") or {}).get("m", Model.m))
+
+
 def headline(ctx) -> list:
     s, t = ctx.stats, thesis.numbers()
     main = s.table6_2(s.main)
@@ -219,7 +228,8 @@ def headline(ctx) -> list:
              f"({percent(s.by_reading[s.main]['valid'], s.rows)})",
              f"{t['valid_simulations']:,} of {t['total_simulations']:,} "
              f"({percent(t['valid_simulations'], t['total_simulations'])})",
-             "unreachable with m = 80 kg: see the readings, the valid set and the mass sweep"]]
+             f"the run's m = {_run_mass(ctx):g} kg: see the readings, the valid set and the "
+             "mass sweep for what it would take"]]
     for _, r in pdot.iterrows():
         tm = tpdot["mean"].get(r.method, math.nan)
         rows.append([f"mean PE of ṗ_lo, θ̇ = 0, {METHOD_LABEL[r.method]}", f"{r['mean']:.2f} %",
@@ -232,8 +242,10 @@ def headline(ctx) -> list:
                      f"max {cpp['max_closed']:.4f} ({cpp['points']} points)", "all < 1",
                      "stable" if cpp["max_closed"] < 1 else "NOT all stable"])
     if stance:
-        rows.append(["embedded X* = (1.2301, 4.1611, 0, 0): symmetric α_n",
-                     f"{math.degrees(stance['alpha_n']):.4f}°", "≈ 113°", "NOTES §3 reading"])
+        fp = t["embedded_fixed_point"]
+        rows.append([f"embedded X* = ({fp['z']:g}, {fp['xd']:g}, 0, 0): symmetric α_n",
+                     f"{math.degrees(stance['alpha_n']):.4f}°", f"≈ {fp['alpha_n_deg']:g}°",
+                     "NOTES §3 reading"])
     if sim:
         x0 = sim["x0"]
         rows.append([f"closed loop from X0 = ({x0.get('z')}, {x0.get('xd')}, "
@@ -306,7 +318,8 @@ def readings(ctx) -> list:
              "three rules of section 6.1 and nothing else (the default of Table 6.2); "
              "`physical` adds what a real spring leg imposes (it cannot pull at touchdown); "
              "`no_compression` drops the compression rule: the ceiling any reading of the "
-             "rules can reach with m = 80 kg; `physical_leg` measures the compression of the "
+             f"rules can reach with the run's m = {_run_mass(ctx):g} kg; `physical_leg` "
+             "measures the compression of the "
              "physical leg (hip to toe, against r0) instead of the virtual one."),
         Table(["reading", "rules", "valid", "% of the grid"], rows, "llrr"),
         Text(f"The store's own `status` column was written under `{own}`; its counts "
@@ -323,7 +336,7 @@ def _vertical_bound(kv: float, m: float, g: float, r0: float, d_hip: float,
     """The highest apex whose vertical landing keeps the virtual compression within ``rule``:
     the radial speed at touchdown is at most the fall speed sqrt(2 g (z_a - z_td)), and
     compression = |rdot_v,td| / (omega0 r0v) (eq. 5.3), with z_td, r0v <= r0 + d_hip."""
-    w0 = math.sqrt(kv / m)
+    w0 = math.sqrt(kv / m)  # eq. 4.4, as tslip.geometry.natural_frequency (kernel-free here)
     top = r0 + d_hip
     return top + (rule * w0 * top) ** 2 / (2.0 * g)
 
@@ -344,7 +357,7 @@ def where(ctx) -> list:
         for key in pts.index:
             if bands is not None:
                 lo, hi = bands[int(key)], bands[int(key) + 1]
-                head = f"{lo:g}–{min(hi, 5.0):g} m"
+                head = f"{lo:g}–{round(hi):g} m"
             else:
                 head = format(key * fmt[1], fmt[0])
             row = [head, count(pts[key])]
@@ -357,7 +370,7 @@ def where(ctx) -> list:
         return rows
 
     by_xd = table("xd_a", "ẋ_a", (".0f", 1.0))
-    by_z = table("z_a", "z_a", None, bands=Z_BANDS)
+    by_z = table("z_a", "z_a", None, bands=z_bands(s.where.key_values("z_a")))
     kvs = sorted(s.passing_apex)
     zs = sorted(set(s.where.key_values("z_a").tolist()))
     kv_counts = count_table(s, s.main, "kv")["points"]
@@ -375,6 +388,13 @@ def where(ctx) -> list:
         return [num(top, ".1f") + " m", f"{bounds[kv]:.2f} m"]
 
     by_kv = table("kv", "k_v", (".0f", 1e-3), extra=kv_extra)
+    # does the data's highest passing apex follow the vertical-landing bound (within a
+    # step of the z grid)?
+    dz = float(np.min(np.diff(zs))) if len(zs) > 1 else 0.0
+    near = [kv for kv in kvs if math.isfinite(s.passing_apex[kv])
+            and abs(s.passing_apex[kv] - bounds[kv]) <= dz + 1e-9]
+    t = thesis.numbers()
+    thesis_share = percent(t["valid_simulations"], t["total_simulations"])
     head = [f"{r} valid" for r in names]
     e_lo = 0.5 * kvs[0] * (rule * (r0 + d_hip)) ** 2 if kvs else math.nan
     e_hi = 0.5 * kvs[-1] * (rule * (r0 + d_hip)) ** 2 if kvs else math.nan
@@ -393,23 +413,26 @@ def where(ctx) -> list:
         Table(["k_v [kN/m]", "points", *head, "highest apex within the rule",
                "vertical-landing bound"], by_kv),
         Text(
-            "**Why a 25 % rule with an 80 kg body cannot keep 71 % of this grid.** Under the "
+            f"**Why a {100 * rule:g} % rule with a {m:g} kg body cannot keep {thesis_share} "
+            "of this grid.** Under the "
             "embedding the virtual leg follows eq. 5.3 exactly, so its largest compression is "
             f"Δr_max/r0v = |ṙ_v,td|/(ω0 r0v) with ω0 = √(k_v/m); the {100 * rule:g} % rule is "
             f"½ m ṙ_v,td² ≤ ½ k_v ({rule:g} r0v)²: the radial kinetic energy at touchdown must "
-            "fit in the spring at a quarter of its length. With r0v ≤ r0 + d_hip = "
+            f"fit in the spring compressed by {100 * rule:g} % of its length. With "
+            "r0v ≤ r0 + d_hip = "
             f"{r0 + d_hip:g} m that spring energy is at most {e_lo:,.0f} J at k_v = "
             f"{kvs[0] / 1000:g} kN/m and {e_hi:,.0f} J at {kvs[-1] / 1000:g} kN/m, while a "
             f"{m:g} kg body falling from the grid's median apex ({z_med:.2f} m) to a touchdown "
             f"at most {r0 + d_hip:g} m high brings m g h = {fall:,.0f} J of vertical kinetic "
             "energy, most of it radial. A vertical landing stays within the rule only below "
-            "the bound in the last column; the data's highest passing apex follows it (a "
+            "the bound in the last column; the data's highest passing apex lies within one "
+            f"z step ({dz:g} m) of that bound for {len(near)} of the {len(kvs)} k_v (a "
             "forward speed with the toe behind the COM lowers the radial speed a little, so "
             "it can lie slightly above). Every point above its k_v's highest passing apex is "
             f"excluded, so at most {100 * share_below:.1f} % of the grid can be valid under "
             f"any reading with this rule (this run: {percent(valid, s.rows)}; the thesis: "
-            "71.3 %). Both energies scale with the mass (the fall's with m, the spring's "
-            "needs k_v/m): the section below sweeps m."),
+            f"{thesis_share}). Both energies scale with the mass (the fall's with m, the "
+            "spring's needs k_v/m): the section below sweeps m."),
     ]
 
 
@@ -650,7 +673,9 @@ def claims(ctx) -> list:
                    f"{amp:.4f} m against r0v = {r0v:.4f} m: Δr_max/r0v = {amp / r0v:.3f} "
                    f"(numerical {dr / r0v:.3f}). Over the valid strides of the `{s.main}` "
                    f"reading the compression has median {100 * med:.1f} % and 95th percentile "
-                   f"{100 * p95:.1f} % (the rule caps it at 25 %): small, but not ≪ 1 away "
+                   f"{100 * p95:.1f} % (the rule caps it at "
+                   f"{100 * (s.readings[s.main].max_compression or 1.0):g} %): small, but not "
+                   "≪ 1 away "
                    "from X*.")
     main = s.table6_2(s.main)
     corrected = [m for m in METHODS if m != "none"]

@@ -146,14 +146,16 @@ def headline(root: Path) -> dict:
     mass = (summary.get("mass_sweep") or {}).get("valid_fraction", {}).get(
         summary.get("table_reading", "thesis"), {})
     return {
-        "valid": int(summary["counts"].get("valid", 0)), "points": int(summary["points"]),
+        "valid": int(summary["valid_by_reading"][summary.get("table_reading", "thesis")]),
+        "points": int(summary["points"]),
         "valid_by_reading": summary["valid_by_reading"],
         "thesis_valid": t["valid_simulations"], "thesis_points": t["total_simulations"],
         "mean_pe_pdot_lo": {r.method: float(r["mean"]) for _, r in pdot.iterrows()},
         "thesis_mean_pe_pdot_lo": {r.method: float(r["mean_thesis"])
                                    for _, r in pdot.iterrows()},
-        "cpp_x_star": {"z": cpp.get("z", 1.2), "xd": cpp.get("xd", math.nan),
-                       "alpha_deg": cpp.get("alpha_deg", 109.8),
+        "cpp_x_star": {"z": cpp.get("z", t["cpp_fixed_point"]["z"]),
+                       "xd": cpp.get("xd", math.nan),
+                       "alpha_deg": cpp.get("alpha_deg", t["cpp_fixed_point"]["alpha_deg"]),
                        "thesis_xd": t["cpp_fixed_point"]["xd"]},
         "cpp_max_closed_loop_lambda": cpp.get("max_closed", math.nan),
         "embedded_alpha_n_deg": head.get("alpha_n_deg"),

@@ -37,6 +37,9 @@ from .settings import ConfigError
 MANIFEST = "manifest.json"
 DATA = "data"  # chunk files live in <run>/data/, so pandas.read_parquet(<run>/data) reads all
 LOCK = ".tslip.lock"
+#: What a chunk's record holds: its content, and the code that wrote it.
+REVISION = ("tslip_version", "git_revision")
+RECORD = ("rows", "bytes", "sha256", *REVISION)
 
 
 def config_digest(obj) -> str:
@@ -185,16 +188,15 @@ class RunFolder:
                     check.foreign.append(f"{DATA}/{p.name}")
         return check
 
-    def files(self) -> list[Path]:
-        """The recorded chunk files of the run (no check)."""
-        manifest = self.manifest() or {}
-        return [self.path / e["file"] for e in manifest.get("chunks", []) if "sha256" in e]
-
     def scan(self, columns: list[str] | None = None, partial: bool = False,
-             filter=None, threads: int = 1, dictionary: list[str] | None = None) -> Iterator:
+             filter=None, threads: int = 1, dictionary: list[str] | None = None,
+             incomplete_ok: bool = False, skipped: list | None = None) -> Iterator:
         """Yield one pyarrow Table per trusted chunk, verifying each chunk's bytes as read.
 
-        A damaged or missing chunk raises ``ConfigError`` naming it, unless ``partial``.
+        An incomplete run is refused unless ``partial`` or ``incomplete_ok`` (a study's own
+        summary, made before its run is marked complete). A damaged or missing chunk raises
+        ``ConfigError`` naming it, unless ``partial`` (what a report of what exists wants):
+        then it is skipped, and named with the reason in ``skipped`` (a list) if given.
         ``threads`` > 1 reads, hashes and decodes that many chunks at once (hashing and
         decoding release the GIL), still yielding them in order, at most ``2 * threads``
         ahead of the consumer. ``dictionary`` names (string) columns to decode as
@@ -204,14 +206,18 @@ class RunFolder:
         import pyarrow.parquet as pq
 
         manifest = self.require()
-        if not manifest.get("complete") and not partial:
+        if not manifest.get("complete") and not (partial or incomplete_ok):
             raise ConfigError(self.incomplete_message(manifest))
+
+        def skip(entry, why):
+            if skipped is not None:
+                skipped.append((entry["file"], why))
 
         def load(entry):
             """The chunk's table, or None for a chunk ``partial`` skips."""
             if "sha256" not in entry:
                 if partial:
-                    return None
+                    return skip(entry, "not written")
                 raise ConfigError(self.incomplete_message(manifest))
             path = self.path / entry["file"]
             try:
@@ -220,7 +226,7 @@ class RunFolder:
                 data = None
             if data is None or store.sha256(data) != entry["sha256"]:
                 if partial:
-                    return None
+                    return skip(entry, "missing" if data is None else "damaged")
                 raise ConfigError(f"{path} is damaged (its content does not match the "
                                   "manifest's hash); rerun the command that made it to "
                                   "recompute it")
@@ -270,13 +276,14 @@ class RunFolder:
                 f"exists)")
 
     def read(self, columns: list[str] | None = None, order: str | None = "idx",
-             partial: bool = False):
-        """All trusted chunks (optionally some columns) as one DataFrame, sorted by ``order``."""
+             partial: bool = False, incomplete_ok: bool = False):
+        """All trusted chunks (optionally some columns) as one DataFrame, sorted by ``order``
+        (``partial``, ``incomplete_ok``: as ``scan``)."""
         import pyarrow as pa
 
         cols = None if columns is None else list(dict.fromkeys(
             ([order] if order else []) + list(columns)))
-        tables = list(self.scan(cols, partial=partial))
+        tables = list(self.scan(cols, partial=partial, incomplete_ok=incomplete_ok))
         if not tables:
             raise ConfigError(f"{self.path} holds no {self.kind} chunks")
         frame = pa.concat_tables(tables).to_pandas()
@@ -351,7 +358,8 @@ def check_target(folder: RunFolder, digest: str) -> dict | None:
         raise ConfigError(f"{folder.path} exists and is not a folder")
     old = folder.manifest()
     if old is None:
-        if folder.path.is_dir() and any(p.name != LOCK for p in folder.path.iterdir()):
+        if folder.path.is_dir() and any(p.name != LOCK and not store.is_temp(p)
+                                        for p in folder.path.iterdir()):
             raise ConfigError(f"{folder.path} exists and is not a tslip run folder")
         return None
     if old.get("config_hash") != digest or old.get("kind", "sweep") != folder.kind:
@@ -387,8 +395,8 @@ def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
     with folder.lock():
         old = check_target(folder, digest)
         (folder.path / DATA).mkdir(parents=True, exist_ok=True)
-        for stale in (folder.path / DATA).glob(".*.tmp"):  # left by a killed writer
-            stale.unlink()
+        for stale in [*folder.path.glob(".*.tmp"), *(folder.path / DATA).glob(".*.tmp")]:
+            stale.unlink()  # left by a killed writer (we hold the lock: none is live)
         entries = [{"file": f"{DATA}/{folder.chunk(c.key).name}",
                     **({} if c.start is None else {"start": c.start, "stop": c.stop})}
                    for c in chunks]
@@ -401,8 +409,15 @@ def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
                 warn(f"recomputing {name}: {why}")
             for name in check.foreign:
                 warn(f"ignoring {name}: not a chunk of this run")
+            made_by = {key: meta.get(key) for key in REVISION}
             for k, record in check.trusted.items():
-                entries[k].update({key: record[key] for key in ("rows", "bytes", "sha256")})
+                other = {key: record.get(key) for key in REVISION}
+                if other != made_by:  # a resume never mixes two versions of the code
+                    warn(f"recomputing {record['file']}: written by tslip "
+                         f"{other['tslip_version']} at git {other['git_revision']}, this is "
+                         f"{made_by['tslip_version']} at git {made_by['git_revision']}")
+                    continue
+                entries[k].update({key: record[key] for key in RECORD})
         store.write_json(manifest, folder.path / MANIFEST)
 
         todo = [c for c in chunks if "sha256" not in entries[c.key]]
@@ -418,7 +433,7 @@ def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
                             for c in todo)
                     by_key = {c.key: c for c in todo}
                     for key, record in parallel(jobs):
-                        entries[key].update(record)
+                        entries[key].update(record, **{k: meta.get(k) for k in REVISION})
                         store.write_json(manifest, folder.path / MANIFEST)
                         progress.advance(weight(by_key[key]))
         finally:

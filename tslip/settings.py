@@ -135,10 +135,21 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
+def _finite(v) -> bool:
+    """A number that is a finite float (an integer beyond any float is not)."""
+    try:
+        return _is_number(v) and math.isfinite(v)
+    except OverflowError:
+        return False
+
+
 def _number(where: str, v, spec: Spec) -> float:
     if not _is_number(v):
         raise ConfigError(f"{where} must be a number, got {v!r}")
-    v = float(v)
+    try:
+        v = float(v)
+    except OverflowError:  # an integer beyond any float
+        raise ConfigError(f"{where} is too large ({len(str(v))} digits)") from None
     if not spec.interval.contains(v):
         unit = f" {spec.unit}" if spec.unit else ""
         raise ConfigError(f"{where} = {v:g}{unit} is outside its allowed range "
@@ -161,7 +172,7 @@ def axis_values(where: str, spec, interval: Interval, unit: str = "",
             raise ConfigError(f"{where} needs start, stop and step, or values "
                               f"(got {', '.join(sorted(map(str, spec)))})")
         start, stop, step = (spec[k] for k in ("start", "stop", "step"))
-        if not all(_is_number(v) and math.isfinite(v) for v in (start, stop, step)):
+        if not all(_is_number(v) and _finite(v) for v in (start, stop, step)):
             raise ConfigError(f"{where}: start, stop and step must be finite numbers")
         if not step > 0:
             raise ConfigError(f"{where}.step must be positive, got {step:g}")
@@ -173,8 +184,9 @@ def axis_values(where: str, spec, interval: Interval, unit: str = "",
                               f"allowed: use a larger step")
         values = [round(start + i * step, 12) for i in range(count)]
     elif isinstance(spec, (list, tuple)):
-        if not all(_is_number(v) for v in spec):
-            raise ConfigError(f"{where}: values must be numbers, got {list(spec)!r}")
+        if not all(_finite(v) for v in spec):
+            raise ConfigError(f"{where}: values must be finite numbers, got "
+                              f"{list(spec)!r:.200}")
         values = [float(v) for v in spec]
         if len(values) > max_count:
             raise ConfigError(f"{where} has {len(values):,} values, more than {max_count:,}")

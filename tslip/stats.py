@@ -47,8 +47,17 @@ BLOCKS = {"thetadot_zero": "θ̇ = 0", "thetadot_nonzero": "θ̇ ≠ 0"}
 #: the key axes).
 ALT_INPUTS = ("alpha", "num_lo_x", "num_lo_z", "num_lo_xd", "num_lo_zd",
               "num_apex_x", "num_apex_xd", "num_apex_thetadot", "num_t_stance")
-#: z_a bands (m) of the "where the valid set lies" table: [low, high).
-Z_BANDS = (1.0, 2.0, 3.0, 4.0, 5.0 + 1e-9)
+
+
+def z_bands(z_values) -> tuple[float, ...]:
+    """Edges (m) of the "where the valid set lies" table's apex bands: whole metres from
+    below the lowest apex to above the highest, [low, high), the last closed."""
+    z = np.asarray(z_values, dtype=np.float64)
+    edges = np.arange(math.floor(z.min()), math.ceil(z.max()) + 1.0)
+    if len(edges) < 2:
+        edges = np.array([edges[0], edges[0] + 1.0])
+    edges[-1] += 1e-9
+    return tuple(float(e) for e in edges)
 #: Rows folded in at once: chunks are read (and verified) one by one, then joined into
 #: batches of at least this many rows (two chunks of the full grid), which halves the
 #: arithmetic's calls while memory stays bounded by a few batches.
@@ -299,7 +308,7 @@ class Histogram:
         if b == 0 or b >= len(self.edges):
             return float(self.edges[0] if b == 0 else self.edges[-1])
         lo, hi = self.edges[b - 1], self.edges[b]
-        before = cum[b - 1] - c[b]
+        before = cum[b - 1]  # the rows of the bins below bin b
         frac = (q * total - before) / c[b] if c[b] else 0.0
         return float(lo + (hi - lo) * min(max(frac, 0.0), 1.0))
 
@@ -409,6 +418,7 @@ class SweepStats:
     where: Grouped | None = None                # counts by (z, xd, kv, valid bits)
     passing_apex: dict = field(default_factory=dict)  # kv -> highest z_a within the rule
     rows: int = 0
+    skipped: list = field(default_factory=list)  # (chunk file, why) a partial read skipped
 
     @property
     def valid_by_reading(self) -> dict[str, int]:
@@ -499,6 +509,8 @@ def _axes(table, grid, m: float | None) -> dict:
         by_name = {a.name: (a.si(), k.astype(np.int64)) for a, k in zip(grid.axes, subs)}
         axes = {col: by_name[name] for col, name in AXES.items()}
         kv_values, kv_codes = axes["kv"]
+        # omega0 = sqrt(k_v / m), eq. 4.4 (tslip.geometry.natural_frequency, which would load
+        # numba into the report)
         axes["omega0"] = (np.sqrt(kv_values / m), kv_codes)
         return axes
     axes = {col: encode(numbers(table, col)) for col in AXES}
@@ -601,8 +613,9 @@ def sweep_stats(run: Path, readings: dict[str, Validity], main: str, model: dict
     accumulated for ``main`` and for the presets ``thesis`` and ``physical`` among them.
     ``alt_pitch``: recompute the approximation of the theta-dot != 0 rows under that
     touchdown reading (None, or no ``model``: skip). ``workers`` threads fold batches into
-    partial statistics at once (numpy releases the GIL), merged at the end; the result does
-    not depend on their number beyond round-off.
+    partial statistics at once (numpy releases the GIL), batch j into part j % workers, merged
+    at the end in a fixed order: the result is the same on every run (and does not depend on
+    ``workers`` beyond round-off).
     """
     from .model import Model
     from .runs import RunFolder
@@ -617,8 +630,9 @@ def sweep_stats(run: Path, readings: dict[str, Validity], main: str, model: dict
     keys = ["idx"] if grid is not None else [*AXES, "omega0"]
     columns = list(dict.fromkeys([*STATUS_COLUMNS, "status", *keys, *PE_COLUMNS,
                                   *(ALT_INPUTS if alt else ())]))
+    skipped: list = []
     scan = folder.scan(columns, partial=partial, threads=READ_THREADS,
-                       dictionary=["status", "num_outcome", "approx_status"])
+                       dictionary=["status", "num_outcome", "approx_status"], skipped=skipped)
     batches = batched(scan, BATCH_ROWS)
     parts = [_empty(readings, main, touchdown_pitch, alt, tables_for)
              for _ in range(max(workers, 1))]
@@ -626,24 +640,45 @@ def sweep_stats(run: Path, readings: dict[str, Validity], main: str, model: dict
         for table in ahead(batches, depth=1):
             _fold(parts[0], table, grid, the_model, tables_for)
     else:
+        import queue
         from concurrent.futures import ThreadPoolExecutor
 
-        lock = threading.Lock()
+        # batch j goes to part j % workers, each part folds its batches in order and the parts
+        # merge in a fixed order: the sums' round-off does not depend on thread timing
+        queues = [queue.Queue(maxsize=2) for _ in parts]
 
-        def work(part):
-            while True:
-                with lock:
-                    table = next(batches, None)
-                if table is None:
-                    return
+        def work(part, q):
+            while (table := q.get()) is not None:
                 _fold(part, table, grid, the_model, tables_for)
 
         with ThreadPoolExecutor(len(parts)) as pool:
-            for job in [pool.submit(work, p) for p in parts]:
+            jobs = [pool.submit(work, p, q) for p, q in zip(parts, queues)]
+            try:
+                for j, table in enumerate(batches):
+                    while True:  # a failed worker must not leave this loop waiting
+                        try:
+                            queues[j % len(parts)].put(table, timeout=0.5)
+                            break
+                        except queue.Full:
+                            if any(job.done() for job in jobs):
+                                break
+                    if any(job.done() for job in jobs):
+                        break
+            finally:
+                for q in queues:
+                    while True:
+                        try:
+                            q.put(None, timeout=0.5)
+                            break
+                        except queue.Full:
+                            if all(job.done() for job in jobs):
+                                break
+            for job in jobs:
                 job.result()
     s = parts[0]
     for other in parts[1:]:
         _merge(s, other)
+    s.skipped = sorted(skipped)
     if not s.rows:
         raise ConfigError(f"{run} holds no readable chunks")
     s.by_reading = {r: {name: int(c[k]) for k, name in enumerate(SWEEP_STATUS)}

@@ -172,7 +172,7 @@ def _work(science: Science, chunk: Chunk) -> pd.DataFrame:
 
 
 def summarize(folder: RunFolder) -> dict:
-    counts = status_counts(folder.path, partial=True)
+    counts = status_counts(folder.path, incomplete_ok=True)
     return {"points": sum(counts.values()), "valid": counts.get("valid", 0),
             "status_counts": {s: counts.get(s, 0) for s in SWEEP_STATUS}}
 
@@ -193,12 +193,13 @@ def run_sweep(settings: Settings, progress=None) -> dict:
     return summary
 
 
-def status_counts(out: Path, partial: bool = False) -> dict:
+def status_counts(out: Path, partial: bool = False, incomplete_ok: bool = False) -> dict:
     """Status counts over the verified chunks of a run folder (reads one column)."""
     import pyarrow.compute as pc
 
     counts: dict = {}
-    for table in RunFolder(out, KIND).scan(["status"], partial=partial):
+    for table in RunFolder(out, KIND).scan(["status"], partial=partial,
+                                           incomplete_ok=incomplete_ok):
         for c in pc.value_counts(table.column("status")).to_pylist():
             counts[c["values"]] = counts.get(c["values"], 0) + c["counts"]
     return counts

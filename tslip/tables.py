@@ -362,7 +362,7 @@ MASS_SWEEP_SETTINGS = register("mass_sweep", {
     **{k: SWEEP_SETTINGS[k] for k in ("model", "integrator", "grid", "validity",
                                       "approximation", "neutral", "n_jobs", "chunk_size",
                                       "max_points", "out")},
-    "masses": axis(Interval(0.0, 1e4, closed_low=False), "kg", max_count=100,
+    "masses": axis(MODEL_SETTINGS["m"].interval, "kg", max_count=100,
                    help="body masses; J scales with m"),
 }, config="mass_sweep", cross=(
     lambda v: None if v["model"]["name"] == "embedded" else
