@@ -3,15 +3,16 @@
     python experiments/bench_batch.py [--rows 2000 50000] [--repeats 5]
 
 Two random point tables (both models, apex states across the Table 6.1 ranges, alpha within
-+-0.3 rad of 113 deg) are written as CSV. `tslip stride --points IN --out OUT` runs on each,
-into CSV and into Parquet, interleaved, ``repeats`` times in fresh processes. The marginal
-cost per row is the difference of the medians over the difference of the row counts, so the
-start-up and the kernels' cache load cancel and what is left is reading, checking,
-integrating, the three approximations and writing, per row. It is given in CPU time (user +
-sys of the process, which a shared machine disturbs least) and in wall time. In the same
-run: the compiled kernels alone per row (in process), and scipy's solve_ivp per stride
++-0.3 rad of 113 deg) are written as CSV. `tslip stride --points IN --out OUT n_jobs=J` runs
+on each, into CSV and into Parquet, on one thread and on two, interleaved, ``repeats`` times
+in fresh processes. The marginal cost per row is the difference of the medians over the
+difference of the row counts, so the start-up and the kernels' cache load cancel and what is
+left is reading, checking, integrating, the three approximations and writing, per row. It is
+given in CPU time (user + sys of the process) and in wall time (what the user waits; with two
+threads the CPU time stays while the wall time halves). In the same run: the compiled kernels
+alone per row (in process), and scipy's solve_ivp per stride
 (``tslip.reference.apex_map_scipy`` at the same tolerances as the compiled integrator), with
-the ratios.
+the ratios. It also checks that one and two threads write the same bytes.
 """
 
 from __future__ import annotations
@@ -98,45 +99,63 @@ def main() -> None:
     ap.add_argument("--scipy-strides", type=int, default=40)
     args = ap.parse_args()
     small, large = args.rows
-    sizes, kinds = (small, large), ("csv", "parquet")
+    sizes, kinds, jobs = (small, large), ("csv", "parquet"), (1, 2)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         cmds = {}
         for n in sizes:
             table(n).to_csv(tmp / f"in{n}.csv", index=False)
             for kind in kinds:
-                cmds[n, kind] = [sys.executable, "-m", "tslip", "stride", "--points",
-                                 str(tmp / f"in{n}.csv"), "--out", str(tmp / f"out{n}.{kind}")]
-        timed(cmds[small, "csv"])  # warm-up: the kernels' cache
+                for j in jobs:
+                    cmds[n, kind, j] = [sys.executable, "-m", "tslip", "stride", "--points",
+                                        str(tmp / f"in{n}.csv"), "--out",
+                                        str(tmp / f"out{n}-{j}.{kind}"), f"n_jobs={j}"]
+        timed(cmds[small, "csv", 1])  # warm-up: the kernels' cache
         runs: dict = {key: [] for key in cmds}
         for _ in range(args.repeats):  # interleaved, so that a drift of the machine cancels
             for key in cmds:
                 runs[key].append(timed(cmds[key]))
-        out = pd.read_csv(tmp / f"out{large}.csv")
+        out = pd.read_csv(tmp / f"out{large}-1.csv")
         assert len(out) == large and (out.numerical_status == "ok").mean() > 0.5
+        import pyarrow.parquet as pq
+
+        # the same result on any thread count: the CSV bytes, the Parquet table (its metadata
+        # holds the resolved config, n_jobs included)
+        same = {"csv": (tmp / f"out{large}-1.csv").read_bytes()
+                == (tmp / f"out{large}-2.csv").read_bytes(),
+                "parquet": pq.read_table(tmp / f"out{large}-1.parquet").equals(
+                    pq.read_table(tmp / f"out{large}-2.parquet"))}
+        for kind in kinds:
+            verdict = "the same" if same[kind] else "A DIFFERENT"
+            print(f"{kind}: n_jobs=1 and n_jobs=2 write {verdict} "
+                  f"{'file' if kind == 'csv' else 'table'}")
     med = {(*key, clock): statistics.median(r[i] for r in rs)
            for key, rs in runs.items() for i, clock in enumerate(("cpu", "wall"))}
-    marginal = {(kind, clock): (med[large, kind, clock] - med[small, kind, clock])
-                / (large - small) for kind in kinds for clock in ("cpu", "wall")}
+    marginal = {(kind, j, clock): (med[large, kind, j, clock] - med[small, kind, j, clock])
+                / (large - small) for kind in kinds for j in jobs for clock in ("cpu", "wall")}
     frame = table(large)
     kernel = kernels_per_row(frame, args.repeats)
     scipy_stride = solve_ivp_per_stride(frame, args.scipy_strides)
-    print(f"tslip stride --points IN.csv --out OUT, median of {args.repeats} runs each:")
+    print(f"tslip stride --points IN.csv --out OUT n_jobs=J, median of {args.repeats} runs each:")
     for key, rs in runs.items():
-        print(f"  {key[0]:>7,} rows -> .{key[1]:<8} cpu {med[(*key, 'cpu')]:6.2f} s, wall "
-              f"{med[(*key, 'wall')]:6.2f} s (wall runs: {', '.join(f'{r[1]:.2f}' for r in rs)})")
+        print(f"  {key[0]:>7,} rows -> .{key[1]:<8} J={key[2]} cpu {med[(*key, 'cpu')]:6.2f} s, "
+              f"wall {med[(*key, 'wall')]:6.2f} s "
+              f"(wall runs: {', '.join(f'{r[1]:.2f}' for r in rs)})")
     for kind in kinds:
-        print(f"marginal cost per row, CSV in -> {kind:<7} out: "
-              f"cpu {marginal[kind, 'cpu'] * 1e6:6.2f} us, "
-              f"wall {marginal[kind, 'wall'] * 1e6:6.2f} us")
+        for j in jobs:
+            print(f"marginal cost per row, CSV in -> {kind:<7} out, n_jobs={j}: "
+                  f"cpu {marginal[kind, j, 'cpu'] * 1e6:6.2f} us, "
+                  f"wall {marginal[kind, j, 'wall'] * 1e6:6.2f} us   (target <= 20 us)")
     print(f"kernels alone per row (numerical map + 3 approximations, in process, wall): "
           f"{kernel * 1e6:6.2f} us")
     print(f"solve_ivp per stride (DOP853, same rtol/atol, {args.scipy_strides} strides, wall): "
           f"{scipy_stride * 1e6:8.1f} us")
     for kind in kinds:
-        print(f"ratio solve_ivp / batch marginal ({kind}, cpu): "
-              f"{scipy_stride / marginal[kind, 'cpu']:6.1f}x; batch marginal / kernels alone: "
-              f"{marginal[kind, 'cpu'] / kernel:5.2f}x")
+        for j in jobs:
+            print(f"ratio solve_ivp / batch marginal ({kind}, n_jobs={j}, wall): "
+                  f"{scipy_stride / marginal[kind, j, 'wall']:6.1f}x; batch marginal (cpu) / "
+                  f"kernels alone: {marginal[kind, j, 'cpu'] / kernel:5.2f}x")
+
 
 if __name__ == "__main__":
     main()

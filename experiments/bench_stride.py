@@ -42,7 +42,15 @@ print(time.perf_counter() - t0)
 TIMED_BATCH = """
 import json, sys, time, numpy as np
 from tslip import Model, apex_map_batch
+from tslip.stride import FIELD
+try:
+    from tslip.dynamics import CONTROLS
+except ImportError:                      # older trees kept the controls names in stride.py
+    from tslip.stride import CONTROLS
 apex, ctrl = np.load(sys.argv[1]), np.load(sys.argv[2])
+# the controls row by name: this tree's columns, taken from the checkout's (argv[5])
+names = json.loads(sys.argv[5])
+ctrl = np.ascontiguousarray(ctrl[:, [names.index(c) for c in CONTROLS]])
 phys = Model().physical()
 out, status = apex_map_batch(apex, ctrl, phys)
 ts = []
@@ -51,7 +59,7 @@ for _ in range(int(sys.argv[4])):
     apex_map_batch(apex, ctrl, phys)
     ts.append(time.thread_time() - t0)
 np.save(sys.argv[3], out)
-print(json.dumps({"s_per_stride": float(np.median(ts)) / len(apex)}))
+print(json.dumps({"s_per_stride": float(np.median(ts)) / len(apex), "fields": FIELD}))
 """
 
 PURE_PYTHON = """
@@ -107,11 +115,15 @@ def first_call_times() -> tuple[float, float]:
     return t_compile, t_load
 
 
-def timed_batch(env, fa, fc, fo, repeats) -> float:
+def timed_batch(env, fa, fc, fo, repeats) -> tuple[float, dict]:
+    """(median CPU seconds per stride, that tree's output field -> column)."""
     # cwd away from the checkout, so that only PYTHONPATH (or the install) decides the tslip
-    res = subprocess.run([sys.executable, "-c", TIMED_BATCH, fa, fc, fo, str(repeats)], env=env,
+    from tslip.dynamics import CONTROLS
+    res = subprocess.run([sys.executable, "-c", TIMED_BATCH, fa, fc, fo, str(repeats),
+                          json.dumps(CONTROLS)], env=env,
                          capture_output=True, text=True, check=True, cwd=Path(fa).parent)
-    return json.loads(res.stdout.strip().splitlines()[-1])["s_per_stride"]
+    got = json.loads(res.stdout.strip().splitlines()[-1])
+    return got["s_per_stride"], got["fields"]
 
 
 def python_rhs_baseline(fa, fc, rtol, atol) -> float:
@@ -149,8 +161,8 @@ def main() -> None:
     print(f"first call in a fresh process: compile {t_compile:.2f} s, "
           f"cache load {t_load:.2f} s (import included)")
     print(f"baseline: revision {rev[:12]}; times are CPU time per stride, medians")
-    lo = [FIELD[f"lo_{s}"] for s in ("x", "z", "xd", "zd", "theta", "thetadot")]
-    apx = [FIELD[f"apex_{s}"] for s in ("x", "z", "xd", "theta", "thetadot")]
+    lo = [f"lo_{s}" for s in ("x", "z", "xd", "zd", "theta", "thetadot")]
+    apx = [f"apex_{s}" for s in ("x", "z", "xd", "theta", "thetadot")]
     phys = Model().physical()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -167,8 +179,9 @@ def main() -> None:
             fo_b, fo_o = str(tmp / "ob.npy"), str(tmp / "oo.npy")
             t_base, t_ours = [], []
             for _ in range(args.rounds):
-                t_base.append(timed_batch(base_env, fa, fc, fo_b, args.repeats))
-                t_ours.append(timed_batch(ours_env, fa, fc, fo_o, args.repeats))
+                t, f_base = timed_batch(base_env, fa, fc, fo_b, args.repeats)
+                t_base.append(t)
+                t_ours.append(timed_batch(ours_env, fa, fc, fo_o, args.repeats)[0])
             out_b, out_o = np.load(fo_b), np.load(fo_o)
             n_ref = min(args.scipy_points, len(apex))
             ref_t, err_o, err_b = [], [], []
@@ -178,24 +191,28 @@ def main() -> None:
                 ref_t.append(time.thread_time() - t0)
                 if ref is None:
                     continue
-                for o, errs in ((out_o, err_o), (out_b, err_b)):
-                    errs.append(max(relative_error(o[i, lo], ref["lo"]),
-                                    relative_error(o[i, apx], ref["apex"]),
-                                    relative_error(o[i, FIELD["t_stance"]], ref["t_stance"])))
+                for o, f, errs in ((out_o, FIELD, err_o), (out_b, f_base, err_b)):
+                    errs.append(max(relative_error(o[i, [f[k] for k in lo]], ref["lo"]),
+                                    relative_error(o[i, [f[k] for k in apx]], ref["apex"]),
+                                    relative_error(o[i, f["t_stance"]], ref["t_stance"])))
             np.save(fa, apex[:args.python_points])
             np.save(fc, ctrl[:args.python_points])
             us_py = 1e6 * python_rhs_baseline(fa, fc, REF_RTOL, REF_ATOL)
             us_ref, us_b, us_o = 1e6 * med(ref_t), 1e6 * med(t_base), 1e6 * med(t_ours)
-            same = np.nanmax(np.abs(out_o[:, :-1] - out_b[:, :-1])
-                             / np.maximum(np.abs(out_b[:, :-1]), 1.0))
+            # every field both trees write, by name (n_rhs aside: it counts work, not a state)
+            common = [k for k in f_base if k in FIELD and k != "n_rhs"]
+            o_c = out_o[:, [FIELD[k] for k in common]]
+            b_c = out_b[:, [f_base[k] for k in common]]
+            same = np.nanmax(np.abs(o_c - b_c) / np.maximum(np.abs(b_c), 1.0))
             print(f"\n[{name}] {args.points} random points, {len(apex)} reach the next apex; "
                   f"{len(err_o)} checked against solve_ivp rtol {REF_RTOL:g}")
             print(f"  max relative error vs solve_ivp (liftoff, apex, t_stance): ours "
                   f"{max(err_o):.2e}, baseline {max(err_b):.2e}   (target <= 1e-8)")
-            print(f"  ours vs baseline, every field: max |diff| / max(|baseline|, 1) = {same:.1e}")
+            print(f"  ours vs baseline, the {len(common)} shared fields: "
+                  f"max |diff| / max(|baseline|, 1) = {same:.1e}")
             print(f"  median RHS evaluations per stride: ours "
                   f"{np.median(out_o[:, FIELD['n_rhs']]):.0f}, baseline "
-                  f"{np.median(out_b[:, FIELD['n_rhs']]):.0f}")
+                  f"{np.median(out_b[:, f_base['n_rhs']]):.0f}")
             print(f"  solve_ivp, Python RHS      : {us_py:9.1f} us/stride (median of "
                   f"{min(args.python_points, len(apex))})")
             print(f"  solve_ivp, compiled RHS    : {us_ref:9.1f} us/stride (median of {n_ref})")

@@ -98,3 +98,32 @@ def test_bad_batch_input_writes_nothing(tmp_path):
     res = tslip("stride", "--points", str(src), "--out", str(dst))
     assert res.returncode == 2 and "lacks column" in res.stderr and not dst.exists()
     assert list(tmp_path.iterdir()) == [src]
+
+
+def test_stride_batch_threads_write_the_same_file(tmp_path):
+    # n_jobs threads over the rows: the same CSV bytes as one thread, quotes included (a text
+    # cell with a comma, only in the last block, makes every block quote as needed)
+    from tslip.parallel import MIN_ROWS_PER_THREAD
+    from tslip.reference import random_points
+    from tslip.store import arrow_csv_bytes
+
+    n = 2 * MIN_ROWS_PER_THREAD + 5
+    apex, ctrl = random_points(n, 1, seed=5)
+    pts = pd.DataFrame({"model": "embedded", "z": apex[:, 0], "xd": apex[:, 1],
+                        "theta_deg": np.degrees(apex[:, 2]), "thetadot_deg": 0.0,
+                        "alpha_deg": np.degrees(ctrl[:, 1]), "kv": None, "damping": None,
+                        "kp": None, "kd": None, "note": ["plain"] * (n - 1) + ["a, b"]})
+    src = tmp_path / "in.csv"
+    pts.to_csv(src, index=False)
+    for j in (1, 2):
+        res = tslip("stride", "--points", str(src), "--out", str(tmp_path / f"o{j}.csv"),
+                    f"n_jobs={j}")
+        assert res.returncode == 0, res.stderr
+    one, two = (tmp_path / "o1.csv").read_bytes(), (tmp_path / "o2.csv").read_bytes()
+    assert one == two and b'"a, b"' in one
+    back = pd.read_csv(tmp_path / "o2.csv")
+    assert len(back) == n and back["note"].iloc[-1] == "a, b"
+    import pyarrow as pa
+
+    table = pa.Table.from_pandas(pts.drop(columns="note"), preserve_index=False)
+    assert arrow_csv_bytes(table, threads=3) == arrow_csv_bytes(table)

@@ -179,3 +179,14 @@ def test_a_grid_enumerates_the_product_of_its_axes_in_order(axes, chunk):
     some = spans[len(spans) // 2]
     part = grid.points(*some)
     np.testing.assert_array_equal(part["z"], cols["z"][some[0]:some[1]])
+
+
+@given(st.integers(0, 5000), st.integers(1, 64))
+def test_row_blocks_cover_the_rows_in_order(n, threads):
+    from tslip.parallel import MIN_ROWS_PER_THREAD, row_blocks
+
+    blocks = row_blocks(n, threads)
+    assert blocks[0].start == 0 and blocks[-1].stop == n
+    assert all(a.stop == b.start for a, b in zip(blocks, blocks[1:]))
+    assert len(blocks) <= max(1, threads)
+    assert len(blocks) == 1 or min(b.stop - b.start for b in blocks) >= MIN_ROWS_PER_THREAD - 1

@@ -111,3 +111,18 @@ def test_stiffness_switch_at_the_bottom_agrees_with_solve_ivp(embedded):
                           embedded.physical())[0]
     assert np.all(same[:, FIELD["t_bottom"]] == out[ok, FIELD["t_bottom"]])  # compression alike
     assert np.any(np.abs(same[:, FIELD["lo_xd"]] - out[ok, FIELD["lo_xd"]]) > 1e-3)
+
+
+def test_threads_give_the_same_bits(embedded):
+    # rows split over threads (the kernel releases the GIL) land in the same places, bit for
+    # bit, whatever the count, including blocks of unequal size
+    from tslip.parallel import MIN_ROWS_PER_THREAD, row_blocks
+
+    n = 3 * MIN_ROWS_PER_THREAD + 17
+    apex, ctrl = random_points(n, 1, seed=11)
+    one = apex_map_batch(apex, ctrl, embedded.physical())
+    assert len(row_blocks(n, 3)) == 3
+    for threads in (2, 3, 64):
+        out, status = apex_map_batch(apex, ctrl, embedded.physical(), threads=threads)
+        np.testing.assert_array_equal(status, one[1])
+        np.testing.assert_array_equal(out, one[0])

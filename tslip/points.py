@@ -235,11 +235,11 @@ def check_apex(model: Model, z, xd, theta, thetadot, alpha, where: str = "") -> 
 
 
 # --- running and laying out the results ------------------------------------------------------
-def run(apex, controls, model: Model, tol: Tolerances):
+def run(apex, controls, model: Model, tol: Tolerances, threads: int = 1):
     """The numerical map over prepared points; returns (out, status) as ``apex_map_batch``."""
     from .stride import apex_map_batch
 
-    return apex_map_batch(apex, controls, model.physical(), tol)
+    return apex_map_batch(apex, controls, model.physical(), tol, threads)
 
 
 def approximate_points(apex, controls, model: Model):
@@ -372,10 +372,12 @@ def plan(cfg, user_overrides=(), point: dict | None = None, points: Path | None 
     table ``points`` into ``out``. ``cfg`` is the composed stride config; ``user_overrides``
     the Hydra overrides, which also configure the other model of a batch."""
     from .config import model_from, plain, tolerances_from
+    from .parallel import capped
     from .plan import Plan, check
 
     base, tol = model_from(cfg), tolerances_from(cfg)
     resolved = plain(cfg)
+    threads = capped(int(cfg.n_jobs)) if points is not None else 1
     if points is None:
         if out is not None:
             raise ConfigError("--out goes with --points (a table of strides)")
@@ -399,7 +401,7 @@ def plan(cfg, user_overrides=(), point: dict | None = None, points: Path | None 
     apex, ctrl = prepare(cols, models, by_option if points is None else by_row)
 
     def go(progress=None) -> dict:
-        res, status = run(apex, ctrl, base, tol)
+        res, status = run(apex, ctrl, base, tol, threads)
         approx = approximate_points(apex, ctrl, base)
         if points is None:
             return {"record": records(res, status, approx, base.name)}
@@ -410,7 +412,7 @@ def plan(cfg, user_overrides=(), point: dict | None = None, points: Path | None 
         result = table
         for name, column in flat(res, status, approx).items():
             result = result.append_column(name, pa.array(column))
-        write_table(result, out, provenance(resolved))
+        write_table(result, out, provenance(resolved), threads)
         return {"rows": result.num_rows}
 
     def lines(res: dict) -> list[str]:

@@ -225,7 +225,7 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
 
 
 def _cpus() -> int:
-    from .runs import cpu_count
+    from .parallel import cpu_count
 
     return cpu_count()
 

@@ -24,7 +24,6 @@ import contextlib
 import fcntl
 import hashlib
 import json
-import os
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -32,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import store
+from .parallel import capped
 from .settings import ConfigError
 
 MANIFEST = "manifest.json"
@@ -50,13 +50,6 @@ def config_digest(obj) -> str:
 
 def warn(message: str) -> None:
     print(f"warning: {message}", file=sys.stderr)
-
-
-def cpu_count() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
 
 
 @dataclass(frozen=True)
@@ -319,12 +312,8 @@ class Backend:
         import joblib
 
         if self.kind == "loky":
-            n = self.n_jobs
-            cpus = cpu_count()
-            if n > cpus:
-                warn(f"n_jobs={n} is more than the {cpus} CPUs here; using {cpus}")
-                n = cpus
-            yield joblib.Parallel(n_jobs=max(1, min(n, n_chunks)), backend="loky",
+            yield joblib.Parallel(n_jobs=max(1, min(capped(self.n_jobs), n_chunks)),
+                                  backend="loky",
                                   return_as="generator_unordered")
             return
         try:

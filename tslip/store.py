@@ -129,10 +129,10 @@ def arrow_parquet_bytes(table, meta: dict | None = None) -> bytes:
     return sink.getvalue().to_pybytes()
 
 
-def write_table(frame, path: Path, meta: dict | None = None) -> dict:
+def write_table(frame, path: Path, meta: dict | None = None, threads: int = 1) -> dict:
     """Write ``frame`` (a pandas DataFrame or a pyarrow Table) atomically as CSV or Parquet (by
-    suffix); Parquet keeps ``meta``. A pyarrow Table is written by pyarrow's own writers, a
-    DataFrame's CSV by pandas.
+    suffix); Parquet keeps ``meta``. A pyarrow Table is written by pyarrow's own writers (its
+    CSV on ``threads`` threads), a DataFrame's CSV by pandas.
 
     Returns the record of what was written: rows, bytes and sha256 of the file.
     """
@@ -142,7 +142,7 @@ def write_table(frame, path: Path, meta: dict | None = None) -> dict:
         data = arrow_parquet_bytes(frame, meta) if arrow else parquet_bytes(frame, meta)
     elif path.suffix == ".csv":
         if arrow:
-            data = arrow_csv_bytes(frame)
+            data = arrow_csv_bytes(frame, threads)
         else:
             buf = io.StringIO()
             frame.to_csv(buf, index=False)
@@ -153,23 +153,32 @@ def write_table(frame, path: Path, meta: dict | None = None) -> dict:
     return {"rows": len(frame), "bytes": len(data), "sha256": sha256(data)}
 
 
-def arrow_csv_bytes(table) -> bytes:
+def arrow_csv_bytes(table, threads: int = 1) -> bytes:
     """A pyarrow Table as CSV bytes (pyarrow's writer: shortest round-trip floats).
 
     Unquoted first (about twice as fast: no scan of every cell for a comma or a quote); a
     table with a text cell that needs quotes is written again with quotes where needed.
+    With ``threads`` > 1, contiguous row blocks are formatted side by side (pyarrow releases
+    the GIL) and joined in order: the same bytes as one thread.
     """
     import pyarrow as pa
     import pyarrow.csv as pcsv
 
-    for quoting in ("none", "needed"):
+    from .parallel import in_threads, row_blocks
+
+    blocks = row_blocks(table.num_rows, threads)
+
+    def block_csv(quoting: str, b: slice) -> bytes:
         sink = pa.BufferOutputStream()
+        pcsv.write_csv(table.slice(b.start, b.stop - b.start), sink, pcsv.WriteOptions(
+            quoting_style=quoting, batch_size=8192, include_header=b.start == 0))
+        return sink.getvalue().to_pybytes()
+
+    for quoting in ("none", "needed"):
         try:
-            pcsv.write_csv(table, sink, pcsv.WriteOptions(quoting_style=quoting,
-                                                          batch_size=8192))
+            return b"".join(in_threads(lambda b, q=quoting: block_csv(q, b), blocks))
         except pa.ArrowInvalid:
             continue
-        return sink.getvalue().to_pybytes()
     raise AssertionError("unreachable: quoting 'needed' writes any table")
 
 

@@ -14,10 +14,12 @@ bottom event (rdot_v >= 0) (NOTES §3). x is in the world frame, with the starti
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from . import dynamics as dyn
 from .dynamics import CONTROLS, N_CONTROLS
 from .geometry import (
+    JIT_OPTIONS,
     ascent,
     cartesian_to_virtual,
     grad_r,
@@ -38,6 +40,7 @@ from .integrator import (
     workspace,
 )
 from .model import Tolerances
+from .parallel import in_threads, row_blocks
 
 #: Point statuses of the numerical map.
 STATUS = (
@@ -313,14 +316,14 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     return PULL_AT_TOUCHDOWN if pulled else outcome
 
 
-@jit
+@njit(**JIT_OPTIONS, nogil=True)  # no GIL: threads run row blocks side by side
 def _batch(apex, ctrl, phys, rtol, atol, t_max, out, status):
     ws = make_workspace()
     for i in range(apex.shape[0]):
         status[i] = apex_map_point(apex[i], ctrl[i], phys, rtol, atol, t_max, out[i], ws)
 
 
-def apex_map_batch(apex, controls, phys, tol: Tolerances = Tolerances()):
+def apex_map_batch(apex, controls, phys, tol: Tolerances = Tolerances(), threads: int = 1):
     """The numerical apex map over arrays of points.
 
     Parameters
@@ -333,6 +336,9 @@ def apex_map_batch(apex, controls, phys, tol: Tolerances = Tolerances()):
     phys : array (6,)
         (m, J, g, d_hip, r0, k), e.g. ``Model.physical()``.
     tol : Tolerances
+    threads : int
+        Threads over contiguous row blocks (each row is independent, so the result is the
+        same for any count).
 
     Returns
     -------
@@ -348,8 +354,9 @@ def apex_map_batch(apex, controls, phys, tol: Tolerances = Tolerances()):
         controls = np.broadcast_to(controls, (n, controls.shape[1])).copy()
     out = np.empty((n, N_FIELDS))
     status = np.empty(n, dtype=np.int8)
-    _batch(apex, controls, np.asarray(phys, dtype=np.float64), tol.rtol, tol.atol, tol.t_max,
-           out, status)
+    phys = np.asarray(phys, dtype=np.float64)
+    in_threads(lambda b: _batch(apex[b], controls[b], phys, tol.rtol, tol.atol, tol.t_max,
+                                out[b], status[b]), row_blocks(n, threads))
     return out, status
 
 

@@ -56,6 +56,8 @@ EMBEDDED_ONLY = ("kv",)
 STRIDE_SETTINGS = register("stride", {
     "model": group(MODEL_SETTINGS),
     "integrator": group(TOLERANCE_SETTINGS),
+    "n_jobs": whole(1, 512, help="threads over the rows of a --points table (capped at the "
+                                 "CPUs); the result is the same for any count"),
 }, config="stride")
 
 # --- tslip sweep -----------------------------------------------------------------------------
