@@ -107,29 +107,41 @@ def bench_neutral(grid_name: str) -> None:
           f"bracketed search met a stride without a symmetric stance on its way to the root)")
 
 
-def compare_with_reference(out: str, ref: str) -> None:
-    """Numerical states and statuses of the store ``out`` against the store ``ref``."""
-    from tslip.sweep import NUM_STATES, load
+def read_store(folder: str, cols: list[str]):
+    """Columns of every chunk in ``folder/data`` in idx order, read directly with pyarrow: the
+    baseline's store predates this checkout's manifest records, so it is not verified here."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
 
-    cols = ["idx", "status", "alpha_n", *(f"num_{k}" for k in NUM_STATES)]
-    a, b = load(Path(out), cols), load(Path(ref), cols)
+    files = sorted((Path(folder) / "data").glob("chunk-*.parquet"))
+    table = pa.concat_tables(pq.read_table(f, columns=cols) for f in files)
+    return table.sort_by("idx").to_pandas()
+
+
+def compare_with_reference(out: str, ref: str) -> None:
+    """Numerical outcomes and states of the store ``out`` against the store ``ref``. The
+    statuses themselves are not compared: the baseline wrote the physical reading, this
+    checkout writes the thesis reading by default; ``num_status`` is the stride's own."""
+    from tslip.sweep import NUM_STATES
+
+    cols = ["idx", "num_status", "alpha_n", *(f"num_{k}" for k in NUM_STATES)]
+    a, b = read_store(out, cols), read_store(ref, cols)
     assert np.array_equal(a["idx"].to_numpy(), b["idx"].to_numpy())
-    same_status = a["status"].to_numpy() == b["status"].to_numpy()
-    keep = same_status & np.isfinite(b["alpha_n"].to_numpy())
-    print(f"\nagainst {ref}: {np.sum(~same_status):,} of {len(a):,} rows change status")
+    same = a["num_status"].to_numpy() == b["num_status"].to_numpy()
+    both = np.isfinite(a["alpha_n"].to_numpy()) & np.isfinite(b["alpha_n"].to_numpy())
+    print(f"\nagainst {ref}: {len(a):,} rows; {np.sum(~both):,} without a neutral angle in "
+          f"one or both; of the rest {np.sum(~same & both):,} change the stride's status")
+    keep = same & both
     worst = []
     for k in NUM_STATES:
         x, y = a[f"num_{k}"].to_numpy()[keep], b[f"num_{k}"].to_numpy()[keep]
         m = np.isfinite(x) & np.isfinite(y)
-        worst.append((float(np.max(np.abs(x[m] - y[m]) / np.maximum(np.abs(y[m]), 1.0))), k))
-    valid = (b["status"].to_numpy() == "valid") & same_status
-    v = []
-    for k in NUM_STATES:
-        x, y = a[f"num_{k}"].to_numpy()[valid], b[f"num_{k}"].to_numpy()[valid]
-        v.append(float(np.max(np.abs(x - y) / np.maximum(np.abs(y), 1.0))))
+        err = np.abs(x[m] - y[m]) / np.maximum(np.abs(y[m]), 1.0)
+        worst.append((float(np.max(err)), float(np.quantile(err, 0.999)), k))
     worst.sort(reverse=True)
-    print(f"  numerical states, max |ours - ref| / max(|ref|, 1): all rows {worst[0][0]:.1e} "
-          f"({worst[0][1]}), valid rows {max(v):.1e}   (target 1e-9)")
+    print(f"  numerical states, max |ours - ref| / max(|ref|, 1) over {np.sum(keep):,} rows: "
+          f"{worst[0][0]:.1e} ({worst[0][2]}; 99.9th percentile {worst[0][1]:.1e})   "
+          "(target 1e-9)")
 
 
 def main() -> None:
@@ -142,7 +154,11 @@ def main() -> None:
     ap.add_argument("--no-subgrid", action="store_true", help="skip the subgrid sweeps")
     ap.add_argument("--full", action="store_true", help="also sweep the full grid")
     ap.add_argument("--ref", default=None, help="a baseline store to compare the full run with")
+    ap.add_argument("--compare", default=None, help="only compare this store with --ref")
     args = ap.parse_args()
+    if args.compare:
+        compare_with_reference(args.compare, args.ref)
+        return
 
     rev = args.baseline or baseline_rev()
     print(f"baseline: revision {rev[:12]}")
@@ -151,8 +167,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         envs = {"baseline": tree_env(export_tree(rev, Path(tmp) / "baseline")),
                 "ours": tree_env(None)}
-        for env in envs.values():  # warm each numba cache once
-            run_sweep(["grid=smoke", f"out={tmp}/warm"], env, tmp)
+        for who, env in envs.items():  # warm each numba cache once
+            run_sweep(["grid=smoke", f"out={tmp}/warm-{who}"], env, tmp)
         if not args.no_subgrid:
             subgrid(args, envs, tmp)
         if args.full:

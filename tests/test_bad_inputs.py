@@ -129,6 +129,8 @@ for name, needle, content in [
 ]:
     add(batch(name, needle, content))
 add(batch("row-number", "row 3", csv({}, {}, {"xd": "abc"})))
+for name, value in (("zero", "0"), ("text", "abc"), ("float", "1.5"), ("huge", "1e300")):
+    add(batch(f"n-jobs-{name}", "n_jobs", GOOD, f"n_jobs={value}"))
 add(batch("column-name", "alpha_deg", csv({}, {"alpha_deg": "nan"})))
 add(batch("out-suffix", "--out", GOOD, out="out.txt"))
 add(batch("in-suffix", "in.txt", GOOD, src="in.txt"))
