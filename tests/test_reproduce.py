@@ -25,6 +25,22 @@ def test_expected_round_trip_and_readable_diff():
     assert kept["numbers"]["valid"] == {"value": 164, "abs": 9}
 
 
+def test_control_tolerances_by_pattern():
+    numbers = {"control": {"mpc": {"converged_fraction": 0.88, "median_strides_to_tol": 3.0,
+                                   "speed_mean_error": 0.0025, "speed_completed": True},
+                           "switch_pe_pdot_lo": {"arslan": 2.36}}}
+    spec = expected_from(numbers)["numbers"]
+    assert spec["control.mpc.converged_fraction"]["abs"] == 0.02
+    assert spec["control.mpc.median_strides_to_tol"]["abs"] == 0
+    assert spec["control.mpc.speed_mean_error"]["abs"] == 1e-3
+    assert spec["control.switch_pe_pdot_lo.arslan"]["abs"] == 0.01
+    moved = {"control": {**numbers["control"], "mpc": {**numbers["control"]["mpc"],
+                                                        "median_strides_to_tol": 4.0,
+                                                        "speed_mean_error": 0.004}}}
+    assert [line.split(":")[0] for line in compare(moved, expected_from(numbers))] == [
+        "control.mpc.median_strides_to_tol", "control.mpc.speed_mean_error"]
+
+
 def test_committed_expected_file_is_complete():
     path = Path(__file__).parents[1] / "results" / "ci" / "expected.json"
     expected = json.loads(path.read_text())
@@ -32,6 +48,10 @@ def test_committed_expected_file_is_complete():
     assert {"valid", "points", "mean_pe_pdot_lo.none", "mean_pe_pdot_lo.saranli",
             "mean_pe_pdot_lo.arslan", "cpp_x_star.xd", "embedded_min_lambda_max_zx"} <= keys
     assert abs(expected["numbers"]["cpp_x_star.xd"]["value"] - 3.7096) < 2e-4
+    # issue 11: the CI-sized control study's headline numbers, for every controller
+    for c in ("lqr", "deadbeat_approx", "deadbeat_numerical", "mpc"):
+        assert {f"control.{c}.converged_fraction", f"control.{c}.basin_stable_fraction",
+                f"control.{c}.speed_mean_error"} <= keys
 
 
 def test_bad_preset_exit_2(tmp_path):

@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
+from fnmatch import fnmatchcase
 from pathlib import Path
 
 from . import store, tasks
@@ -201,16 +202,19 @@ def _flatten(d: dict, prefix: str = "") -> dict:
     return out
 
 
-#: Default tolerances (absolute) of the headline numbers in expected.json.
-TOLERANCES = {"valid": 3, "points": 0, "valid_by_reading.": 3, "mean_pe_pdot_lo.": 0.01,
+#: Default tolerances (absolute) of the headline numbers in expected.json, by key pattern
+#: (``fnmatch``; the first pattern that matches a flattened key decides).
+TOLERANCES = {"valid": 3, "points": 0, "valid_by_reading.*": 3, "mean_pe_pdot_lo.*": 0.01,
               "cpp_x_star.xd": 1e-6, "cpp_max_closed_loop_lambda": 1e-3,
               "embedded_alpha_n_deg": 1e-4, "embedded_min_lambda_max_zx": 1e-3,
               "embedded_min_lambda_max_full": 1e-3, "embedded_min_lambda_max_zx_any_kv": 1e-3,
               "embedded_fixed_points": 2, "simulate_first_stride_within_1pct": 0,
-              "basin_stable_fraction.": 0.01, "mass_valid_fraction.": 0.01,
-              # the control study: fractions and relative errors (a median stride count
-              # is a whole number, so it must not move)
-              "control.": 0.02}
+              "basin_stable_fraction.*": 0.01, "mass_valid_fraction.*": 0.01,
+              # the control study: a median stride count is a whole number and must not
+              # move; relative errors (fractions) to 0.1 percentage point; the switch PEs (in
+              # %) as Table 6.2's; the fractions of starts to 2 points
+              "control.*.median_strides_to_tol": 0, "control.*.speed_completed": 0,
+              "control.*error*": 1e-3, "control.switch_pe_*": 0.01, "control.*": 0.02}
 REGENERATE = ("A reviewed change: run `tslip reproduce preset=ci --write-expected "
               "results/ci/expected.json` on a clean checkout, say in the commit why the numbers "
               "moved, and keep or justify the tolerances.")
@@ -221,9 +225,7 @@ def expected_from(numbers: dict, old: dict | None = None) -> dict:
     kept = {} if old is None else {k: v.get("abs") for k, v in old["numbers"].items()}
     spec = {}
     for key, value in _flatten(numbers).items():
-        tol = next((t for prefix, t in TOLERANCES.items()
-                    if key == prefix or (prefix.endswith(".") and key.startswith(prefix))),
-                   None)
+        tol = next((t for pattern, t in TOLERANCES.items() if fnmatchcase(key, pattern)), None)
         if tol is not None:
             spec[key] = {"value": value, "abs": kept.get(key, tol)}
     return {"how_to_regenerate": REGENERATE, "numbers": spec}
