@@ -34,6 +34,7 @@ def test_control_tolerances_by_pattern():
     assert spec["control.mpc.median_strides_to_tol"]["abs"] == 0
     assert spec["control.mpc.speed_mean_error"]["abs"] == 1e-3
     assert spec["control.switch_pe_pdot_lo.arslan"]["abs"] == 0.01
+    assert spec["control.mpc.speed_completed"] == {"value": 1, "abs": 0}
     moved = {"control": {**numbers["control"], "mpc": {**numbers["control"]["mpc"],
                                                         "median_strides_to_tol": 4.0,
                                                         "speed_mean_error": 0.004}}}

@@ -226,8 +226,9 @@ def expected_from(numbers: dict, old: dict | None = None) -> dict:
     spec = {}
     for key, value in _flatten(numbers).items():
         tol = next((t for pattern, t in TOLERANCES.items() if fnmatchcase(key, pattern)), None)
-        if tol is not None:
-            spec[key] = {"value": value, "abs": kept.get(key, tol)}
+        if tol is not None:  # a flag is kept as 0 or 1
+            spec[key] = {"value": int(value) if isinstance(value, bool) else value,
+                         "abs": kept.get(key, tol)}
     return {"how_to_regenerate": REGENERATE, "numbers": spec}
 
 
