@@ -39,19 +39,24 @@ def test_embedded_fixed_point(embedded):
     assert abs(f["lo_thv"] + f["td_thv"]) < 1e-3
 
 
+def worst_against_solve_ivp(apex, ctrl, out, rows, model) -> float:
+    """Largest relative error of liftoff, next apex and stance time against solve_ivp."""
+    worst = 0.0
+    for i in rows:
+        ref = apex_map_scipy(apex[i], ctrl[i], model.physical())
+        worst = max(worst, relative_error(out[i, LO], ref["lo"]),
+                    relative_error(out[i, APEX], ref["apex"]),
+                    relative_error(out[i, FIELD["t_stance"]], ref["t_stance"]))
+    return worst
+
+
 @pytest.mark.parametrize("code", [0, 1])
 def test_agrees_with_solve_ivp_on_random_points(embedded, code):
     apex, ctrl = random_points(120, code, seed=7)
     out, status = apex_map_batch(apex, ctrl, embedded.physical())
     ok = np.where(status == 0)[0][:25]
     assert ok.size >= 20
-    worst = 0.0
-    for i in ok:
-        ref = apex_map_scipy(apex[i], ctrl[i], embedded.physical())
-        worst = max(worst, relative_error(out[i, LO], ref["lo"]),
-                    relative_error(out[i, APEX], ref["apex"]),
-                    relative_error(out[i, FIELD["t_stance"]], ref["t_stance"]))
-    assert worst < 1e-8
+    assert worst_against_solve_ivp(apex, ctrl, out, ok, embedded) < 1e-8
 
 
 def test_statuses(embedded, cpp):
@@ -97,13 +102,7 @@ def test_stiffness_switch_at_the_bottom_agrees_with_solve_ivp(embedded):
     out, status = apex_map_batch(apex, ctrl, embedded.physical())
     ok = np.where(status == 0)[0][:20]
     assert ok.size >= 15
-    worst = 0.0
-    for i in ok:
-        ref = apex_map_scipy(apex[i], ctrl[i], embedded.physical())
-        worst = max(worst, relative_error(out[i, LO], ref["lo"]),
-                    relative_error(out[i, APEX], ref["apex"]),
-                    relative_error(out[i, FIELD["t_stance"]], ref["t_stance"]))
-    assert worst < 1e-8
+    assert worst_against_solve_ivp(apex, ctrl, out, ok, embedded) < 1e-8
     # the radial template: r_v(t) = r0v - A cos(w_d (t - t_b)) after the bottom, so the
     # liftoff length and speed follow from the compression amplitude A = |rdot_td| / w_c
     same = apex_map_batch(apex[ok], np.where(np.arange(ctrl.shape[1]) == C_KV_D,
