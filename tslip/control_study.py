@@ -375,21 +375,113 @@ def headline(run_dir) -> dict:
     return numbers
 
 
-def _fmt(v, pct=False, digits=3):
-    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+def _share(v) -> str:
+    """A fraction of runs, as a percentage with one decimal."""
+    return "–" if v is None or not math.isfinite(v) else f"{100 * v:.1f} %"
+
+
+def _error(v) -> str:
+    """A relative tracking error, as a percentage with two decimals."""
+    if v is None or not math.isfinite(v):
         return "–"
-    return f"{100 * v:.{digits}g} %" if pct else f"{v:.{digits}g}"
+    return "< 0.01 %" if 100 * v < 0.01 else f"{100 * v:.2f} %"
+
+
+def _us(v) -> str:
+    return "–" if v is None or not math.isfinite(v) else f"{v:,.0f}"
+
+
+def _range(lo_hi, unit: str) -> str:
+    lo, hi = lo_hi
+    return f"±{hi:g} {unit}" if lo == -hi else f"{lo:g}–{hi:g} {unit}"
+
+
+def _setup(cfg: dict, frame: pd.DataFrame) -> str:
+    """The study's design in one paragraph, from its config and its store."""
+    from .methods import LABELS as METHOD_LABEL
+
+    cv, mm, sp, ctl = cfg["convergence"], cfg["mismatch"], cfg["speed"], cfg["controller"]
+    basin = frame[frame.part == "basin"]
+    nz = basin.z0.nunique() if "z0" in basin else 0
+    nx = basin.xd0.nunique() if "xd0" in basin else 0
+    grid = f"{nz} × {nx} grid" if nz and nx else f"{basin.start.nunique():,} points"
+    push = mm["push"]
+    seq = " → ".join(f"{float(v):g}" for v in str(sp["xd_sequence"]).split())
+    return (
+        f"Setup (the study's config): {cv['starts']:,} random starts with z "
+        f"{_range(cv['z'], 'm')}, ẋ {_range(cv['xd'], 'm/s')}, θ "
+        f"{_range(cv['theta_deg'], '°')}, θ̇ {_range(cv['thetadot_deg'], '°/s')} (seed "
+        f"{cv['seed']}), {cv['strides']} strides each; basins on a {grid} of (z, ẋ) with "
+        f"z {cfg['basin']['z']['start']:g}–{cfg['basin']['z']['stop']:g} m, ẋ "
+        f"{cfg['basin']['xd']['start']:g}–{cfg['basin']['xd']['stop']:g} m/s, θ = θ̇ = 0, "
+        f"{cfg['basin']['strides']} strides; the speed change ẋ* = {seq} m/s, each held "
+        f"{sp['hold']} strides, at z* = {sp['z']:g} m (the MPC sees the sequence "
+        f"{ctl['horizon']} strides ahead); mismatch: {mm['starts']} random starts (seed "
+        f"{mm['seed']}), {mm['strides']} strides, with the plant's mass "
+        + " and ".join(f"×{f:g}" for f in mm["mass"]) + " of the controller's model, and "
+        f"from X* apex pushes after every stride, uniform within ±({push['z']:g} m, "
+        f"{push['xd']:g} m/s, {push['theta_deg']:g}°, {push['thetadot_deg']:g}°/s). The "
+        f"approximate map is {METHOD_LABEL.get(ctl['approx']['method'], ctl['approx']['method'])}"
+        f"'s (touchdown pitch: {ctl['approx']['touchdown_pitch']}); the deadbeat feedback "
+        f"integrates the one-stride prediction error with gain {ctl['feedback_gain']:g}.")
+
+
+def _observations(m: dict, frame: pd.DataFrame, names: list, tol: float) -> list[str]:
+    """What the table alone does not say, computed from the store."""
+    out = []
+    fell = [n for n in names if "converged_fraction" in m[n]
+            and abs(m[n]["converged_fraction"] - m[n].get("survived_fraction", math.nan))
+            < 1e-12]
+    if fell:
+        who = ("every controller" if len(fell) == len(names)
+               else ", ".join(LABELS[n] for n in fell))
+        out.append(f"For {who}, every start that did not converge fell (converged + fell = "
+                   "100 %): none is left wandering within the bounds.")
+    speed = frame[frame.part == "speed"]
+    ea = speed[speed.controller == "mpc"].sort_values("stride").error.to_numpy()
+    eb = speed[speed.controller == "deadbeat_approx"].sort_values("stride").error.to_numpy()
+    exact = m.get("deadbeat_numerical", {}).get("speed_max_error", math.nan)
+    if len(ea) and len(ea) == len(eb):
+        d = float(np.nanmax(np.abs(ea - eb)))
+        line = (f"In the speed change the {LABELS['mpc']} and the {LABELS['deadbeat_approx']} "
+                f"track alike (their per-stride errors differ by at most {100 * d:.2g} "
+                "percentage points).")
+        if exact < 1e-4:
+            line += (f" Every step can be met in one stride (the {LABELS['deadbeat_numerical']} "
+                     f"meets each within {_error(exact)}), so the MPC's best plan on the "
+                     "approximate map also aims to reach each target at once; the errors of "
+                     f"both after a step (up to {_error(float(np.nanmax(eb)))}) are the "
+                     "approximate map's bias at the new target, which the integrated "
+                     "feedback removes over the next strides. Seeing the sequence ahead "
+                     "would pay only where a step cannot be met in one stride.")
+        out.append(line)
+    open_ = m.get("deadbeat_approx_open", {})
+    if "median_error_last" in open_:
+        out.append(
+            f"Without feedback the approximate deadbeat settles at a median error of "
+            f"{_error(open_['median_error_last'])} (90th percentile "
+            f"{_error(open_.get('error_last_p90', math.nan))}), the approximate map's bias, "
+            + (f"just inside the {100 * tol:g} % tolerance: its converged share counts "
+               "strides that keep that bias" if open_["median_error_last"] < tol else
+               f"outside the {100 * tol:g} % tolerance") + ".")
+    return out
 
 
 def report_section(run_dir) -> tuple[str, list[tuple[Path, str]]]:
     """The report's section on the control study: (markdown, [(figure file, caption)])."""
+    from .methods import LABELS as METHOD_LABEL
+    from .prediction import LABELS as QUANTITY
+
     run_dir = Path(run_dir)
     manifest = RunFolder(run_dir, KIND).require()
     cfg = manifest["config"]
     tol = cfg["tolerance"]
-    m = metrics(_read(run_dir), tol)
+    frame = _read(run_dir)
+    m = metrics(frame, tol)
     names = [n for n in STUDY_CONTROLLERS if n in m]
     mass = cfg["mismatch"]["mass"]
+    tags = [f"mass_x{f:g}".replace(".", "_") for f in mass]
+    cv = cfg["convergence"]
     lines = [
         "## Model-based gait control on the numerical plant (issue 11)",
         "",
@@ -400,45 +492,55 @@ def report_section(run_dir) -> tuple[str, list[tuple[Path, str]]]:
         f"({cfg['controller']['fixed_point']['z']}, {cfg['controller']['fixed_point']['xd']},"
         " 0, 0).",
         "",
-        f"| controller | converged ({cfg['convergence']['starts']} starts, "
-        f"{cfg['convergence']['strides']} strides) | median strides to {100 * tol:g} % | "
-        "median error after the last stride | basin stable fraction | speed-change mean "
-        f"error | mass ×{mass[0]:g}: median final error | mass ×{mass[1]:g}: median final "
-        "error | pushes: RMS error | decision µs median / p99 |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        _setup(cfg, frame),
+        "",
+        f"| controller | converged ({cv['starts']:,} starts, {cv['strides']} strides) | fell | "
+        f"median strides to {100 * tol:g} % | median error after {cv['strides']} strides | "
+        "basin stable | speed change: mean / max error | "
+        + " | ".join(f"mass ×{f:g}: median final error (survived)" for f in mass)
+        + " | pushes: RMS error | decision [µs] median / p99 |",
+        "|---|" + "---:|" * (8 + len(mass)),
     ]
     for n in names:
         r = m[n]
-        tags = [f"mass_x{f:g}".replace(".", "_") for f in mass]
-        timing = f"{_fmt(r.get('decision_us_median_batched'))} / " \
-                 f"{_fmt(r.get('decision_us_p99_batched'))}"
+        timing = f"{_us(r.get('decision_us_median_batched'))} / " \
+                 f"{_us(r.get('decision_us_p99_batched'))}"
         if "decision_us_median_scipy" in r:
-            timing += f" (scipy: {_fmt(r['decision_us_median_scipy'])} / " \
-                      f"{_fmt(r['decision_us_p99_scipy'])})"
+            timing += f" (scipy {_us(r['decision_us_median_scipy'])} / " \
+                      f"{_us(r['decision_us_p99_scipy'])})"
+        mis = [f"{_error(r.get(t + '_final_error_median'))} "
+               f"({_share(r.get(t + '_survived', math.nan))})" for t in tags]
+        strides = r.get("median_strides_to_tol", math.nan)
         lines.append(
-            f"| {LABELS[n]} | {_fmt(r.get('converged_fraction'), True)} | "
-            f"{_fmt(r.get('median_strides_to_tol'))} | "
-            f"{_fmt(r.get('median_error_last'), True)} | "
-            f"{_fmt(r.get('basin_stable_fraction'), True)} | "
-            f"{_fmt(r.get('speed_mean_error'), True)} | "
-            f"{_fmt(r.get(tags[0] + '_final_error_median'), True)} | "
-            f"{_fmt(r.get(tags[1] + '_final_error_median'), True)} | "
-            f"{_fmt(r.get('push_rms_error'), True)} | {timing} |")
+            f"| {LABELS[n]} | {_share(r.get('converged_fraction', math.nan))} | "
+            f"{_share(1 - r.get('survived_fraction', math.nan))} | "
+            f"{'–' if not math.isfinite(strides) else f'{strides:g}'} | "
+            f"{_error(r.get('median_error_last'))} | "
+            f"{_share(r.get('basin_stable_fraction', math.nan))} | "
+            f"{_error(r.get('speed_mean_error'))} / {_error(r.get('speed_max_error'))} | "
+            + " | ".join(mis) + f" | {_error(r.get('push_rms_error'))} | {timing} |")
     lines += ["", "Errors in the speed-change, mismatch and push columns are the relative "
-              "(z, ẋ) tracking errors. Decision times are wall time per decision, one row at "
-              "a time, measured in the same run for every controller (the LQR is a matrix "
-              "product); they depend on the machine's load."]
+              "(z, ẋ) tracking errors; a mismatch column's median is over the runs that "
+              "survived (their share in parentheses). Decision times are wall time per "
+              "decision, one row at a time, measured in the same run for every controller "
+              "(the LQR is a matrix product; in parentheses the same controller solved by "
+              "`scipy.optimize.least_squares`, `controller.solver.kind=scipy`); they depend "
+              "on the machine's load.", ""]
+    lines += [f"- {line}" for line in _observations(m, frame, names, tol)]
     pe = run_dir / "extras" / "approximation_pe.csv"
     if pe.exists():
         t = pd.read_csv(pe)
+        methods = ("none", "saranli", "arslan")
         lines += ["", "The extended approximate map against the numerical map (Table 6.2 "
                   "style, valid points, mean ± σ (max) of the PE in %):", "",
-                  "| k_v,d ≠ k_v,c | quantity | points | none | Saranlı | Arslan |",
-                  "|---|---|---|---|---|---|"]
+                  "| k_v,d ≠ k_v,c | quantity | points | "
+                  + " | ".join(METHOD_LABEL[k] for k in methods) + " |",
+                  "|---|---|---:|" + "---:|" * len(methods)]
         for _, r in t.iterrows():
             cells = [f"{r[f'mean_{k}']:.2f} ± {r[f'std_{k}']:.2f} ({r[f'max_{k}']:.2f})"
-                     for k in ("none", "saranli", "arslan")]
-            lines.append(f"| {'yes' if r.switch else 'no'} | {r.quantity} | {r.points} | "
+                     for k in methods]
+            lines.append(f"| {'yes' if r.switch else 'no'} | "
+                         f"{QUANTITY.get(r.quantity, r.quantity)} | {r.points} | "
                          + " | ".join(cells) + " |")
     figures = [(run_dir / "convergence.png", "Median error to X* per stride from the random "
                 "starts (band: 25-75 %), per controller"),
@@ -518,12 +620,12 @@ def plan(cfg):
         rows = []
         for name, m in res["metrics"].items():
             rows.append(
-                f"{name}: converged {_fmt(m.get('converged_fraction'), True)}, median "
-                f"{_fmt(m.get('median_strides_to_tol'))} strides to 1 %, basin "
-                f"{_fmt(m.get('basin_stable_fraction'), True)} stable, speed change "
-                f"{_fmt(m.get('speed_mean_error'), True)} mean error, decision "
-                f"{_fmt(m.get('decision_us_median_batched'))} us median / "
-                f"{_fmt(m.get('decision_us_p99_batched'))} us p99")
+                f"{name}: converged {_share(m.get('converged_fraction', math.nan))}, median "
+                f"{m.get('median_strides_to_tol', math.nan):g} strides to 1 %, basin "
+                f"{_share(m.get('basin_stable_fraction', math.nan))} stable, speed change "
+                f"{_error(m.get('speed_mean_error'))} mean error, decision "
+                f"{_us(m.get('decision_us_median_batched'))} us median / "
+                f"{_us(m.get('decision_us_p99_batched'))} us p99")
         return rows + [f"control study in {out} ({res['wall_time_s']:.1f} s): "
                        f"{out / 'control.md'}"]
 

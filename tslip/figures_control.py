@@ -76,8 +76,11 @@ def convergence_figure(conv: pd.DataFrame, tolerance: float, stem) -> list:
 
 def basins_figure(basin: pd.DataFrame, tolerance: float, x_star, stem) -> list:
     """Stable initial (xdot, z) per controller (Fig. 3.9 a style)."""
-    names = [n for n in COLOURS if n in set(basin.controller)]
-    fig, axes = plt.subplots(1, len(names), figsize=(3.6 * len(names), 3.6), squeeze=False)
+    from .tables import STUDY_CONTROLLERS  # the report table's order
+
+    names = [n for n in STUDY_CONTROLLERS if n in set(basin.controller)]
+    fig, axes = plt.subplots(1, len(names), figsize=(3.6 * len(names), 3.9), squeeze=False,
+                             layout="constrained")
     for ax, name in zip(axes[0], names):
         g = basin[basin.controller == name].assign(
             stable=lambda d: (d.alive & (d.error_full < tolerance)).astype(float))
@@ -88,7 +91,7 @@ def basins_figure(basin: pd.DataFrame, tolerance: float, x_star, stem) -> list:
         ax.set_title(f"{_label(name)}\n{100 * g.stable.mean():.0f} % stable", fontsize=8)
         ax.set_xlabel("initial ẋ [m/s]")
     axes[0, 0].set_ylabel("initial z [m]")
-    fig.suptitle("Basins of attraction, θ = θ̇ = 0 (green: stable)", y=1.06)
+    fig.suptitle("Basins of attraction, θ = θ̇ = 0 (green: stable)")
     return save(fig, stem)
 
 

@@ -55,7 +55,7 @@ def fig3_3(plane: pd.DataFrame, valley: pd.DataFrame, x_star: tuple, stem) -> li
     a.set_xlabel("ẋ [m/s]")
     a.set_ylabel("θ [deg]")
     a.set_title("(a) the error on z = 1.2 m, α = 109.8°", fontsize=10)
-    a.legend(fontsize=7, loc="lower left")
+    a.legend(fontsize=7, loc="lower left", facecolor="0.55", framealpha=0.9)  # white dashes
     b.plot(np.rad2deg(v.theta), v.error, "o-", ms=3)
     b.set_xlabel("θ [deg]")
     b.set_ylabel("min over ẋ of ‖X_k − X_k+1‖")
@@ -199,14 +199,15 @@ def fig6_8(fp: pd.DataFrame, minima: pd.DataFrame, thesis_min: float, stem) -> l
     a.set_ylabel(LABEL_ZX)
     a.legend(fontsize=8)
     a.grid(alpha=0.3)
-    a.set_title("(a) every fixed point of the search", fontsize=10)
+    a.set_title("(a) the fixed points within the caption's M", fontsize=10)
     for k, (M, g) in enumerate(minima.groupby("M", sort=False)):
         g = g.sort_values("kv")
         a_ = 1.0 - 0.25 * k
         b.plot(g.kv / 1000.0, g.min_zx, "o-", color="tab:blue", alpha=a_,
                label=f"(z, ẋ) block, M = {M:g}")
-        b.plot(g.kv / 1000.0, g.min_full, "s--", color="tab:orange", alpha=a_,
-               label=f"full Jacobian, M = {M:g}")
+        # hollow and larger, so that the block's curve shows where the two coincide
+        b.plot(g.kv / 1000.0, g.min_full, "s", ms=8, mfc="none", color="tab:orange",
+               alpha=a_, label=f"full Jacobian, M = {M:g}")
     b.axhline(thesis_min, color="k", ls="--", lw=0.8, label=f"thesis {thesis_min}")
     b.axhline(1.0, color="k", lw=0.8)
     b.set_xlabel("k_v [kN/m]")

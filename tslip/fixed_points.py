@@ -189,10 +189,17 @@ VALLEY = {"theta_deg": (-10.0, 10.0, 81), "xd": (2.5, 5.0), "points": 21, "round
 STEPS = {"z": 1.2, "alpha_deg": 109.8, "theta_deg": (0.0, 5.0, -5.0), "strides": 6}
 
 
+def valley_resolution() -> float:
+    """The xdot spacing [m/s] of ``VALLEY``'s last round: each round keeps two of its
+    ``points - 1`` intervals."""
+    k = VALLEY["points"] - 1
+    return (VALLEY["xd"][1] - VALLEY["xd"][0]) / k * (2 / k) ** (VALLEY["rounds"] - 1)
+
+
 def _valley(model: Model, tol: Tolerances, alpha: float) -> pd.DataFrame:
     """min over xdot of ||X - F(X)|| at z = PLANE["z"] for each theta of ``VALLEY``; each
     round evaluates every theta's bracket in one batch and narrows it around its best point
-    (to ~1e-10 m/s after ten rounds)."""
+    (to ``valley_resolution()``)."""
     from .return_map import step
 
     theta = np.deg2rad(np.linspace(*VALLEY["theta_deg"]))

@@ -73,6 +73,13 @@ def count(v) -> str:
     return "—" if v is None else f"{int(v):,}"
 
 
+def article(number) -> str:
+    """"a" or "an" before a number read aloud ("an 80 kg body", "an 11 m drop", "a 70 kg")."""
+    digits = f"{number:g}".lstrip("-").split(".")[0]
+    group = len(digits) % 3 or 3  # the leading group is what is said first (11 in 11,000)
+    return "an" if digits.startswith("8") or digits[:group] in ("11", "18") else "a"
+
+
 def percent(part, whole, fmt: str = ".1f") -> str:
     return "—" if not whole else f"{100.0 * part / whole:{fmt}} %"
 

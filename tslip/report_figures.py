@@ -79,6 +79,7 @@ def fig3_2(ctx):
 
 def fig3_3(ctx):
     from .figures_gait import fig3_3 as draw
+    from .fixed_points import valley_resolution
 
     extras = ctx.runs["fixed_points_cpp"] / "extras"
     if fixed_points(ctx, "fixed_points_cpp") is None:
@@ -95,6 +96,14 @@ def fig3_3(ctx):
         else math.nan
     lin = off.error / np.rad2deg(off.theta.abs())
     second = off.error.min() if len(off) else math.nan
+    if abs(best.theta) <= 1e-12 and second > 100 * best.error:
+        verdict = ("So the README's earlier \"a valley, not a single minimum\" is half right: "
+                   "there is a valley of nearly returning leaning states, but it has one zero, "
+                   "X* at θ = 0.")
+    else:
+        verdict = (f"The floor's smallest error lies at θ = {math.degrees(best.theta):.2f}° and "
+                   f"the next is within a factor {second / best.error:.0f} of it: this scan "
+                   "does not single out one zero.")
     ctx.summary["fig3_3"] = {"min_error": float(best.error),
                              "min_theta_deg": math.degrees(best.theta),
                              "min_xd": float(best.xd), "slope_per_deg": slope,
@@ -103,13 +112,13 @@ def fig3_3(ctx):
                 ctx.draw(draw, plane, valley, thesis.cpp_x_star(), ctx.out / "fig3_3"),
                 f"(a) log10 ‖X_k − X_k+1‖ over (ẋ, θ) at z = 1.2 m, α = 109.8° "
                 f"({len(plane):,} strides); the dashed line is the valley floor, the smallest "
-                f"error over ẋ at each of {len(valley)} θ values (refined to ~1e-10 m/s), and "
+                f"error over ẋ at each of {len(valley)} θ values (refined to "
+                f"{valley_resolution():.1e} m/s), and "
                 f"the ring marks its minimum without covering it: {best.error:.1e} at θ = "
                 f"{math.degrees(best.theta):.2f}°, ẋ = {best.xd:.5f} m/s. (b) Along the floor "
                 f"the error rises linearly in |θ|, {slope:.2e} per degree (error/|θ| between "
-                f"{lin.min():.2e} and {lin.max():.2e}); the next smallest is {second:.1e}. So "
-                "the README's \"a valley, not a single minimum\" is half right: there is a "
-                "valley of nearly returning leaning states, but it has one zero, X* at θ = 0.")
+                f"{lin.min():.2e} and {lin.max():.2e}); the next smallest is {second:.1e}. "
+                + verdict)
 
 
 def fig3_4(ctx):
@@ -119,10 +128,15 @@ def fig3_4(ctx):
     if fixed_points(ctx, "fixed_points_cpp") is None or not (extras / "steps.parquet").is_file():
         return _missing_cpp(ctx, "3.4")
     steps = pd.read_parquet(extras / "steps.parquet")
+    leans = ", ".join(f"{v:g}°" for v in sorted(steps.theta0_deg.unique()))
+    spin = float(np.degrees(steps.thetadot.abs().max()))
+    drift = steps[steps.stride == steps.stride.max()].groupby("theta0_deg").theta.first()
     return _fig("3.4", "open-loop strides from X*", ctx.draw(draw, steps, ctx.out / "fig3_4"),
                 f"Apex states of {int(steps.stride.max())} open-loop strides (d = Kp = Kd = 0) "
-                "from X* leaning θ0 = 0, ±5°: θ̇ stays 0 (the CPP conserves it), the leaning "
-                "starts drift away from X*.")
+                f"from X* leaning θ0 = {leans}: the largest apex |θ̇| is {spin:.2g}°/s, and "
+                "after the last stride θ is "
+                + ", ".join(f"{np.degrees(v):.2f}°" for v in drift.to_numpy())
+                + " respectively.")
 
 
 def _cpp_scatter(ctx, number: str, title: str, color: str, label: str, caption) -> list:
@@ -197,7 +211,7 @@ def fig3_8(ctx):
                 f"The run of `{path}` ({sim['strides']} strides) under PD + LQR towards "
                 f"X* = ({', '.join(f'{v:.4f}' for v in x_star)}): within 1 % of X* from "
                 f"stride {sim['first_within_1pct']}, final error "
-                f"{100 * sim['final_error']:.3f} % (thesis: < 10 steps, < 1 %).")
+                f"{100 * sim['final_error']:.3f} % (thesis: {thesis.STATEMENTS['convergence']}).")
 
 
 def fig3_9(ctx):
@@ -276,16 +290,21 @@ def fig6_1(ctx):
                                                                          tab.method)]
     tab["q95"] = [s.hist.quantile(f"pe_{q}_{m}", 0.95) for q, m in zip(tab.quantity,
                                                                          tab.method)]
+    from .stats import BINS_PER_DECADE
+
     tt = thesis.table()
     tt = tt[tt.block == "thetadot_zero"]
     n = int(tab["n"].iloc[0])
+    below = {who: int((t["mean"] < t["std"]).sum()) for who, t in (("ours", tab), ("thesis", tt))}
     return _fig("6.1", "prediction errors of the valid strides",
                 ctx.draw(figures.fig6_1, tab, tt, ctx.out / "fig6_1"),
                 f"The {n:,} valid strides with θ̇ = 0 (`{s.main}` reading): mean (hollow), "
-                "max (filled) and the 5–95 % quantile range (bars, from a histogram with 200 "
-                "bins per decade, so never below 0) of each PE per correction; the thesis' "
-                "mean (hollow diamond) and max (grey diamond) overlaid. The thesis' bars are "
-                "±σ, which would reach below 0 for most cells.")
+                "max (filled) and the 5–95 % quantile range (bars, from a histogram with "
+                f"{BINS_PER_DECADE} bins per decade, so never below 0) of each PE per "
+                "correction; the thesis' mean (hollow diamond) and max (grey diamond) "
+                f"overlaid. ±σ bars, as the thesis draws them, would reach below 0 in "
+                f"{below['ours']} of our {len(tab)} cells and in {below['thesis']} of the "
+                f"thesis' {len(tt)} (mean < σ).")
 
 
 def _bands(ctx, by: str):

@@ -17,7 +17,7 @@ from .methods import LABELS as METHOD_LABEL
 from .methods import METHODS
 from .prediction import LABELS as QUANTITY
 from .prediction import QUANTITIES, SWEEP_STATUS
-from .render import Figure, Skipped, Table, Text, count, num, percent, signed
+from .render import Figure, Skipped, Table, Text, article, count, num, percent, signed
 from .stats import BLOCKS, count_table, z_bands
 
 #: The embedded search's k_v the thesis uses for its fixed points (N/m).
@@ -239,7 +239,8 @@ def headline(ctx) -> list:
                      f"{cpp['xd']:.5f} m/s", f"{cpp['thesis_xd']:g} m/s",
                      f"difference {signed(cpp['xd'] - cpp['thesis_xd'], '.5f')} m/s"])
         rows.append(["closed-loop λ_max under PD + LQR, over the CPP fixed points",
-                     f"max {cpp['max_closed']:.4f} ({cpp['points']} points)", "all < 1",
+                     f"max {cpp['max_closed']:.4f} ({cpp['points']} points)",
+                     thesis.STATEMENTS["closed_loop_lambda"],
                      "stable" if cpp["max_closed"] < 1 else "NOT all stable"])
     if stance:
         fp = t["embedded_fixed_point"]
@@ -251,11 +252,12 @@ def headline(ctx) -> list:
         rows.append([f"closed loop from X0 = ({x0.get('z')}, {x0.get('xd')}, "
                      f"{x0.get('theta_deg')}°, {x0.get('thetadot_deg')}°/s)",
                      f"within 1 % of X* from stride {sim['first_within_1pct']}",
-                     "< 10 steps, < 1 % error", f"final error {100 * sim['final_error']:.3f} %"])
+                     thesis.STATEMENTS["convergence"],
+                     f"final error {100 * sim['final_error']:.3f} %"])
     if basin:
         fr = ", ".join(f"{c}: {100 * v:.1f} %" for c, v in basin["stable_fraction"].items())
         rows.append(["basins of attraction (Fig. 3.9), stable share of the grid", fr,
-                     "shown as areas, no number printed",
+                     thesis.STATEMENTS["basins"],
                      f"stable: within {100 * basin['tolerance']:g} % of X* after "
                      f"{basin['duration']:g} s"])
     if emb is not None and len(emb.table):
@@ -357,7 +359,8 @@ def where(ctx) -> list:
         for key in pts.index:
             if bands is not None:
                 lo, hi = bands[int(key)], bands[int(key) + 1]
-                head = f"{lo:g}–{round(hi):g} m"
+                last = int(key) + 2 == len(bands)  # the last band is closed: [lo, hi]
+                head = f"[{lo:g}, {round(hi):g}{']' if last else ')'}"
             else:
                 head = format(key * fmt[1], fmt[0])
             row = [head, count(pts[key])]
@@ -393,6 +396,10 @@ def where(ctx) -> list:
     dz = float(np.min(np.diff(zs))) if len(zs) > 1 else 0.0
     near = [kv for kv in kvs if math.isfinite(s.passing_apex[kv])
             and abs(s.passing_apex[kv] - bounds[kv]) <= dz + 1e-9]
+    excess = {kv: s.passing_apex[kv] - bounds[kv] for kv in kvs
+              if math.isfinite(s.passing_apex[kv])}
+    above = [kv for kv, e in excess.items() if e > 1e-9]
+    worst = max(excess, key=excess.get) if excess else None
     t = thesis.numbers()
     thesis_share = percent(t["valid_simulations"], t["total_simulations"])
     head = [f"{r} valid" for r in names]
@@ -409,11 +416,12 @@ def where(ctx) -> list:
         Text("Valid counts (and the share of that row's points) under each reading, by apex "
              "speed, apex height and virtual stiffness:"),
         Table(["ẋ_a [m/s]", "points", *head], by_xd),
-        Table(["z_a", "points", *head], by_z),
+        Table(["z_a [m]", "points", *head], by_z),
         Table(["k_v [kN/m]", "points", *head, "highest apex within the rule",
                "vertical-landing bound"], by_kv),
         Text(
-            f"**Why a {100 * rule:g} % rule with a {m:g} kg body cannot keep {thesis_share} "
+            f"**Why a {100 * rule:g} % rule with {article(m)} {m:g} kg body cannot keep "
+            f"{thesis_share} "
             "of this grid.** Under the "
             "embedding the virtual leg follows eq. 5.3 exactly, so its largest compression is "
             f"Δr_max/r0v = |ṙ_v,td|/(ω0 r0v) with ω0 = √(k_v/m); the {100 * rule:g} % rule is "
@@ -421,14 +429,18 @@ def where(ctx) -> list:
             f"fit in the spring compressed by {100 * rule:g} % of its length. With "
             "r0v ≤ r0 + d_hip = "
             f"{r0 + d_hip:g} m that spring energy is at most {e_lo:,.0f} J at k_v = "
-            f"{kvs[0] / 1000:g} kN/m and {e_hi:,.0f} J at {kvs[-1] / 1000:g} kN/m, while a "
-            f"{m:g} kg body falling from the grid's median apex ({z_med:.2f} m) to a touchdown "
+            f"{kvs[0] / 1000:g} kN/m and {e_hi:,.0f} J at {kvs[-1] / 1000:g} kN/m, while "
+            f"{article(m)} {m:g} kg body falling from the grid's median apex ({z_med:.2f} m) "
+            "to a touchdown "
             f"at most {r0 + d_hip:g} m high brings m g h = {fall:,.0f} J of vertical kinetic "
             "energy, most of it radial. A vertical landing stays within the rule only below "
-            "the bound in the last column; the data's highest passing apex lies within one "
-            f"z step ({dz:g} m) of that bound for {len(near)} of the {len(kvs)} k_v (a "
-            "forward speed with the toe behind the COM lowers the radial speed a little, so "
-            "it can lie slightly above). Every point above its k_v's highest passing apex is "
+            "the bound in the last column. The data's highest passing apex lies above that "
+            f"bound for {len(above)} of the {len(kvs)} k_v"
+            + (f", by up to {excess[worst]:.2f} m (k_v = {worst / 1000:g} kN/m), and within "
+               f"one z step ({dz:g} m) of it for {len(near)}" if worst is not None else "")
+            + ": a forward speed with the toe behind the COM turns part of the fall into "
+            "tangential rather than radial speed, so a passing stride can start higher than "
+            "a vertical landing could. Every point above its k_v's highest passing apex is "
             f"excluded, so at most {100 * share_below:.1f} % of the grid can be valid under "
             f"any reading with this rule (this run: {percent(valid, s.rows)}; the thesis: "
             f"{thesis_share}). Both energies scale with the mass (the fall's with m, the "
@@ -654,6 +666,9 @@ def table6_2_markdown(ctx) -> str:
 
 # ---------------------------------------------------------------- the text's claims
 
+#: How the claims read "≪ 1": an order of magnitude below 1.
+SMALL = 0.1
+
 def claims(ctx) -> list:
     s = ctx.stats
     out = []
@@ -674,9 +689,9 @@ def claims(ctx) -> list:
                    f"(numerical {dr / r0v:.3f}). Over the valid strides of the `{s.main}` "
                    f"reading the compression has median {100 * med:.1f} % and 95th percentile "
                    f"{100 * p95:.1f} % (the rule caps it at "
-                   f"{100 * (s.readings[s.main].max_compression or 1.0):g} %): small, but not "
-                   "≪ 1 away "
-                   "from X*.")
+                   f"{100 * (s.readings[s.main].max_compression or 1.0):g} %). Reading ≪ 1 "
+                   f"as below {SMALL:g}: it {'holds' if amp / r0v < SMALL else 'fails'} at X* "
+                   f"and {'holds' if p95 < SMALL else 'fails'} at the 95th percentile.")
     main = s.table6_2(s.main)
     corrected = [m for m in METHODS if m != "none"]
     over = main[main.method.isin(corrected) & (main["mean"] >= 4.0)]
@@ -722,9 +737,11 @@ class Minima:
     """The least unstable embedded fixed points per (M, k_v), from one search at the loosest
     M (its residual ||X - F(X)|| is stored, so tighter M are filters)."""
 
-    def __init__(self, fp: pd.DataFrame, thresholds, searched: float):
+    def __init__(self, fp: pd.DataFrame, thresholds, searched: float,
+                 ranges: dict | None = None):
         self.fp = fp
         self.searched = searched
+        self.ranges = ranges or {}
         rows = []
         for M in thresholds:
             if M > searched * (1 + 1e-12):
@@ -737,9 +754,30 @@ class Minima:
                     "M": M, "kv": kv, "points": len(g), "pulling": int((g.pull_at_touchdown
                                                                         > 0.5).sum()),
                     "min_zx": g.lambda_max_zx.min(), "at_zx": self._where(g.loc[izx]),
+                    "edge_zx": self.edges(g.loc[izx]),
                     "min_full": g.lambda_max.min(), "at_full": self._where(g.loc[ifull]),
                     "min_zx_pushing": push.lambda_max_zx.min() if len(push) else math.nan})
         self.table = pd.DataFrame(rows)
+
+    #: The search's axes (``conf/search``) as columns of the fixed-point table.
+    AXES = {"z": ("z", "m"), "xd": ("xd", "m/s"), "theta_deg": ("θ", "°"),
+            "alpha_deg": ("α", "°")}
+
+    def edges(self, r) -> str:
+        """The searched axes on whose first or last value the point ``r`` lies ("" if none):
+        a minimum there may continue beyond the search."""
+        out = []
+        for axis, (label, unit) in self.AXES.items():
+            spec = self.ranges.get(axis)
+            if not isinstance(spec, dict) or "start" not in spec:
+                continue
+            step = float(spec.get("step", 0.0))
+            last = spec["start"] + step * math.floor((spec["stop"] - spec["start"]) / step
+                                                     + 1e-9) if step else spec["stop"]
+            for end in (spec["start"], last):
+                if abs(float(r[axis]) - end) <= 1e-6 * max(1.0, abs(end)):
+                    out.append(f"{label} = {end:g} {unit}".replace(" °", "°"))
+        return ", ".join(out)
 
     @staticmethod
     def _where(r) -> str:
@@ -764,8 +802,9 @@ def embedded_minima(ctx) -> Minima | None:
         fp = fixed_points(ctx, "fixed_points_embedded")
         if fp is None or fp.empty:
             return None
-        searched = float(run_config(ctx, "fixed_points_embedded").get("threshold", 1e-4))
-        return Minima(fp, ctx.settings["thresholds"], searched)
+        cfg = run_config(ctx, "fixed_points_embedded")
+        return Minima(fp, ctx.settings["thresholds"], float(cfg.get("threshold", 1e-4)),
+                      cfg.get("search"))
 
     return ctx.once("minima", make)
 
@@ -808,6 +847,7 @@ def embedded(ctx) -> list:
                         f"threshold=1e-3 out={path}`")]
     t = thesis.numbers()["embedded_min_lambda_max"]
     tab = emb.table
+    model = run_config(ctx, "fixed_points_embedded").get("model", {})
     rows = [[f"{r.M:g}", f"{r.kv / 1000:g}", count(r.points), count(r.pulling),
              f"{r.min_zx:.4f}", r.at_zx, num(r.min_zx_pushing, ".4f"), f"{r.min_full:.4f}",
              r.at_full] for r in tab.itertuples()]
@@ -822,7 +862,8 @@ def embedded(ctx) -> list:
         + ") filtered by "
         "its stored residual ‖X − F(X)‖ for each threshold M of eq. 3.8. λ_max is the largest "
         "|eigenvalue| of the central-difference Jacobian, of its (z, ẋ) block and of the full "
-        "4 × 4 map (which adds the unit eigenvalues of the free pitch, Kp = Kd = 0); "
+        f"4 × 4 map (which adds the unit eigenvalues of the free pitch, Kp = "
+        f"{model.get('kp', math.nan):g}, Kd = {model.get('kd', math.nan):g}); "
         "\"pushing only\" leaves out the fixed points whose template leg pulls at touchdown "
         "(excluded by the `physical` reading)."
         + (f" Not searched: M = {', '.join(f'{M:g}' for M in skipped)} (above the run's M)."
@@ -849,6 +890,14 @@ def embedded(ctx) -> list:
         tb = tight.loc[tight.min_zx.idxmin()]
         lines.append(f"- the tightest M = {tb.M:g}: {tb.min_zx:.4f} ({int(tight.points.sum())}"
                      f" fixed points over all k_v);")
+    if len(tab) and "edge_zx" in tab:
+        edge = tab[np.isclose(tab.M, M_HEADLINE) & (tab.edge_zx != "")]
+        if len(edge):
+            lines.append(f"- on the edge of the search, M = {M_HEADLINE:g}: the block minimum "
+                         "lies on a first or last searched value for k_v = "
+                         + "; ".join(f"{r.kv / 1000:g} kN/m ({r.edge_zx})"
+                                     for _, r in edge.iterrows())
+                         + ", so smaller values may lie beyond the searched ranges there;")
     lines.append(f"- the thesis prints ≈ {t}; none of the readings above reaches it, and we did "
                  "not tune any to;" if all(tab.min_zx > t + 1e-3) else
                  f"- the thesis prints ≈ {t}; some reading above reaches it;")

@@ -66,8 +66,9 @@ BATCH_ROWS = 32_768
 READ_THREADS = 2
 #: Threads folding batches into partial statistics at once.
 FOLD_THREADS = 2
-#: Histogram bins of the PEs (%): 0, then 200 per decade from 1e-6 to 1e4.
-PE_EDGES = np.concatenate([[0.0], np.logspace(-6, 4, 2001)])
+#: Histogram bins of the PEs (%): 0, then BINS_PER_DECADE per decade from 1e-6 to 1e4.
+BINS_PER_DECADE = 200
+PE_EDGES = np.concatenate([[0.0], np.logspace(-6, 4, 10 * BINS_PER_DECADE + 1)])
 
 
 def _nan_merge(na, ma, m2a, nb, mb, m2b):

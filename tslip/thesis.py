@@ -75,9 +75,19 @@ FIGURES = {
            "all unstable, min |λ_max| ≈ 1.0553.",
 }
 
+#: What the thesis states, in words, where the report's headline table puts a number beside
+#: it (chapter 3, section 6.2.2).
+STATEMENTS = {
+    "closed_loop_lambda": "all < 1",
+    "convergence": "< 10 steps, < 1 % error",
+    "basins": "shown as areas, no number printed",
+}
+
 #: Claims of the text that the report checks against the run (section 5.1, 6.2.1).
 CLAIMS = {
-    "compression": "Δr_max/r0v = 1 − ṙ_v,td/(r0v ω0) ≪ 1 (after eq. 5.4)",
+    "compression": "Δr_max/r0v = 1 − ṙ_v,td/(r0v ω0) ≪ 1 (after eq. 5.4, as printed; NOTES §3 "
+                   "reads Δr_max as the amplitude |ṙ_v,td|/ω0, so the ratio is "
+                   "|ṙ_v,td|/(r0v ω0))",
     "below_4": "with gravity correction, the average predictive errors remain below 4 % "
                "(6.2.1, Table 6.2)",
     "omega0": "Saranlı's and Arslan's methods perform almost identically for velocity "
