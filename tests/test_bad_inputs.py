@@ -131,6 +131,29 @@ for name, needle, content in [
 add(batch("row-number", "row 3", csv({}, {}, {"xd": "abc"})))
 for name, value in (("zero", "0"), ("text", "abc"), ("float", "1.5"), ("huge", "1e300")):
     add(batch(f"n-jobs-{name}", "n_jobs", GOOD, f"n_jobs={value}"))
+add(batch("a-result-column-in-the-input", "numerical_status",
+          csv({"numerical_status": "mine"}, header=[*GOOD_ROW, "numerical_status"])))
+
+
+def _parquet(**extra) -> bytes:
+    """The good row as a Parquet table, with ``extra`` columns (pyarrow arrays)."""
+    import io
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    cols = {k: [v or None] for k, v in GOOD_ROW.items()}
+    for k in ("z", "xd", "theta_deg", "thetadot_deg", "alpha_deg"):
+        cols[k] = [float(GOOD_ROW[k])]
+    table = pa.table({**{k: pa.array(v) for k, v in cols.items()},
+                      **{k: pa.array(v) for k, v in extra.items()}})
+    buf = io.BytesIO()
+    pq.write_table(table, buf)
+    return buf.getvalue()
+
+
+for label, values in (("lists", [[1, 2]]), ("bytes", [b"\x00,"])):
+    add(batch(f"parquet-{label}-into-csv", "extra", _parquet(extra=values), src="in.parquet"))
 add(batch("column-name", "alpha_deg", csv({}, {"alpha_deg": "nan"})))
 add(batch("out-suffix", "--out", GOOD, out="out.txt"))
 add(batch("in-suffix", "in.txt", GOOD, src="in.txt"))
@@ -283,7 +306,8 @@ RUN_FILES = {
     "no-chunks": {"r/manifest.json": json.dumps({"kind": "sweep"})},
     "chunks-not-list": {"r/manifest.json": manifest(chunks=5)},
     "chunk-entry": {"r/manifest.json": manifest(chunks=[7])},
-    "incomplete": {"r/manifest.json": manifest(complete=False, chunks=[{"file": "data/c"}])},
+    "incomplete": {"r/manifest.json": manifest(complete=False, chunks=[
+        {"file": "data/chunk-000000.parquet"}])},
     "other-kind": {"r/manifest.json": manifest(kind="basin")},
     "empty": {"r/manifest.json": manifest()},
     "missing-chunk": {"r/manifest.json": manifest(chunks=[
@@ -313,6 +337,18 @@ for label, content, needle in [
     ("text-value", json.dumps({"numbers": {"valid": {"value": "x"}}}), "e.json"),
     ("binary", b"\x80\x81\x82", "e.json"),
     ("nan-tolerance", '{"numbers": {"valid": {"value": 1, "abs": NaN}}}', "e.json"),
+    ("huge-integer", '{"numbers": {"valid": {"value": 1%s, "abs": 1}}}' % ("0" * 400), "valid"),
+    ("huge-tolerance", '{"numbers": {"valid": {"value": 1, "abs": 1%s}}}' % ("0" * 400),
+     "valid"),
+    ("deep-nesting", "[" * 100_000 + "]" * 100_000, "e.json"),
+    ("unknown-number", json.dumps({"numbers": {"no_such_number": {"value": 1, "abs": 1}}}),
+     "no_such_number"),
+    ("misspelled-field", json.dumps({"numbers": {"valid": {"value": 202, "tol": 3}}}),
+     "valid"),
+    ("missing-tolerance", json.dumps({"numbers": {"valid": {"value": 202}}}), "valid"),
+    ("boolean-value", json.dumps({"numbers": {"valid": {"value": True, "abs": 0}}}), "valid"),
+    ("negative-tolerance", json.dumps({"numbers": {"valid": {"value": 1, "abs": -1}}}),
+     "valid"),
 ]:
     add(Case(f"reproduce-expect-{label}", ["reproduce", "--expect", "e.json", "out=o"], needle,
              {"e.json": content}))

@@ -156,3 +156,81 @@ def test_a_resume_never_mixes_two_versions_of_the_code(reference, tmp_path):
     assert "recomputing data/chunk-000000.parquet: written by tslip" in res.stderr
     assert "12 computed" in res.stdout
     pd.testing.assert_frame_equal(load(run), load(reference))
+
+
+def _edit_manifest(run, change):
+    path = run / "manifest.json"
+    manifest = json.loads(path.read_text())
+    change(manifest)
+    path.write_text(json.dumps(manifest))
+
+
+@pytest.mark.parametrize("name,change,needle", [
+    ("listed twice", lambda m: m["chunks"].append(dict(m["chunks"][1])), "chunk record 4"),
+    ("rows overstated", lambda m: m["chunks"][2].update(rows=999), "rows"),
+    ("a record dropped", lambda m: m["chunks"].pop(), "planned"),
+    ("a record dropped, no plan count", lambda m: (m["chunks"].pop(), m.pop("n_chunks")),
+     "cover"),
+    ("a record taken out of the middle", lambda m: m["chunks"].pop(1), "chunk record 1"),
+    ("outside data/", lambda m: m["chunks"][2].update(file="../other/chunk-000002.parquet"),
+     "chunk record 2"),
+])
+def test_a_manifest_that_lies_about_its_chunks_is_refused(reference, tmp_path, name, change,
+                                                          needle):
+    # the manifest's chunk list as a whole is checked, so no chunk counts twice, none is
+    # silently left out, and none is read from outside the run's data/ folder
+    run = _copy(reference, tmp_path / "run")
+    _edit_manifest(run, change)
+    before = sorted(p.name for p in run.rglob("*"))
+    res = tslip("report", f"run={run}", "n_jobs=0")
+    assert res.returncode == 2 and needle in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
+    assert sorted(p.name for p in run.rglob("*")) == before
+
+
+def test_a_chunk_whose_rows_do_not_match_its_record_is_skipped_under_partial(reference,
+                                                                            tmp_path):
+    # a record can match the file's hash yet claim other rows: a run driven by an older
+    # manifest format has no range to check, so the row count is read from the footer
+    run = _copy(reference, tmp_path / "run")
+
+    def lie(m):
+        for e in m["chunks"]:
+            e.pop("start"), e.pop("stop")
+        m.pop("n_chunks", None)
+        m["chunks"][2]["rows"] = 11
+
+    _edit_manifest(run, lie)
+    res = tslip("report", f"run={run}", "n_jobs=0")
+    assert res.returncode == 2 and "12 rows, recorded 11" in res.stderr
+    res = tslip("report", f"run={run}", "n_jobs=0", "--partial", f"out={tmp_path / 'rep'}")
+    assert res.returncode == 0, res.stderr
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "chunk-000002.parquet" in md and "36 of 48" in md.replace(",", "")
+
+
+def test_report_warns_about_foreign_files(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    (run / "data" / "chunk-000099.parquet").write_bytes((run / "data" /
+                                                        "chunk-000001.parquet").read_bytes())
+    res = tslip("report", f"run={run}", "n_jobs=0", f"out={tmp_path / 'rep'}")
+    assert res.returncode == 0, res.stderr
+    assert "ignoring" in res.stderr and "chunk-000099.parquet" in res.stderr
+    counts = pd.read_csv(tmp_path / "rep" / "status.csv")
+    assert counts.iloc[:, 1].sum() == 48
+
+
+def test_a_resume_refuses_a_folder_where_a_chunk_or_data_goes(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    chunk = run / "data" / "chunk-000002.parquet"
+    chunk.unlink()
+    chunk.mkdir()
+    res = tslip(*ARGS, f"out={run}")
+    assert res.returncode == 2 and "is not a file" in res.stderr and chunk.is_dir()
+    other = _copy(reference, tmp_path / "other")
+    import shutil
+
+    shutil.rmtree(other / "data")
+    (other / "data").write_text("not a folder")
+    res = tslip(*ARGS, f"out={other}")
+    assert res.returncode == 2 and "is not a folder" in res.stderr

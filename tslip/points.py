@@ -315,14 +315,47 @@ def flat(out, status, approx=None) -> dict:
     cols: dict = {}
     for prefix, method, values, names in parts:
         get = _getter(values, method)
-        groups, scalars = _layout(method)
         cols[f"{prefix}_status"] = names
-        for key in scalars:
-            cols[f"{prefix}_{key}"] = get(key)
-        for group, (fp, state) in groups.items():
-            for name in state:
-                cols[f"{prefix}_{group}_{name}"] = get(fp + name)
+        for column, field in _fields(prefix, method):
+            cols[column] = get(field)
     return cols
+
+
+def _fields(prefix: str, method: str | None):
+    """(output column, field) pairs of one result in the flat layout."""
+    groups, scalars = _layout(method)
+    for key in scalars:
+        yield f"{prefix}_{key}", key
+    for group, (fp, state) in groups.items():
+        for name in state:
+            yield f"{prefix}_{group}_{name}", fp + name
+
+
+def result_columns() -> list[str]:
+    """The columns a batch appends to its input table (``flat`` with the approximations)."""
+    from .methods import METHODS
+
+    parts = [("numerical", None), *((m, m) for m in METHODS)]
+    return [c for prefix, method in parts
+            for c in (f"{prefix}_status", *(col for col, _ in _fields(prefix, method)))]
+
+
+def check_output(table, out: Path) -> None:
+    """Refuse a points table whose columns the output cannot carry: a name the results
+    take, or (into CSV) values CSV has no text for (lists, structs, maps, bytes)."""
+    import pyarrow as pa
+
+    taken = sorted(set(table.column_names) & set(result_columns()))
+    if taken:
+        raise ConfigError(f"the points table has column(s) {', '.join(taken)}, which the "
+                          "results take; rename or drop them")
+    if out.suffix == ".csv":
+        odd = [f"{f.name} ({f.type})" for f in table.schema
+               if pa.types.is_nested(f.type) or pa.types.is_binary(f.type)
+               or pa.types.is_large_binary(f.type) or pa.types.is_fixed_size_binary(f.type)]
+        if odd:
+            raise ConfigError(f"column(s) {', '.join(odd)} of the points table cannot be "
+                              "written as CSV; write --out as .parquet or drop them")
 
 
 def records(out, status, approx, model_name: str) -> dict:
@@ -393,6 +426,7 @@ def plan(cfg, user_overrides=(), point: dict | None = None, points: Path | None 
         if not points.is_file():
             raise ConfigError(f"--points: no such file: {points}")
         table = read_points(points)
+        check_output(table, out)
         cols = arrow_columns(table)
         check_cells(cols)
         models = {base.name: base}

@@ -130,13 +130,13 @@ def fig3_4(ctx):
     steps = pd.read_parquet(extras / "steps.parquet")
     leans = ", ".join(f"{v:g}°" for v in sorted(steps.theta0_deg.unique()))
     spin = float(np.degrees(steps.thetadot.abs().max()))
-    drift = steps[steps.stride == steps.stride.max()].groupby("theta0_deg").theta.first()
+    last = steps[steps.stride == steps.stride.max()].sort_values("theta0_deg")
     return _fig("3.4", "open-loop strides from X*", ctx.draw(draw, steps, ctx.out / "fig3_4"),
                 f"Apex states of {int(steps.stride.max())} open-loop strides (d = Kp = Kd = 0) "
-                f"from X* leaning θ0 = {leans}: the largest apex |θ̇| is {spin:.2g}°/s, and "
-                "after the last stride θ is "
-                + ", ".join(f"{np.degrees(v):.2f}°" for v in drift.to_numpy())
-                + " respectively.")
+                f"from X* leaning θ0 = {leans}: the largest apex |θ̇| is {spin:.2g}°/s (the "
+                "pitch keeps its lean), and after the last stride (θ, z, ẋ) is "
+                + "; ".join(f"({np.degrees(r.theta):.1f}°, {r.z:.3f} m, {r.xd:.3f} m/s)"
+                            for r in last.itertuples()) + ".")
 
 
 def _cpp_scatter(ctx, number: str, title: str, color: str, label: str, caption) -> list:

@@ -98,26 +98,38 @@ def _stage(name: str):
 
 
 def check_expected(path: Path | None) -> dict | None:
-    """An expected-numbers file, read and checked before any stage runs."""
+    """An expected-numbers file, read and checked before any stage runs: every entry is a
+    headline number this command writes (a key of ``TOLERANCES``' patterns) with a finite
+    ``value`` and a finite ``abs`` >= 0, and nothing else."""
     if path is None:
         return None
     try:
         expected = json.loads(Path(path).read_text())
     except FileNotFoundError:
         raise ConfigError(f"no such expected file: {path}") from None
-    except (OSError, ValueError, UnicodeDecodeError) as exc:
+    except (OSError, ValueError, UnicodeDecodeError, RecursionError) as exc:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise ConfigError(f"{path} is not a readable JSON file: {reason}") from None
     numbers = expected.get("numbers") if isinstance(expected, dict) else None
-
-    def finite(v) -> bool:
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-    if not isinstance(numbers, dict) or not numbers or not all(
-            isinstance(s, dict) and finite(s.get("value")) and finite(s.get("abs", 0.0))
-            and s.get("abs", 0.0) >= 0 for s in numbers.values()):
+    if not isinstance(numbers, dict) or not numbers:
         raise ConfigError(f"{path} is not an expected-numbers file (needs numbers: "
                           "{name: {value, abs}})")
+
+    def finite(v) -> bool:
+        try:
+            return isinstance(v, (int, float)) and not isinstance(v, bool) \
+                and math.isfinite(v)
+        except OverflowError:  # an integer beyond any float
+            return False
+
+    for key, spec in numbers.items():
+        if not any(fnmatchcase(key, pattern) for pattern in TOLERANCES):
+            raise ConfigError(f"{path}: {key!r} is not a headline number of tslip reproduce")
+        if not isinstance(spec, dict) or set(spec) != {"value", "abs"}:
+            raise ConfigError(f"{path}: {key} must be {{value, abs}}, got "
+                              f"{sorted(spec) if isinstance(spec, dict) else spec!r}")
+        if not (finite(spec["value"]) and finite(spec["abs"]) and spec["abs"] >= 0):
+            raise ConfigError(f"{path}: {key} needs a finite value and a finite abs >= 0")
     return expected
 
 

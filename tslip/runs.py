@@ -103,7 +103,57 @@ class RunFolder:
         if not isinstance(chunks, list) or not all(
                 isinstance(e, dict) and isinstance(e.get("file"), str) for e in chunks):
             raise ConfigError(f"{path} is not a tslip manifest (needs a list of chunk records)")
+        why = self.malformed(manifest)
+        if why:
+            raise ConfigError(f"{path} is malformed: {why}")
         return manifest
+
+    @staticmethod
+    def malformed(manifest: dict) -> str | None:
+        """What is wrong with the chunk list as a whole (None: nothing). Record k names
+        ``data/chunk-k``, so no chunk is listed twice or outside ``data/``; the records are as
+        many as the run planned (``n_chunks``); index ranges, where recorded, tile
+        [0, points) in order, each with as many rows as its range."""
+        entries = manifest.get("chunks", [])
+        for k, e in enumerate(entries):
+            want = f"{DATA}/chunk-{k:06d}.parquet"
+            if e["file"] != want:
+                return f"chunk record {k} names {e['file']!r}, not {want}"
+            rows = e.get("rows")
+            if rows is not None and not (isinstance(rows, int) and not isinstance(rows, bool)
+                                         and rows >= 0):
+                return f"chunk record {k} has rows = {rows!r}"
+        n = manifest.get("n_chunks")
+        if n is not None and n != len(entries):
+            return f"it lists {len(entries)} chunks of the {n} the run planned"
+        def whole(v) -> bool:
+            return isinstance(v, int) and not isinstance(v, bool)
+
+        if entries and all("start" in e and "stop" in e for e in entries):
+            if not all(whole(e["start"]) and whole(e["stop"]) for e in entries):
+                return "a chunk record's range is not whole numbers"
+            edge = 0
+            for k, e in enumerate(entries):
+                if e["start"] != edge or e["stop"] < e["start"]:
+                    return f"chunk record {k} covers [{e['start']}, {e['stop']}), expected " \
+                           f"to start at {edge}"
+                if e.get("rows") is not None and e["rows"] != e["stop"] - e["start"]:
+                    return f"chunk record {k} has {e['rows']} rows for a range of " \
+                           f"{e['stop'] - e['start']}"
+                edge = e["stop"]
+            points = manifest.get("points")
+            if whole(points) and edge != points:
+                return f"its chunks cover {edge:,} of the run's {points:,} points"
+        return None
+
+    def foreign(self, manifest: dict) -> list[str]:
+        """Files in ``data/`` that the manifest does not list (temp files aside)."""
+        names = {Path(e["file"]).name for e in manifest.get("chunks", [])}
+        data_dir = self.path / DATA
+        if not data_dir.is_dir():
+            return []
+        return [f"{DATA}/{p.name}" for p in sorted(data_dir.iterdir())
+                if p.name not in names and not store.is_temp(p)]
 
     def require(self, kind: str | None = None) -> dict:
         """The manifest of an existing run (of ``kind``); anything else is a ``ConfigError``."""
@@ -139,12 +189,10 @@ class RunFolder:
 
         check = Check()
         entries = manifest.get("chunks", [])
-        names = set()
         for k, entry in enumerate(entries):
             if not isinstance(entry, dict) or "file" not in entry:
                 raise ConfigError(f"{self.path / MANIFEST} has a malformed chunk entry")
             name = entry["file"]
-            names.add(Path(name).name)
             if "sha256" not in entry:
                 check.missing.append(name)
                 continue
@@ -174,11 +222,7 @@ class RunFolder:
                 check.trusted[k] = entry
             else:
                 check.damaged.append((name, why))
-        data_dir = self.path / DATA
-        if data_dir.is_dir():
-            for p in sorted(data_dir.iterdir()):
-                if p.name not in names and not store.is_temp(p):
-                    check.foreign.append(f"{DATA}/{p.name}")
+        check.foreign = self.foreign(manifest)
         return check
 
     def scan(self, columns: list[str] | None = None, partial: bool = False,
@@ -201,6 +245,9 @@ class RunFolder:
         manifest = self.require()
         if not manifest.get("complete") and not (partial or incomplete_ok):
             raise ConfigError(self.incomplete_message(manifest))
+        if not incomplete_ok:  # (a study's own summary: its run has warned already)
+            for name in self.foreign(manifest):
+                warn(f"ignoring {self.path / name}: not a chunk of this run")
 
         def skip(entry, why):
             if skipped is not None:
@@ -224,10 +271,16 @@ class RunFolder:
                                   "manifest's hash); rerun the command that made it to "
                                   "recompute it")
             try:
-                if filter is None and columns is not None:
-                    pf = pq.ParquetFile(pa.BufferReader(data), read_dictionary=dictionary)
-                    if set(columns) <= set(pf.schema_arrow.names):
-                        return pf.read(columns=columns)
+                pf = pq.ParquetFile(pa.BufferReader(data), read_dictionary=dictionary)
+                if pf.metadata.num_rows != entry.get("rows"):
+                    why = f"{pf.metadata.num_rows} rows, recorded {entry.get('rows')}"
+                    if partial:
+                        return skip(entry, why)
+                    raise ConfigError(f"{path} does not match its record ({why}); rerun the "
+                                      "command that made it to recompute it")
+                if filter is None and columns is not None \
+                        and set(columns) <= set(pf.schema_arrow.names):
+                    return pf.read(columns=columns)
                 return pq.read_table(pa.BufferReader(data), columns=columns, filters=filter)
             except (pa.ArrowInvalid, KeyError) as exc:
                 raise ConfigError(f"{path}: {str(exc).splitlines()[0]}") from None
@@ -383,14 +436,22 @@ def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
     check_target(folder, digest)
     with folder.lock():
         old = check_target(folder, digest)
-        (folder.path / DATA).mkdir(parents=True, exist_ok=True)
+        data = folder.path / DATA
+        if data.exists() and not data.is_dir():
+            raise ConfigError(f"{data} is not a folder; move it away (it is where the "
+                              "chunks go)")
+        for c in chunks:
+            path = folder.chunk(c.key)
+            if path.exists() and not path.is_file():
+                raise ConfigError(f"{path} is not a file; move it away (a chunk goes there)")
+        data.mkdir(parents=True, exist_ok=True)
         for stale in [*folder.path.glob(".*.tmp"), *(folder.path / DATA).glob(".*.tmp")]:
             stale.unlink()  # left by a killed writer (we hold the lock: none is live)
         entries = [{"file": f"{DATA}/{folder.chunk(c.key).name}",
                     **({} if c.start is None else {"start": c.start, "stop": c.stop})}
                    for c in chunks]
         manifest = {**meta, "kind": folder.kind, "config_hash": digest, **(extra or {}),
-                    "chunks": entries, "complete": False}
+                    "n_chunks": len(chunks), "chunks": entries, "complete": False}
         if old is not None:
             check = folder.verify({**old, "chunks": old.get("chunks", [])[:len(chunks)]},
                                   chunks)
