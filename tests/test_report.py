@@ -227,6 +227,10 @@ def test_sweep_then_report_end_to_end(tmp_path):
                 assert r["max"] == pytest.approx(col.max(), rel=1e-12)
     summary = json.loads((rep / "summary.json").read_text())
     assert summary["counts"]["valid"] == len(valid)
+    from tslip.store import git_revision
+
+    prov = summary["provenance"]  # the report records what rendered it
+    assert prov["git_revision"] == git_revision() and prov["config"]["validity"] == "thesis"
     vbr = summary["valid_by_reading"]
     assert set(vbr) == {"thesis", "physical", "no_compression", "physical_leg"}
     assert vbr["thesis"] == len(valid)

@@ -159,7 +159,10 @@ def preamble(ctx) -> list:
         f"{total:,} ({percent(valid, total)})**; the thesis: {t['valid_simulations']:,} of "
         f"{t['total_simulations']:,} ({percent(t['valid_simulations'], t['total_simulations'])})"
         ". Every number in this report is computed from the stores named in it and their "
-        "configs; the thesis' numbers are its printed ones (`tslip/data/`)."))
+        "configs; the thesis' numbers are its printed ones (`tslip/data/`). Rendered by tslip "
+        f"{ctx.summary.get('provenance', {}).get('tslip_version')} at git "
+        f"`{ctx.summary.get('provenance', {}).get('git_revision')}` (its config: "
+        "`summary.json` → `provenance`)."))
     ctx.summary.update({"run": str(ctx.run), "config_hash": m.get("config_hash"),
                         "counts": s.counts, "points": total, "table_reading": s.main,
                         "touchdown_pitch": s.touchdown_pitch})
