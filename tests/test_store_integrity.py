@@ -148,9 +148,8 @@ def test_partial_report_of_a_complete_store_with_a_damaged_chunk_says_so(referen
 
 def test_a_resume_never_mixes_two_versions_of_the_code(reference, tmp_path):
     run = _copy(reference, tmp_path / "run")
-    manifest = json.loads((run / "manifest.json").read_text())
-    manifest["chunks"][0]["git_revision"] = "0" * 40  # as if written by another revision
-    (run / "manifest.json").write_text(json.dumps(manifest))
+    # as if written by another revision
+    _edit_manifest(run, lambda m: m["chunks"][0].update(git_revision="0" * 40))
     res = tslip(*ARGS, f"out={run}")
     assert res.returncode == 0, res.stderr
     assert "recomputing data/chunk-000000.parquet: written by tslip" in res.stderr
