@@ -146,13 +146,21 @@ def _parquet(**extra) -> bytes:
     for k in ("z", "xd", "theta_deg", "thetadot_deg", "alpha_deg"):
         cols[k] = [float(GOOD_ROW[k])]
     table = pa.table({**{k: pa.array(v) for k, v in cols.items()},
-                      **{k: pa.array(v) for k, v in extra.items()}})
+                      **{k: v if isinstance(v, pa.Array) else pa.array(v)
+                         for k, v in extra.items()}})
     buf = io.BytesIO()
     pq.write_table(table, buf)
     return buf.getvalue()
 
 
-for label, values in (("lists", [[1, 2]]), ("bytes", [b"\x00,"])):
+def _string_view():
+    import pyarrow as pa
+
+    return pa.array(["a"], type=pa.string_view())
+
+
+for label, values in (("lists", [[1, 2]]), ("bytes", [b"\x00,"]), ("struct", [{"a": 1}]),
+                      ("string-view", _string_view())):
     add(batch(f"parquet-{label}-into-csv", "extra", _parquet(extra=values), src="in.parquet"))
 add(batch("column-name", "alpha_deg", csv({}, {"alpha_deg": "nan"})))
 add(batch("out-suffix", "--out", GOOD, out="out.txt"))

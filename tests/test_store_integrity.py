@@ -169,10 +169,17 @@ def _edit_manifest(run, change):
     ("rows overstated", lambda m: m["chunks"][2].update(rows=999), "rows"),
     ("a record dropped", lambda m: m["chunks"].pop(), "planned"),
     ("a record dropped, no plan count", lambda m: (m["chunks"].pop(), m.pop("n_chunks")),
-     "cover"),
+     "of the run's 48 points"),
     ("a record taken out of the middle", lambda m: m["chunks"].pop(1), "chunk record 1"),
     ("outside data/", lambda m: m["chunks"][2].update(file="../other/chunk-000002.parquet"),
      "chunk record 2"),
+    ("points as text", lambda m: m.update(points="48"), "points"),
+    ("points as a flag", lambda m: m.update(points=True), "points"),
+    ("a range removed from one record", lambda m: (m["chunks"][1].pop("start"),
+                                                   m["chunks"][1].pop("stop")), "index range"),
+    ("no ranges and a record dropped", lambda m: (
+        [(e.pop("start"), e.pop("stop")) for e in m["chunks"]], m["chunks"].pop(),
+        m.pop("n_chunks")), "rows of the run's 48 points"),
 ])
 def test_a_manifest_that_lies_about_its_chunks_is_refused(reference, tmp_path, name, change,
                                                           needle):
@@ -193,10 +200,11 @@ def test_a_chunk_whose_rows_do_not_match_its_record_is_skipped_under_partial(ref
     # manifest format has no range to check, so the row count is read from the footer
     run = _copy(reference, tmp_path / "run")
 
-    def lie(m):
+    def lie(m):  # a record of a study without ranges or a point count (as fixed-points')
         for e in m["chunks"]:
             e.pop("start"), e.pop("stop")
         m.pop("n_chunks", None)
+        m.pop("points")
         m["chunks"][2]["rows"] = 11
 
     _edit_manifest(run, lie)
@@ -205,7 +213,8 @@ def test_a_chunk_whose_rows_do_not_match_its_record_is_skipped_under_partial(ref
     res = tslip("report", f"run={run}", "n_jobs=0", "--partial", f"out={tmp_path / 'rep'}")
     assert res.returncode == 0, res.stderr
     md = (tmp_path / "rep" / "report.md").read_text()
-    assert "chunk-000002.parquet" in md and "36 of 48" in md.replace(",", "")
+    assert "chunk-000002.parquet" in md and "12 rows, recorded 11" in md
+    assert "36 of 47 points recorded" in md  # the records' rows, as there is no point count
 
 
 def test_report_warns_about_foreign_files(reference, tmp_path):
@@ -233,3 +242,20 @@ def test_a_resume_refuses_a_folder_where_a_chunk_or_data_goes(reference, tmp_pat
     (other / "data").write_text("not a folder")
     res = tslip(*ARGS, f"out={other}")
     assert res.returncode == 2 and "is not a folder" in res.stderr
+
+
+def test_a_chunk_copied_over_another_with_a_forged_record_is_caught(reference, tmp_path):
+    # the hash can be forged along with the bytes; a chunk still has to hold the rows of its
+    # own index range, so report refuses it and a resume recomputes it
+    run = _copy(reference, tmp_path / "run")
+    src, dst = run / "data" / "chunk-000002.parquet", run / "data" / "chunk-000003.parquet"
+    dst.write_bytes(src.read_bytes())
+    from tslip.store import sha256
+
+    _edit_manifest(run, lambda m: m["chunks"][3].update(sha256=sha256(dst.read_bytes()),
+                                                        bytes=dst.stat().st_size))
+    res = tslip("report", f"run={run}", "n_jobs=0")
+    assert res.returncode == 2 and "idx column" in res.stderr, res.stderr
+    res = tslip(*ARGS, f"out={run}")
+    assert res.returncode == 0 and "recomputing data/chunk-000003.parquet" in res.stderr
+    pd.testing.assert_frame_equal(load(run), load(reference))

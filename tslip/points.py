@@ -343,7 +343,6 @@ def result_columns() -> list[str]:
 def check_output(table, out: Path) -> None:
     """Refuse a points table whose columns the output cannot carry: a name the results
     take, or (into CSV) values CSV has no text for (lists, structs, maps, bytes)."""
-    import pyarrow as pa
 
     taken = sorted(set(table.column_names) & set(result_columns()))
     if taken:
@@ -351,11 +350,28 @@ def check_output(table, out: Path) -> None:
                           "results take; rename or drop them")
     if out.suffix == ".csv":
         odd = [f"{f.name} ({f.type})" for f in table.schema
-               if pa.types.is_nested(f.type) or pa.types.is_binary(f.type)
-               or pa.types.is_large_binary(f.type) or pa.types.is_fixed_size_binary(f.type)]
+               if not _csv_writable(table.select([f.name]))]
         if odd:
             raise ConfigError(f"column(s) {', '.join(odd)} of the points table cannot be "
                               "written as CSV; write --out as .parquet or drop them")
+
+
+def _csv_writable(column) -> bool:
+    """Whether pyarrow's CSV writer has text for this one-column table: it is tried on the
+    first row (lists, structs, maps and bytes have none; the writer's own list of types is the
+    rule, not ours)."""
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    if pa.types.is_binary(column.schema[0].type) or pa.types.is_large_binary(
+            column.schema[0].type) or pa.types.is_fixed_size_binary(column.schema[0].type):
+        return False  # written, but as raw bytes that need not be text
+    try:
+        pcsv.write_csv(column.slice(0, 1), pa.BufferOutputStream(),
+                       pcsv.WriteOptions(quoting_style="needed"))
+    except (pa.ArrowInvalid, pa.ArrowNotImplementedError, pa.ArrowTypeError):
+        return False
+    return True
 
 
 def records(out, status, approx, model_name: str) -> dict:

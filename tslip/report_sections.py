@@ -148,7 +148,8 @@ def preamble(ctx) -> list:
         more = f" and {len(s.skipped) - 8} more" if len(s.skipped) > 8 else ""
         blocks.append(Text(
             f"**PARTIAL REPORT: {read} of {len(entries)} chunks verified and read, {total:,} "
-            f"of {m.get('points', 0):,} points; every number below covers only those.** "
+            f"of {m.get('points') or sum(e.get('rows') or 0 for e in entries):,} points "
+            "recorded; every number below covers only those.** "
             + (f"Not read: {names}{more}." if s.skipped else "")))
     t = thesis.numbers()
     valid = s.by_reading[s.main]["valid"]

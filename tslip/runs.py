@@ -80,6 +80,19 @@ class Check:
         return ", ".join(parts[:5]) + (f" and {len(parts) - 5} more" if len(parts) > 5 else "")
 
 
+def index_mismatch(pf, entry: dict) -> str | None:
+    """Why a chunk's ``idx`` column (if it has one) is not its recorded range
+    [start, stop) in order; None when it is, or when there is nothing to compare."""
+    import numpy as np
+
+    if "start" not in entry or "idx" not in pf.schema_arrow.names:
+        return None
+    idx = pf.read(columns=["idx"]).column("idx").to_numpy()
+    if not np.array_equal(idx, np.arange(entry["start"], entry["stop"])):
+        return f"its idx column is not its recorded range [{entry['start']}, {entry['stop']})"
+    return None
+
+
 class RunFolder:
     """One run folder of kind ``kind`` (sweep, fixed-points, basin, ...)."""
 
@@ -123,13 +136,24 @@ class RunFolder:
             if rows is not None and not (isinstance(rows, int) and not isinstance(rows, bool)
                                          and rows >= 0):
                 return f"chunk record {k} has rows = {rows!r}"
-        n = manifest.get("n_chunks")
-        if n is not None and n != len(entries):
-            return f"it lists {len(entries)} chunks of the {n} the run planned"
         def whole(v) -> bool:
             return isinstance(v, int) and not isinstance(v, bool)
 
-        if entries and all("start" in e and "stop" in e for e in entries):
+        n = manifest.get("n_chunks")
+        if n is not None and not whole(n):
+            return f"n_chunks = {n!r} is not a whole number"
+        if n is not None and n != len(entries):
+            return f"it lists {len(entries)} chunks of the {n} the run planned"
+        points = manifest.get("points")
+        if points is not None and not (whole(points) and points >= 0):
+            return f"points = {points!r} is not a whole number"
+        ranged = ["start" in e and "stop" in e for e in entries]
+        if any("start" in e or "stop" in e for e in entries) and not all(ranged):
+            return "some chunk records have an index range and some do not"
+        written = sum(e.get("rows") or 0 for e in entries)
+        if points is not None and manifest.get("complete") and written != points:
+            return f"its chunks record {written:,} rows of the run's {points:,} points"
+        if entries and all(ranged):
             if not all(whole(e["start"]) and whole(e["stop"]) for e in entries):
                 return "a chunk record's range is not whole numbers"
             edge = 0
@@ -141,8 +165,7 @@ class RunFolder:
                     return f"chunk record {k} has {e['rows']} rows for a range of " \
                            f"{e['stop'] - e['start']}"
                 edge = e["stop"]
-            points = manifest.get("points")
-            if whole(points) and edge != points:
+            if points is not None and edge != points:
                 return f"its chunks cover {edge:,} of the run's {points:,} points"
         return None
 
@@ -211,13 +234,16 @@ class RunFolder:
                 try:
                     import pyarrow as pa
 
-                    rows = pq.ParquetFile(pa.BufferReader(data)).metadata.num_rows
+                    pf = pq.ParquetFile(pa.BufferReader(data))
+                    rows = pf.metadata.num_rows
                 except Exception:  # noqa: BLE001 - any unreadable footer
                     rows, why = None, "Parquet footer does not read"
                 planned_rows = None if planned is None or k >= len(planned) else planned[k].rows
                 if why is None and (rows != entry.get("rows")
                                     or (planned_rows is not None and rows != planned_rows)):
                     why = f"{rows} rows, expected {entry.get('rows')}"
+                if why is None:
+                    why = index_mismatch(pf, entry)
             if why is None:
                 check.trusted[k] = entry
             else:
@@ -272,8 +298,11 @@ class RunFolder:
                                   "recompute it")
             try:
                 pf = pq.ParquetFile(pa.BufferReader(data), read_dictionary=dictionary)
+                why = None
                 if pf.metadata.num_rows != entry.get("rows"):
                     why = f"{pf.metadata.num_rows} rows, recorded {entry.get('rows')}"
+                why = why or index_mismatch(pf, entry)
+                if why is not None:
                     if partial:
                         return skip(entry, why)
                     raise ConfigError(f"{path} does not match its record ({why}); rerun the "
