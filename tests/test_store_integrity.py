@@ -46,6 +46,16 @@ def _damage(path, how):
     path.write_bytes(bytes(data))
 
 
+def _resume_recomputes(run, reference, why: str) -> None:
+    """A resume of ``run`` recomputes one chunk, saying ``why``, and ends equal to
+    ``reference``."""
+    res = tslip(*ARGS, f"out={run}")
+    assert res.returncode == 0, res.stderr
+    assert why in res.stderr
+    assert "12 computed" in res.stdout
+    pd.testing.assert_frame_equal(load(run), load(reference))
+
+
 @pytest.mark.parametrize("how", ["truncated", "zeroed", "bit_flipped", "deleted"])
 def test_a_damaged_chunk_is_refused_by_report_and_recomputed_on_resume(reference, tmp_path,
                                                                        how):
@@ -59,11 +69,7 @@ def test_a_damaged_chunk_is_refused_by_report_and_recomputed_on_resume(reference
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert "chunk-000002" in res.stderr and len(res.stderr.strip().splitlines()) == 1
     assert not (run / "report").exists()
-    res = tslip(*ARGS, f"out={run}")
-    assert res.returncode == 0, res.stderr
-    assert "recomputing data/chunk-000002.parquet" in res.stderr
-    assert "12 computed" in res.stdout
-    pd.testing.assert_frame_equal(load(run), load(reference))
+    _resume_recomputes(run, reference, "recomputing data/chunk-000002.parquet")
 
 
 def test_foreign_and_duplicated_files_are_never_counted(reference, tmp_path):
@@ -150,11 +156,7 @@ def test_a_resume_never_mixes_two_versions_of_the_code(reference, tmp_path):
     run = _copy(reference, tmp_path / "run")
     # as if written by another revision
     _edit_manifest(run, lambda m: m["chunks"][0].update(git_revision="0" * 40))
-    res = tslip(*ARGS, f"out={run}")
-    assert res.returncode == 0, res.stderr
-    assert "recomputing data/chunk-000000.parquet: written by tslip" in res.stderr
-    assert "12 computed" in res.stdout
-    pd.testing.assert_frame_equal(load(run), load(reference))
+    _resume_recomputes(run, reference, "recomputing data/chunk-000000.parquet: written by tslip")
 
 
 def _edit_manifest(run, change):
@@ -256,6 +258,4 @@ def test_a_chunk_copied_over_another_with_a_forged_record_is_caught(reference, t
                                                         bytes=dst.stat().st_size))
     res = tslip("report", f"run={run}", "n_jobs=0")
     assert res.returncode == 2 and "idx column" in res.stderr, res.stderr
-    res = tslip(*ARGS, f"out={run}")
-    assert res.returncode == 0 and "recomputing data/chunk-000003.parquet" in res.stderr
-    pd.testing.assert_frame_equal(load(run), load(reference))
+    _resume_recomputes(run, reference, "recomputing data/chunk-000003.parquet")

@@ -467,8 +467,10 @@ def _observations(m: dict, frame: pd.DataFrame, names: list, tol: float) -> list
     return out
 
 
-def report_section(run_dir) -> tuple[str, list[tuple[Path, str]]]:
-    """The report's section on the control study: (markdown, [(figure file, caption)])."""
+def report_section(run_dir, frame: pd.DataFrame | None = None
+                   ) -> tuple[str, list[tuple[Path, str]]]:
+    """The report's section on the control study: (markdown, [(figure file, caption)]).
+    ``frame``: the study's long table, when the caller has read it already."""
     from .methods import LABELS as METHOD_LABEL
     from .prediction import LABELS as QUANTITY
 
@@ -476,7 +478,7 @@ def report_section(run_dir) -> tuple[str, list[tuple[Path, str]]]:
     manifest = RunFolder(run_dir, KIND).require()
     cfg = manifest["config"]
     tol = cfg["tolerance"]
-    frame = _read(run_dir)
+    frame = _read(run_dir) if frame is None else frame
     m = metrics(frame, tol)
     names = [n for n in STUDY_CONTROLLERS if n in m]
     mass = cfg["mismatch"]["mass"]
@@ -574,10 +576,10 @@ def study_from(cfg) -> tuple[Study, dict, dict]:
     return study, raw, v
 
 
-def draw(study: Study, out: Path) -> list:
+def draw(study: Study, out: Path, frame: pd.DataFrame | None = None) -> list:
     from .figures_control import basins_figure, convergence_figure, speed_figure
 
-    frame = _read(out)
+    frame = _read(out) if frame is None else frame
     figs = []
     conv = frame[frame.part == "convergence"]
     if len(conv):
@@ -601,11 +603,11 @@ def run_study(study: Study, raw: dict, out: Path, n_jobs: int = 1, progress=None
     pe = approximation_pe(study)
     store.write_table(pe, out / "extras" / "approximation_pe.parquet", meta)
     store.write_table(pe_table(pe), out / "extras" / "approximation_pe.csv")
-    figures = draw(study, out)
-    text, _ = report_section(out)
+    frame = _read(out)  # the store, read once for the figures, the section and the metrics
+    figures = draw(study, out, frame)
+    text, _ = report_section(out, frame)
     store.write_text(text, out / "control.md")
-    return {**summary, "figures": figures,
-            "metrics": metrics(_read(out), study.tolerance)}
+    return {**summary, "figures": figures, "metrics": metrics(frame, study.tolerance)}
 
 
 def plan(cfg):

@@ -28,6 +28,7 @@ def capped(n_jobs: int) -> int:
         return cpus
     return n_jobs
 
+
 #: Rows per thread below which work stays on one thread (a thread costs tens of microseconds).
 MIN_ROWS_PER_THREAD = 256
 

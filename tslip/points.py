@@ -343,7 +343,6 @@ def result_columns() -> list[str]:
 def check_output(table, out: Path) -> None:
     """Refuse a points table whose columns the output cannot carry: a name the results
     take, or (into CSV) values CSV has no text for (lists, structs, maps, bytes)."""
-
     taken = sorted(set(table.column_names) & set(result_columns()))
     if taken:
         raise ConfigError(f"the points table has column(s) {', '.join(taken)}, which the "
@@ -363,8 +362,9 @@ def _csv_writable(column) -> bool:
     import pyarrow as pa
     import pyarrow.csv as pcsv
 
-    if pa.types.is_binary(column.schema[0].type) or pa.types.is_large_binary(
-            column.schema[0].type) or pa.types.is_fixed_size_binary(column.schema[0].type):
+    kind = column.schema[0].type
+    if any(test(kind) for test in (pa.types.is_binary, pa.types.is_large_binary,
+                                   pa.types.is_fixed_size_binary)):
         return False  # written, but as raw bytes that need not be text
     try:
         pcsv.write_csv(column.slice(0, 1), pa.BufferOutputStream(),

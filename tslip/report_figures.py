@@ -17,7 +17,6 @@ from .methods import METHODS
 from .render import Figure, Skipped, percent, signed
 from .report_sections import (
     KV_THESIS,
-    M_HEADLINE,
     _basin,
     _complete,
     _cpp_x_star,
@@ -403,13 +402,13 @@ def fig6_7(ctx):
     if emb is None:
         return Skipped("Figures 6.7-6.8", f"no embedded fixed-point run at {path}; produce it "
                        f"with `tslip fixed-points model=embedded search=embedded out={path}`")
-    fp = emb.fp[emb.fp.residual < min(M_HEADLINE, emb.searched) * (1 + 1e-12)]
+    M, fp = emb.shown()
     at = fp[np.isclose(fp.kv, KV_THESIS)]
     pull = int((at.pull_at_touchdown > 0.5).sum())
     ctx.summary.setdefault("embedded", {})
     return _fig("6.7", "the embedded fixed-point manifold",
                 ctx.draw(draw, fp, KV_THESIS, ctx.out / "fig6_7"),
-                f"Fixed points with ‖X − F(X)‖ < M = {min(M_HEADLINE, emb.searched):g}. (a) "
+                f"Fixed points with ‖X − F(X)‖ < M = {M:g}. (a) "
                 f"k_v = {KV_THESIS / 1000:g} kN/m: {len(at)} points over (ẋ, θ, z) coloured "
                 f"by α; {pull} of them ({percent(pull, len(at), '.0f')}) need a pulling "
                 f"template leg at touchdown (hollow). (b) All {len(fp)} points over "
@@ -422,8 +421,7 @@ def fig6_8(ctx):
     emb = embedded_minima(ctx)
     if emb is None:
         return []
-    M = min(M_HEADLINE, emb.searched)
-    fp = emb.fp[emb.fp.residual < M * (1 + 1e-12)]
+    M, fp = emb.shown()
     t = thesis.numbers()["embedded_min_lambda_max"]
     best = emb.best(M)
     return _fig("6.8", "λ_max of the embedded fixed points",

@@ -153,6 +153,7 @@ def preamble(ctx) -> list:
             + (f"Not read: {names}{more}." if s.skipped else "")))
     t = thesis.numbers()
     valid = s.by_reading[s.main]["valid"]
+    made = ctx.summary.get("provenance", {})  # what renders this report
     blocks.append(Text(
         f"Run `{ctx.run}`: {m.get('points', total):,} points, config hash "
         f"`{m.get('config_hash')}`, tslip {m.get('tslip_version')}, git "
@@ -161,8 +162,7 @@ def preamble(ctx) -> list:
         f"{t['total_simulations']:,} ({percent(t['valid_simulations'], t['total_simulations'])})"
         ". Every number in this report is computed from the stores named in it and their "
         "configs; the thesis' numbers are its printed ones (`tslip/data/`). Rendered by tslip "
-        f"{ctx.summary.get('provenance', {}).get('tslip_version')} at git "
-        f"`{ctx.summary.get('provenance', {}).get('git_revision')}` (its config: "
+        f"{made.get('tslip_version')} at git `{made.get('git_revision')}` (its config: "
         "`summary.json` → `provenance`)."))
     ctx.summary.update({"run": str(ctx.run), "config_hash": m.get("config_hash"),
                         "counts": s.counts, "points": total, "table_reading": s.main,
@@ -762,6 +762,12 @@ class Minima:
                     "min_full": g.lambda_max.min(), "at_full": self._where(g.loc[ifull]),
                     "min_zx_pushing": push.lambda_max_zx.min() if len(push) else math.nan})
         self.table = pd.DataFrame(rows)
+
+    def shown(self) -> tuple[float, pd.DataFrame]:
+        """(M, fixed points within it) of Figs. 6.7 and 6.8: the headline M, or the search's
+        own when that is tighter."""
+        M = min(M_HEADLINE, self.searched)
+        return M, self.fp[self.fp.residual < M * (1 + 1e-12)]
 
     #: The search's axes (``conf/search``) as columns of the fixed-point table.
     AXES = {"z": ("z", "m"), "xd": ("xd", "m/s"), "theta_deg": ("θ", "°"),

@@ -24,6 +24,7 @@ from .settings import (
     Spec,
     check_table,
     choice,
+    finite_number,
     group,
     mapping,
     register,
@@ -115,20 +116,14 @@ def check_expected(path: Path | None) -> dict | None:
         raise ConfigError(f"{path} is not an expected-numbers file (needs numbers: "
                           "{name: {value, abs}})")
 
-    def finite(v) -> bool:
-        try:
-            return isinstance(v, (int, float)) and not isinstance(v, bool) \
-                and math.isfinite(v)
-        except OverflowError:  # an integer beyond any float
-            return False
-
     for key, spec in numbers.items():
-        if not any(fnmatchcase(key, pattern) for pattern in TOLERANCES):
+        if tolerance_of(key) is None:
             raise ConfigError(f"{path}: {key!r} is not a headline number of tslip reproduce")
         if not isinstance(spec, dict) or set(spec) != {"value", "abs"}:
             raise ConfigError(f"{path}: {key} must be {{value, abs}}, got "
                               f"{sorted(spec) if isinstance(spec, dict) else spec!r}")
-        if not (finite(spec["value"]) and finite(spec["abs"]) and spec["abs"] >= 0):
+        if not (finite_number(spec["value"]) and finite_number(spec["abs"])
+                and spec["abs"] >= 0):
             raise ConfigError(f"{path}: {key} needs a finite value and a finite abs >= 0")
     return expected
 
@@ -227,6 +222,13 @@ TOLERANCES = {"valid": 3, "points": 0, "valid_by_reading.*": 3, "mean_pe_pdot_lo
               # %) as Table 6.2's; the fractions of starts to 2 points
               "control.*.median_strides_to_tol": 0, "control.*.speed_completed": 0,
               "control.*error*": 1e-3, "control.switch_pe_*": 0.01, "control.*": 0.02}
+
+
+def tolerance_of(key: str) -> float | None:
+    """The default tolerance of a flattened headline key (None: not a headline number)."""
+    return next((t for pattern, t in TOLERANCES.items() if fnmatchcase(key, pattern)), None)
+
+
 REGENERATE = ("A reviewed change: run `tslip reproduce preset=ci --write-expected "
               "results/ci/expected.json` on a clean checkout, say in the commit why the numbers "
               "moved, and keep or justify the tolerances.")
@@ -237,7 +239,7 @@ def expected_from(numbers: dict, old: dict | None = None) -> dict:
     kept = {} if old is None else {k: v.get("abs") for k, v in old["numbers"].items()}
     spec = {}
     for key, value in _flatten(numbers).items():
-        tol = next((t for pattern, t in TOLERANCES.items() if fnmatchcase(key, pattern)), None)
+        tol = tolerance_of(key)
         if tol is not None:  # a flag is kept as 0 or 1
             spec[key] = {"value": int(value) if isinstance(value, bool) else value,
                          "abs": kept.get(key, tol)}

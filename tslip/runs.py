@@ -32,7 +32,7 @@ from pathlib import Path
 
 from . import store
 from .parallel import capped
-from .settings import ConfigError
+from .settings import ConfigError, whole_number
 
 MANIFEST = "manifest.json"
 DATA = "data"  # chunk files live in <run>/data/, so pandas.read_parquet(<run>/data) reads all
@@ -80,15 +80,23 @@ class Check:
         return ", ".join(parts[:5]) + (f" and {len(parts) - 5} more" if len(parts) > 5 else "")
 
 
-def index_mismatch(pf, entry: dict) -> str | None:
-    """Why a chunk's ``idx`` column (if it has one) is not its recorded range
-    [start, stop) in order; None when it is, or when there is nothing to compare."""
+def record_mismatch(pf, entry: dict, planned_rows: int | None = None,
+                    table=None) -> str | None:
+    """Why a chunk whose bytes match its hash still does not match its record: its footer's
+    row count against the record's (and the plan's), its ``idx`` column (if it has one)
+    against the recorded range [start, stop). None when it matches. ``table``: the chunk's
+    columns already read, whose ``idx`` is used instead of reading it again."""
     import numpy as np
 
+    rows = pf.metadata.num_rows
+    if rows != entry.get("rows") or (planned_rows is not None and rows != planned_rows):
+        return f"{rows} rows, recorded {entry.get('rows')}"
     if "start" not in entry or "idx" not in pf.schema_arrow.names:
         return None
-    idx = pf.read(columns=["idx"]).column("idx").to_numpy()
-    if not np.array_equal(idx, np.arange(entry["start"], entry["stop"])):
+    source = table if table is not None and "idx" in table.column_names \
+        else pf.read(columns=["idx"])
+    if not np.array_equal(source.column("idx").to_numpy(),
+                          np.arange(entry["start"], entry["stop"])):
         return f"its idx column is not its recorded range [{entry['start']}, {entry['stop']})"
     return None
 
@@ -127,18 +135,15 @@ class RunFolder:
         ``data/chunk-k``, so no chunk is listed twice or outside ``data/``; the records are as
         many as the run planned (``n_chunks``); index ranges, where recorded, tile
         [0, points) in order, each with as many rows as its range."""
+        whole = whole_number
         entries = manifest.get("chunks", [])
         for k, e in enumerate(entries):
             want = f"{DATA}/chunk-{k:06d}.parquet"
             if e["file"] != want:
                 return f"chunk record {k} names {e['file']!r}, not {want}"
             rows = e.get("rows")
-            if rows is not None and not (isinstance(rows, int) and not isinstance(rows, bool)
-                                         and rows >= 0):
+            if rows is not None and not (whole(rows) and rows >= 0):
                 return f"chunk record {k} has rows = {rows!r}"
-        def whole(v) -> bool:
-            return isinstance(v, int) and not isinstance(v, bool)
-
         n = manifest.get("n_chunks")
         if n is not None and not whole(n):
             return f"n_chunks = {n!r} is not a whole number"
@@ -235,15 +240,11 @@ class RunFolder:
                     import pyarrow as pa
 
                     pf = pq.ParquetFile(pa.BufferReader(data))
-                    rows = pf.metadata.num_rows
                 except Exception:  # noqa: BLE001 - any unreadable footer
-                    rows, why = None, "Parquet footer does not read"
-                planned_rows = None if planned is None or k >= len(planned) else planned[k].rows
-                if why is None and (rows != entry.get("rows")
-                                    or (planned_rows is not None and rows != planned_rows)):
-                    why = f"{rows} rows, expected {entry.get('rows')}"
-                if why is None:
-                    why = index_mismatch(pf, entry)
+                    pf, why = None, "Parquet footer does not read"
+                if pf is not None:
+                    why = record_mismatch(pf, entry, None if planned is None or k >= len(planned)
+                                          else planned[k].rows)
             if why is None:
                 check.trusted[k] = entry
             else:
@@ -298,21 +299,22 @@ class RunFolder:
                                   "recompute it")
             try:
                 pf = pq.ParquetFile(pa.BufferReader(data), read_dictionary=dictionary)
-                why = None
-                if pf.metadata.num_rows != entry.get("rows"):
-                    why = f"{pf.metadata.num_rows} rows, recorded {entry.get('rows')}"
-                why = why or index_mismatch(pf, entry)
-                if why is not None:
-                    if partial:
-                        return skip(entry, why)
-                    raise ConfigError(f"{path} does not match its record ({why}); rerun the "
-                                      "command that made it to recompute it")
                 if filter is None and columns is not None \
                         and set(columns) <= set(pf.schema_arrow.names):
-                    return pf.read(columns=columns)
-                return pq.read_table(pa.BufferReader(data), columns=columns, filters=filter)
+                    table = pf.read(columns=columns)
+                else:
+                    table = pq.read_table(pa.BufferReader(data), columns=columns,
+                                          filters=filter)
             except (pa.ArrowInvalid, KeyError) as exc:
                 raise ConfigError(f"{path}: {str(exc).splitlines()[0]}") from None
+            # a filtered table has fewer rows than its range: read idx from the file then
+            why = record_mismatch(pf, entry, table=table if filter is None else None)
+            if why is not None:
+                if partial:
+                    return skip(entry, why)
+                raise ConfigError(f"{path} does not match its record ({why}); rerun the "
+                                  "command that made it to recompute it")
+            return table
 
         entries = manifest["chunks"]
         if threads <= 1:

@@ -135,12 +135,17 @@ def _is_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def _finite(v) -> bool:
-    """A number that is a finite float (an integer beyond any float is not)."""
+def finite_number(v) -> bool:
+    """A number (not a flag) that is a finite float (an integer beyond any float is not)."""
     try:
         return _is_number(v) and math.isfinite(v)
     except OverflowError:
         return False
+
+
+def whole_number(v) -> bool:
+    """An int that is not a flag."""
+    return isinstance(v, int) and not isinstance(v, bool)
 
 
 def _number(where: str, v, spec: Spec) -> float:
@@ -172,7 +177,7 @@ def axis_values(where: str, spec, interval: Interval, unit: str = "",
             raise ConfigError(f"{where} needs start, stop and step, or values "
                               f"(got {', '.join(sorted(map(str, spec)))})")
         start, stop, step = (spec[k] for k in ("start", "stop", "step"))
-        if not all(_is_number(v) and _finite(v) for v in (start, stop, step)):
+        if not all(finite_number(v) for v in (start, stop, step)):
             raise ConfigError(f"{where}: start, stop and step must be finite numbers")
         if not step > 0:
             raise ConfigError(f"{where}.step must be positive, got {step:g}")
@@ -184,7 +189,7 @@ def axis_values(where: str, spec, interval: Interval, unit: str = "",
                               f"allowed: use a larger step")
         values = [round(start + i * step, 12) for i in range(count)]
     elif isinstance(spec, (list, tuple)):
-        if not all(_finite(v) for v in spec):
+        if not all(finite_number(v) for v in spec):
             raise ConfigError(f"{where}: values must be finite numbers, got "
                               f"{list(spec)!r:.200}")
         values = [float(v) for v in spec]
