@@ -129,7 +129,8 @@ for name, needle, content in [
 ]:
     add(batch(name, needle, content))
 add(batch("row-number", "row 3", csv({}, {}, {"xd": "abc"})))
-for name, value in (("zero", "0"), ("text", "abc"), ("float", "1.5"), ("huge", "1e300")):
+for name, value in (("zero", "0"), ("text", "abc"), ("float", "1.5"), ("huge", "1e300"),
+                    ("nan", "nan"), ("inf", "inf"), ("flag", "true"), ("null", "null")):
     add(batch(f"n-jobs-{name}", "n_jobs", GOOD, f"n_jobs={value}"))
 add(batch("a-result-column-in-the-input", "numerical_status",
           csv({"numerical_status": "mine"}, header=[*GOOD_ROW, "numerical_status"])))
