@@ -33,11 +33,12 @@ def _tree_rss_kib(root: int) -> int:
     return total
 
 
-def run_measured(cmd: list[str], env: dict | None = None) -> tuple[float, float]:
-    """Run ``cmd`` (in ``env``); return (wall seconds, peak RSS of its process tree in MiB)."""
+def run_measured(cmd: list[str], env: dict | None = None, cwd=None) -> tuple[float, float]:
+    """Run ``cmd`` (in ``env``, in folder ``cwd``); return (wall seconds, peak RSS of its
+    process tree in MiB)."""
     t0 = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env)
+                            env=env, cwd=cwd)
     peak = 0
     while proc.poll() is None:
         peak = max(peak, _tree_rss_kib(proc.pid))

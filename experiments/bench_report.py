@@ -124,19 +124,29 @@ def checkout(rev: str, where: Path) -> Path:
     return where
 
 
-def measure(label: str, run: Path, runs: int, env: dict) -> tuple[float, float]:
+def command(label: str, run: Path) -> list[str]:
     out = Path(tempfile.gettempdir()) / f"tslip-bench-report-{label.replace(' ', '-')}"
-    cmd = [sys.executable, "-m", "tslip", "report", f"run={run}", f"out={out}"]
-    run_measured(cmd, env=env)  # warm-up: numba cache, font cache
-    walls, peaks = [], []
-    for _ in range(runs):
-        wall, peak = run_measured(cmd, env=env)
-        walls.append(wall)
-        peaks.append(peak)
-    w, p = statistics.median(walls), statistics.median(peaks)
-    print(f"{label:>22}: median {w:6.2f} s wall, peak {p:6.0f} MiB  (runs: "
-          + ", ".join(f"{x:.2f}" for x in walls) + ")", flush=True)
-    return w, p
+    return [sys.executable, "-m", "tslip", "report", f"run={run.resolve()}", f"out={out}"]
+
+
+def measure(versions: dict[str, dict], run: Path, runs: int) -> dict[str, list]:
+    """Wall times and peaks of ``tslip report`` for each version (label -> environment), run
+    in turn (A B A B ...) after one untimed warm-up each (numba's cache, the font cache), in a
+    folder away from the checkout: ``python -m`` puts the working folder first on the path,
+    which would run this checkout's tslip whatever PYTHONPATH says."""
+    got = {label: ([], []) for label in versions}
+    with tempfile.TemporaryDirectory() as away:
+        for rep in range(runs + 1):
+            for label, env in versions.items():
+                wall, peak = run_measured(command(label, run), env=env, cwd=away)
+                if rep:
+                    got[label][0].append(wall)
+                    got[label][1].append(peak)
+    for label, (walls, peaks) in got.items():
+        print(f"{label:>22}: median {statistics.median(walls):6.2f} s wall, peak "
+              f"{statistics.median(peaks):6.0f} MiB  (runs: "
+              + ", ".join(f"{x:.2f}" for x in walls) + ")", flush=True)
+    return got
 
 
 def main() -> None:
@@ -156,20 +166,26 @@ def main() -> None:
             print(f"synthetic store: {rows:,} rows in {run}")
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
-        ours = measure("this checkout", run, args.runs, env)
+        versions = {"this checkout": env}
         if args.baseline != "none":
             code = checkout(args.baseline, Path(tmp) / "baseline")
-            benv = {**os.environ, "PYTHONPATH": str(code),
-                    "NUMBA_CACHE_DIR": str(Path(tmp) / "baseline-numba")}
-            old = measure(f"baseline {args.baseline}", run, args.runs, benv)
-            print(f"ratio: {old[0] / ours[0]:.2f}x faster, peak memory {ours[1] / old[1]:.2f}x "
+            versions[f"baseline {args.baseline}"] = {
+                **os.environ, "PYTHONPATH": str(code),
+                "NUMBA_CACHE_DIR": str(Path(tmp) / "baseline-numba")}
+        got = measure(versions, run, args.runs)
+        if args.baseline != "none":
+            ours, old = got["this checkout"], got[f"baseline {args.baseline}"]
+            pairs = [o / b for o, b in zip(ours[0], old[0])]
+            print(f"ratio (pair by pair, median): {1 / statistics.median(pairs):.2f}x faster, "
+                  f"peak memory {statistics.median(ours[1]) / statistics.median(old[1]):.2f}x "
                   "of the baseline's")
         if args.scale > 1:
             big = base / f"synthetic-x{args.scale}" / "sweep"
             if not (big / "manifest.json").exists():
                 rows = make_store(big, scale=args.scale)
                 print(f"synthetic store x{args.scale}: {rows:,} rows (hard-linked chunks)")
-            w, p = measure(f"this checkout x{args.scale}", big, 1, env)
+            p = statistics.median(measure({f"this checkout x{args.scale}": env}, big, 1)[
+                f"this checkout x{args.scale}"][1])
             print(f"peak memory at {args.scale}x the grid: {p:.0f} MiB (target < 1024 MiB)")
         print(f"load average after: {os.getloadavg()[0]:.2f}")
 

@@ -59,6 +59,9 @@ def save(fig, stem: Path) -> list[Path]:
     stem.parent.mkdir(parents=True, exist_ok=True)
     paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
     fig.savefig(paths[0], dpi=110)
+    # the PNG's draw has placed everything (constrained layout measures every text over and
+    # over, the larger part of a figure's cost): the PDF keeps those positions
+    fig.set_layout_engine("none")
     fig.savefig(paths[1])
     plt.close(fig)
     return paths

@@ -40,6 +40,8 @@ LOCK = ".tslip.lock"
 #: What a chunk's record holds: its content, and the code that wrote it.
 REVISION = ("tslip_version", "git_revision")
 RECORD = ("rows", "bytes", "sha256", *REVISION)
+#: Chunks with fewer rows are decoded on the reading thread alone (``RunFolder.scan``).
+SMALL_CHUNK_ROWS = 10_000
 
 
 def config_digest(obj) -> str:
@@ -299,9 +301,13 @@ class RunFolder:
                                   "recompute it")
             try:
                 pf = pq.ParquetFile(pa.BufferReader(data), read_dictionary=dictionary)
-                if filter is None and columns is not None \
-                        and set(columns) <= set(pf.schema_arrow.names):
-                    table = pf.read(columns=columns)
+                if filter is None and (columns is None
+                                       or set(columns) <= set(pf.schema_arrow.names)):
+                    # the file's own reader: pq.read_table builds a dataset per file, about
+                    # 8 ms even for the small chunks of a fixed-point or control run;
+                    # pyarrow's threads pay off only on a large chunk
+                    table = pf.read(columns=columns,
+                                    use_threads=pf.metadata.num_rows >= SMALL_CHUNK_ROWS)
                 else:
                     table = pq.read_table(pa.BufferReader(data), columns=columns,
                                           filters=filter)
@@ -420,6 +426,7 @@ class Backend:
             client.close()
             if cluster is not None:
                 cluster.close()
+
 
 
 def check_target(folder: RunFolder, digest: str) -> dict | None:

@@ -123,8 +123,12 @@ def approximate_columns(inputs: dict, num: dict, model: Model,
     return cols
 
 
-def compute_chunk(science: Science, start: int, stop: int) -> pd.DataFrame:
-    """All columns of the grid points [start, stop): inputs, alpha_n, status, states, PEs."""
+def chunk_table(science: Science, start: int, stop: int):
+    """All columns of the grid points [start, stop) (inputs, alpha_n, status, states, PEs) as
+    the pyarrow Table the store writes: built from the arrays directly, without a pandas
+    frame in between (which would copy every float column into one block first)."""
+    import pyarrow as pa
+
     grid = science.grid_
     model = Model(**science.model)  # its kv is unused: k_v is the grid axis
     tol = Tolerances(**science.integrator)
@@ -161,14 +165,18 @@ def compute_chunk(science: Science, start: int, stop: int) -> pd.DataFrame:
         frame[f"num_{k}"] = v
     frame.update(approx)
     frame["status"] = sweep_status(frame, Validity(**science.validity))
-    out = pd.DataFrame(frame)
-    for col in ("status", "num_status", "num_outcome", "approx_status"):
-        out[col] = out[col].astype(str)
-    return out
+    text = pa.large_string()  # the status columns
+    return pa.table({k: pa.array(v, type=text) if v.dtype == object else v
+                     for k, v in frame.items()})
 
 
-def _work(science: Science, chunk: Chunk) -> pd.DataFrame:
-    return compute_chunk(science, chunk.start, chunk.stop)
+def compute_chunk(science: Science, start: int, stop: int) -> pd.DataFrame:
+    """``chunk_table`` as a pandas DataFrame."""
+    return chunk_table(science, start, stop).to_pandas()
+
+
+def _work(science: Science, chunk: Chunk):
+    return chunk_table(science, chunk.start, chunk.stop)
 
 
 def summarize(folder: RunFolder) -> dict:
