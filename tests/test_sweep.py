@@ -35,8 +35,17 @@ def test_smoke_sweep_end_to_end(tmp_path, embedded):
     n_valid = int((frame.status == "valid").sum())
     assert manifest["summary"]["status_counts"]["valid"] == n_valid
     first = next((out / "data").glob("chunk-*.parquet"))
-    meta = json.loads(pq.read_schema(first).metadata[b"tslip"])
+    schema = pq.read_schema(first)
+    meta = json.loads(schema.metadata[b"tslip"])
     assert meta["config"]["grid"]["kv"] == {"values": [20.0]} and meta["git_revision"]
+    # the chunk's types: statuses as text, the pull flag as bool, idx as int64, else float64
+    text = {"status", "num_status", "num_outcome", "approx_status"}
+    types = {f.name: str(f.type) for f in schema}
+    assert {k for k, t in types.items() if t == "large_string"} == text
+    assert types["num_pull_at_touchdown"] == "bool" and types["idx"] == "int64"
+    assert {t for k, t in types.items() if k not in text | {"num_pull_at_touchdown", "idx"}} \
+        == {"double"}
+    assert list(frame.columns) == list(types)
     # a row agrees with a direct numerical stride at its alpha
     row = frame.sort_values("idx").iloc[13]
     _, f = apex_map(embedded, [row.z_a, row.xd_a, row.theta_a, row.thetadot_a], row.alpha)
