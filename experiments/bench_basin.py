@@ -3,7 +3,8 @@
     python experiments/bench_basin.py [--repeats 3] [--n-jobs 2]
 
 Each repeat runs the command as a user would, into a fresh folder, and samples the peak memory
-of its process tree. Target: 3 minutes or less on 2 cores.
+of its process tree. It runs the tslip that is installed (or on PYTHONPATH), from a folder
+away from any checkout. Target: 3 minutes or less on 2 cores.
 """
 
 from __future__ import annotations
@@ -24,9 +25,10 @@ def main() -> None:
     walls, peaks = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.repeats):
+            # run in tmp: `python -m` puts the working folder first on the path
             wall, peak = run_measured([sys.executable, "-m", "tslip", "basin",
                                        f"n_jobs={args.n_jobs}", f"out={tmp}/basin-{r}",
-                                       "--no-progress"])
+                                       "--no-progress"], cwd=tmp)
             walls.append(wall)
             peaks.append(peak)
             print(f"  run {r + 1}: {wall:.1f} s, peak {peak:.0f} MiB")
