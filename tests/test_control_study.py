@@ -64,3 +64,17 @@ def test_control_bad_input_exit_2(tmp_path):
         assert res.returncode == 2, (args, res.stderr)
         assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_basin_axes_given_as_values(tmp_path):
+    # the study's setup paragraph reads the basin grid however its axes were given (a list
+    # of values crashed it, after the work, with a KeyError)
+    out = tmp_path / "control"
+    given = [a for a in SMALL if not a.startswith(("basin.z.", "basin.xd."))]
+    res = tslip("control", *given, "~basin.z", "+basin.z.values=[1.5,1.1,1.3]", "~basin.xd",
+                "+basin.xd.values=[2.0,6.0]", f"out={out}", "--no-progress")
+    assert res.returncode == 0, res.stderr
+    basin = RunFolder(out, "control").read(order=None).query("part == 'basin'")
+    assert len(basin) == 2 * 3 * 2
+    assert "basins on a 3 × 2 grid of (z, ẋ) with z 1.1–1.5 m, ẋ 2–6 m/s" in \
+        (out / "control.md").read_text()

@@ -47,7 +47,7 @@ from .controllers import (
 )
 from .model import ConfigError, Model, Tolerances
 from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
-from .settings import check_table
+from .settings import Interval, axis_values, check_table
 from .tables import STUDY_CONTROLLERS
 
 KIND = "control"
@@ -375,20 +375,24 @@ def headline(run_dir) -> dict:
     return numbers
 
 
+def _absent(v) -> bool:
+    return v is None or not math.isfinite(v)
+
+
 def _share(v) -> str:
     """A fraction of runs, as a percentage with one decimal."""
-    return "–" if v is None or not math.isfinite(v) else f"{100 * v:.1f} %"
+    return "–" if _absent(v) else f"{100 * v:.1f} %"
 
 
 def _error(v) -> str:
     """A relative tracking error, as a percentage with two decimals."""
-    if v is None or not math.isfinite(v):
+    if _absent(v):
         return "–"
     return "< 0.01 %" if 100 * v < 0.01 else f"{100 * v:.2f} %"
 
 
 def _us(v) -> str:
-    return "–" if v is None or not math.isfinite(v) else f"{v:,.0f}"
+    return "–" if _absent(v) else f"{v:,.0f}"
 
 
 def _range(lo_hi, unit: str) -> str:
@@ -396,24 +400,21 @@ def _range(lo_hi, unit: str) -> str:
     return f"±{hi:g} {unit}" if lo == -hi else f"{lo:g}–{hi:g} {unit}"
 
 
-def _setup(cfg: dict, frame: pd.DataFrame) -> str:
-    """The study's design in one paragraph, from its config and its store."""
+def _setup(cfg: dict) -> str:
+    """The study's design in one paragraph, from its config."""
     from .methods import LABELS as METHOD_LABEL
 
     cv, mm, sp, ctl = cfg["convergence"], cfg["mismatch"], cfg["speed"], cfg["controller"]
-    basin = frame[frame.part == "basin"]
-    nz = basin.z0.nunique() if "z0" in basin else 0
-    nx = basin.xd0.nunique() if "xd0" in basin else 0
-    grid = f"{nz} × {nx} grid" if nz and nx else f"{basin.start.nunique():,} points"
+    zs, xds = (axis_values(f"basin.{a}", cfg["basin"][a], Interval()) for a in ("z", "xd"))
     push = mm["push"]
     seq = " → ".join(f"{float(v):g}" for v in str(sp["xd_sequence"]).split())
     return (
         f"Setup (the study's config): {cv['starts']:,} random starts with z "
         f"{_range(cv['z'], 'm')}, ẋ {_range(cv['xd'], 'm/s')}, θ "
         f"{_range(cv['theta_deg'], '°')}, θ̇ {_range(cv['thetadot_deg'], '°/s')} (seed "
-        f"{cv['seed']}), {cv['strides']} strides each; basins on a {grid} of (z, ẋ) with "
-        f"z {cfg['basin']['z']['start']:g}–{cfg['basin']['z']['stop']:g} m, ẋ "
-        f"{cfg['basin']['xd']['start']:g}–{cfg['basin']['xd']['stop']:g} m/s, θ = θ̇ = 0, "
+        f"{cv['seed']}), {cv['strides']} strides each; basins on a {len(zs)} × {len(xds)} "
+        f"grid of (z, ẋ) with z {min(zs):g}–{max(zs):g} m, ẋ {min(xds):g}–{max(xds):g} m/s, "
+        "θ = θ̇ = 0, "
         f"{cfg['basin']['strides']} strides; the speed change ẋ* = {seq} m/s, each held "
         f"{sp['hold']} strides, at z* = {sp['z']:g} m (the MPC sees the sequence "
         f"{ctl['horizon']} strides ahead); mismatch: {mm['starts']} random starts (seed "
@@ -494,7 +495,7 @@ def report_section(run_dir, frame: pd.DataFrame | None = None
         f"({cfg['controller']['fixed_point']['z']}, {cfg['controller']['fixed_point']['xd']},"
         " 0, 0).",
         "",
-        _setup(cfg, frame),
+        _setup(cfg),
         "",
         f"| controller | converged ({cv['starts']:,} starts, {cv['strides']} strides) | fell | "
         f"median strides to {100 * tol:g} % | median error after {cv['strides']} strides | "
