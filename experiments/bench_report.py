@@ -184,8 +184,8 @@ def main() -> None:
             if not (big / "manifest.json").exists():
                 rows = make_store(big, scale=args.scale)
                 print(f"synthetic store x{args.scale}: {rows:,} rows (hard-linked chunks)")
-            p = statistics.median(measure({f"this checkout x{args.scale}": env}, big, 1)[
-                f"this checkout x{args.scale}"][1])
+            label = f"this checkout x{args.scale}"
+            p = statistics.median(measure({label: env}, big, 1)[label][1])
             print(f"peak memory at {args.scale}x the grid: {p:.0f} MiB (target < 1024 MiB)")
         print(f"load average after: {os.getloadavg()[0]:.2f}")
 

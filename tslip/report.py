@@ -188,7 +188,7 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
     import tempfile
     from concurrent.futures import ThreadPoolExecutor
 
-    from .store import write_json, write_table, write_text
+    from .store import provenance, write_json, write_table, write_text
 
     manifest = open_run(run, partial)
     out = Path(out) if out is not None else Path(run) / "report"
@@ -199,8 +199,6 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
                   else Path(run).parent / "fig6_6",
                   settings={"validity": validity, "thresholds": tuple(thresholds),
                             "partial": partial}, pool=figure_pool(n_jobs))
-    from .store import provenance
-
     ctx.summary["provenance"] = provenance(resolved or {})
     staging = ctx.staging = Path(tempfile.mkdtemp(prefix="tslip-report-"))
     try:

@@ -25,6 +25,7 @@ from .report_sections import (
     fixed_points,
     stance_at_x_star,
 )
+from .stats import BINS_PER_DECADE
 
 
 def _fig(number: str, title: str, paths, caption: str) -> Figure:
@@ -289,8 +290,6 @@ def fig6_1(ctx):
                                                                          tab.method)]
     tab["q95"] = [s.hist.quantile(f"pe_{q}_{m}", 0.95) for q, m in zip(tab.quantity,
                                                                          tab.method)]
-    from .stats import BINS_PER_DECADE
-
     tt = thesis.table()
     tt = tt[tt.block == "thetadot_zero"]
     n = int(tab["n"].iloc[0])

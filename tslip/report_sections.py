@@ -673,6 +673,7 @@ def table6_2_markdown(ctx) -> str:
 #: How the claims read "≪ 1": an order of magnitude below 1.
 SMALL = 0.1
 
+
 def claims(ctx) -> list:
     s = ctx.stats
     out = []
@@ -776,15 +777,14 @@ class Minima:
     def edges(self, r) -> str:
         """The searched axes on whose first or last value the point ``r`` lies ("" if none):
         a minimum there may continue beyond the search."""
+        from .settings import Interval, axis_values
+
         out = []
         for axis, (label, unit) in self.AXES.items():
-            spec = self.ranges.get(axis)
-            if not isinstance(spec, dict) or "start" not in spec:
+            if self.ranges.get(axis) is None:
                 continue
-            step = float(spec.get("step", 0.0))
-            last = spec["start"] + step * math.floor((spec["stop"] - spec["start"]) / step
-                                                     + 1e-9) if step else spec["stop"]
-            for end in (spec["start"], last):
+            values = axis_values(axis, self.ranges[axis], Interval())
+            for end in (min(values), max(values)):
                 if abs(float(r[axis]) - end) <= 1e-6 * max(1.0, abs(end)):
                     out.append(f"{label} = {end:g} {unit}".replace(" °", "°"))
         return ", ".join(out)

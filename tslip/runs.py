@@ -137,22 +137,21 @@ class RunFolder:
         ``data/chunk-k``, so no chunk is listed twice or outside ``data/``; the records are as
         many as the run planned (``n_chunks``); index ranges, where recorded, tile
         [0, points) in order, each with as many rows as its range."""
-        whole = whole_number
         entries = manifest.get("chunks", [])
         for k, e in enumerate(entries):
             want = f"{DATA}/chunk-{k:06d}.parquet"
             if e["file"] != want:
                 return f"chunk record {k} names {e['file']!r}, not {want}"
             rows = e.get("rows")
-            if rows is not None and not (whole(rows) and rows >= 0):
+            if rows is not None and not (whole_number(rows) and rows >= 0):
                 return f"chunk record {k} has rows = {rows!r}"
         n = manifest.get("n_chunks")
-        if n is not None and not whole(n):
+        if n is not None and not whole_number(n):
             return f"n_chunks = {n!r} is not a whole number"
         if n is not None and n != len(entries):
             return f"it lists {len(entries)} chunks of the {n} the run planned"
         points = manifest.get("points")
-        if points is not None and not (whole(points) and points >= 0):
+        if points is not None and not (whole_number(points) and points >= 0):
             return f"points = {points!r} is not a whole number"
         ranged = ["start" in e and "stop" in e for e in entries]
         if any("start" in e or "stop" in e for e in entries) and not all(ranged):
@@ -161,7 +160,7 @@ class RunFolder:
         if points is not None and manifest.get("complete") and written != points:
             return f"its chunks record {written:,} rows of the run's {points:,} points"
         if entries and all(ranged):
-            if not all(whole(e["start"]) and whole(e["stop"]) for e in entries):
+            if not all(whole_number(e["start"]) and whole_number(e["stop"]) for e in entries):
                 return "a chunk record's range is not whole numbers"
             edge = 0
             for k, e in enumerate(entries):
@@ -426,7 +425,6 @@ class Backend:
             client.close()
             if cluster is not None:
                 cluster.close()
-
 
 
 def check_target(folder: RunFolder, digest: str) -> dict | None:
