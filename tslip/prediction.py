@@ -163,13 +163,24 @@ def presets() -> dict[str, Validity]:
     return out
 
 
-def percentage_error(num: np.ndarray, approx: np.ndarray) -> np.ndarray:
-    """Row-wise 100 ||num - approx|| / ||num|| (eq. 6.1); arrays (n,) or (n, k)."""
-    num = np.asarray(num, dtype=np.float64)
-    approx = np.asarray(approx, dtype=np.float64)
-    if num.ndim == 1:
-        return 100.0 * np.abs(num - approx) / np.abs(num)
-    return 100.0 * np.linalg.norm(num - approx, axis=1) / np.linalg.norm(num, axis=1)
+def percentage_error(num, approx) -> np.ndarray:
+    """Row-wise 100 ||num - approx|| / ||num|| (eq. 6.1): arrays (n,), (n, k), or tuples of k
+    component arrays (n,) (no stacked copy; the same sums, in component order)."""
+    def parts(v):
+        if isinstance(v, tuple):
+            return [np.asarray(c, dtype=np.float64) for c in v]
+        v = np.asarray(v, dtype=np.float64)
+        return [v] if v.ndim == 1 else [v[:, j] for j in range(v.shape[1])]
+
+    num, approx = parts(num), parts(approx)
+    if len(num) == 1:
+        return 100.0 * np.abs(num[0] - approx[0]) / np.abs(num[0])
+    miss = size = 0.0
+    for a, b in zip(num, approx):
+        d = a - b
+        miss = miss + d * d
+        size = size + a * a
+    return 100.0 * np.sqrt(miss) / np.sqrt(size)
 
 
 def apex_energy(z, xd, thetadot, m, g, J):
@@ -181,7 +192,7 @@ def prediction_errors(num: dict, approx: dict, m: float, g: float, J: float) -> 
     """PE of each quantity; ``num`` and ``approx`` hold arrays keyed lo_x, lo_z, lo_xd, lo_zd,
     apex_x, apex_z, apex_xd, apex_thetadot and t_stance."""
     def pair(d, a, b):
-        return np.column_stack([d[a], d[b]])
+        return d[a], d[b]
 
     return {
         "p_lo": percentage_error(pair(num, "lo_x", "lo_z"), pair(approx, "lo_x", "lo_z")),
