@@ -11,6 +11,7 @@ from tslip.approximation import (
     METHODS,
     approximate,
     approximate_batch,
+    approximate_rollout,
     field_index,
 )
 
@@ -92,6 +93,37 @@ def test_vectorized_equals_scalar_transcription(embedded, rng, pitch):
             np.testing.assert_allclose(got_ap, ap, rtol=1e-11, atol=1e-12)
         checked += 1
     assert checked > 200
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_rollout_is_the_chained_batch_map(embedded, rng, method):
+    # N strides in one compiled call equal N calls of the batch map, bit for bit: the next
+    # apex of the method, NaN after a failed stride, the bias on (z, xdot), the held pitch
+    n, N = 400, 3
+    phys = embedded.physical()
+    X = np.column_stack([rng.uniform(1.1, 2.0, n), rng.uniform(1, 7, n),
+                         np.deg2rad(rng.uniform(-5, 5, n)), np.deg2rad(rng.uniform(-20, 20, n))])
+    U = np.empty((n, 3 * N))  # (alpha, kv, kv_d) of each stride
+    U[:, 0::3] = np.deg2rad(rng.uniform(105, 120, (n, N)))
+    U[:, 1::3], U[:, 2::3] = rng.uniform(12e3, 28e3, (2, n, N))
+    bias = rng.normal(0.0, 0.05, (n, 2))
+    held = (0.01, 0.0)
+    cols = [field_index(f"apex_{q}", method) for q in ("z", "xd", "theta", "thetadot")]
+    for b, h in ((None, None), (bias, held)):
+        Y = approximate_rollout(X, U, method, phys, bias=b, held=h)
+        x = X.copy()
+        for j in range(N):
+            out, status = approximate_batch(x, U[:, 3 * j], U[:, 3 * j + 1], phys,
+                                            kv_d=U[:, 3 * j + 2])
+            want = out[:, cols]
+            want[APPROX_STATUS.index("ok") != status] = np.nan
+            if b is not None:
+                want[:, :2] += b
+                want[:, 2:] = h
+            np.testing.assert_array_equal(Y[:, j], want)
+            x = want
+        failed = np.isnan(Y[:, :, 0]).any(axis=1)
+        assert n // 20 < failed.sum() < n - n // 20  # rollouts that fail and that do not
 
 
 def test_corrections_change_only_the_angular_motion(embedded):

@@ -126,10 +126,12 @@ def corrected_rate(method, r0v, amp, thv_td, thvd_td, w_c, w_d, t_lo, m, g):
 
 
 @jit
-def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, kv_d, apex_pitch, phys, out):
+def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, kv_d, apex_pitch, phys, out,
+                      only=-1):
     """The approximate map of one point for every method; fills ``out``, returns the status.
 
     ``apex_pitch``: place the toe with theta_a instead of theta_td (the earlier reading).
+    ``only``: the index of the one method to compute (the others' fields stay NaN); -1: all.
     """
     m, g, d_hip, r0 = phys[P_M], phys[P_G], phys[P_D], phys[P_R0]
     out[:] = np.nan
@@ -171,6 +173,8 @@ def approximate_point(z_a, xd_a, th_a, thd_a, alpha, kv, kv_d, apex_pitch, phys,
     rv_lo, rvd_lo = _radial(t_lo, r0v, amp, w_c, w_d)
     th_lo = th_td + thd_a * t_lo
     for k in range(N_METHODS):
+        if only >= 0 and k != only:
+            continue
         w_hat = corrected_rate(k, r0v, amp, thv_td, thvd_td, w_c, w_d, t_lo, m, g)
         thv_lo, thvd_lo = _angle(thv_td, w_hat, t_lo, r0v, amp, w_c, w_d)
         x_lo, z_lo, xd_lo, zd_lo = virtual_to_cartesian(rv_lo, rvd_lo, thv_lo, thvd_lo)
@@ -189,6 +193,59 @@ def _batch(apex, alpha, kv, kv_d, apex_pitch, phys, out, status):
     for i in range(apex.shape[0]):
         status[i] = approximate_point(apex[i, 0], apex[i, 1], apex[i, 2], apex[i, 3], alpha[i],
                                       kv[i], kv_d[i], apex_pitch, phys, out[i])
+
+
+#: Offsets of the next apex (z, xdot, theta, thetadot) in a method's block of fields.
+_APEX = tuple(METHOD_FIELDS.index(f"apex_{q}") for q in ("z", "xd", "theta", "thetadot"))
+
+
+@jit
+def _rollout(X, U, method, apex_pitch, phys, bias, add_bias, held, hold, Y):
+    """Y[i, j] = the apex after stride j of the approximate map of ``method`` from X[i], with
+    the inputs (alpha, kv, kv_d) = U[i, 3j:3j+3]; NaN where a stride has no touchdown or no
+    liftoff. ``add_bias``: bias[i] is added to each predicted (z, xdot); ``hold``: each
+    predicted pitch state is ``held`` (theta, thetadot) before the next stride."""
+    out = np.empty(N_FIELDS)
+    at = N_SHARED + method * N_METHOD
+    for i in range(X.shape[0]):
+        x0, x1, x2, x3 = X[i, 0], X[i, 1], X[i, 2], X[i, 3]
+        for j in range(Y.shape[1]):
+            st = approximate_point(x0, x1, x2, x3, U[i, 3 * j], U[i, 3 * j + 1],
+                                   U[i, 3 * j + 2], apex_pitch, phys, out, method)
+            if st == APPROX_OK:
+                x0, x1, x2, x3 = (out[at + _APEX[0]], out[at + _APEX[1]], out[at + _APEX[2]],
+                                  out[at + _APEX[3]])
+            else:
+                x0 = x1 = x2 = x3 = np.nan
+            if add_bias:
+                x0 += bias[i, 0]
+                x1 += bias[i, 1]
+            if hold:
+                x2, x3 = held[0], held[1]
+            Y[i, j, 0], Y[i, j, 1], Y[i, j, 2], Y[i, j, 3] = x0, x1, x2, x3
+
+
+def approximate_rollout(X, U, method: str, phys, touchdown_pitch: str = "touchdown",
+                        bias=None, held=None):
+    """The apexes of N strides of one method's approximate map, compiled in one call.
+
+    X (n, 4) apex states; U (n, 3 N) the inputs (alpha, kv, kv_d) of strides 1..N. Returns
+    Y (n, N, 4), NaN where a stride has no touchdown or no liftoff (and after it). ``bias``
+    (n, 2): added to each predicted (z, xdot); ``held`` (theta, thetadot): the pitch state
+    each prediction carries to the next stride (the stance PD's; None: the map's own).
+    """
+    if touchdown_pitch not in TOUCHDOWN_PITCH:
+        raise ValueError(f"touchdown_pitch must be one of {TOUCHDOWN_PITCH}")
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    U = np.ascontiguousarray(U, dtype=np.float64)
+    n, N = X.shape[0], U.shape[1] // 3
+    Y = np.empty((n, N, 4))
+    _rollout(X, U, METHODS.index(method), touchdown_pitch == "apex",
+             np.asarray(phys, dtype=np.float64),
+             np.zeros((n, 2)) if bias is None else np.ascontiguousarray(bias, dtype=np.float64),
+             bias is not None, np.zeros(2) if held is None else np.asarray(held, dtype=np.float64),
+             held is not None, Y)
+    return Y
 
 
 def _column(v, n):

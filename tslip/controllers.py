@@ -61,7 +61,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .approximation import APPROX_OK, approximate_batch, field_index
+from .approximation import approximate_rollout
 from .model import ConfigError, Model, Tolerances
 from .return_map import STATE, step
 from .settings import check_table
@@ -89,14 +89,9 @@ def approximate_map(model: Model, method: str, touchdown_pitch: str = "touchdown
     """X, U (n, 4), (n, 3) -> the next apex (n, 4) of the approximate map, NaN where it has
     none (no touchdown or no liftoff)."""
     phys = model.physical()
-    cols = [field_index(f"apex_{q}", method) for q in STATE]
 
     def F(X, U):
-        out, status = approximate_batch(X, U[:, I_ALPHA], U[:, I_KV], phys,
-                                        kv_d=U[:, I_KV_D], touchdown_pitch=touchdown_pitch)
-        Y = out[:, cols]
-        Y[status != APPROX_OK] = np.nan
-        return Y
+        return approximate_rollout(X, U, method, phys, touchdown_pitch)[:, 0]
     return F
 
 
@@ -484,18 +479,15 @@ class MPC(Controller):
         norm = np.linalg.norm(ahead, axis=1)
         bias = self.bias[rows]
         F = self.F
-        held = (d.model.theta_ref, 0.0)
+        held = (d.model.theta_ref, 0.0)  # the stance PD holds the pitch (the thesis' 3.3)
+        phys = d.model.physical()
 
         def residual(V, idx):
-            Xj = X[idx]
-            parts = []
-            for j in range(N):
-                Y = F(Xj, C[3 * j:3 * j + 3] + V[:, 3 * j:3 * j + 3] * S[3 * j:3 * j + 3])
-                Y[:, :2] += bias[idx]
-                Y[:, 2:] = held  # the stance PD holds the pitch (the thesis' assumption, 3.3)
-                parts.append((Y[:, :2] - ahead[j]) / norm[j])
-                Xj = Y
-            return np.hstack([*parts, d.mu * V])
+            # the N apexes ahead, each with the bias, in one compiled call
+            Y = approximate_rollout(X[idx], C + V * S, d.approx_method, phys,
+                                    d.touchdown_pitch, bias=bias[idx], held=held)
+            miss = (Y[:, :, :2] - ahead) / norm[:, None]
+            return np.hstack([miss.reshape(len(V), 2 * N), d.mu * V])
 
         lo = np.concatenate([d.bounds.scaled(C[3 * j:3 * j + 3])[0] for j in range(N)])
         hi = np.concatenate([d.bounds.scaled(C[3 * j:3 * j + 3])[1] for j in range(N)])
