@@ -14,6 +14,7 @@ from tslip import config as C
 from tslip.controllers import (
     INPUTS,
     SolverOptions,
+    _residual_and_jacobian,
     approximate_map,
     controller_from,
     deadbeat_residual,
@@ -109,6 +110,52 @@ def test_batched_solver_agrees_with_scipy_least_squares(setup):
     # the last start is too slow for one stride: a bound is active and the target missed
     assert np.any(np.isclose(V_b[2], lo) | np.isclose(V_b[2], hi)) and cost_b[2] > 1e-4
     assert cost_b[:2].max() < 1e-6
+
+
+@pytest.mark.parametrize("horizon", [1, 3])
+def test_compiled_residual_and_jacobian_equal_numpy(setup, horizon):
+    # the controllers' compiled tracking residual (deadbeat: 1 stride, targets per row; MPC:
+    # a horizon with the bias and the held pitch) equals the numpy transcription of it, and
+    # its Jacobian equals numpy's central differences of that transcription, bit for bit
+    design, _ = setup
+    rng = np.random.default_rng(7)
+    n, N, mu = 200, horizon, 1e-4
+    F = approximate_map(design.model, "saranli")
+    X = np.column_stack([rng.uniform(1.1, 1.6, n), rng.uniform(2, 6, n),
+                         rng.uniform(-0.1, 0.1, n), rng.uniform(-0.5, 0.5, n)])
+    X[::10, 0] = 0.95  # below the touchdown height: NaN rows
+    C = np.tile(design.nominal, N)
+    S = np.tile(design.bounds.scale, N)
+    T = np.column_stack([np.full(N, 1.2301), np.linspace(4.0, 4.8, N)])
+    W = np.linalg.norm(T, axis=1)
+    bias = rng.normal(0.0, 0.02, (n, 2))
+    held = (design.model.theta_ref, 0.0) if N > 1 else None
+
+    def transcription(V, idx):
+        Xj, parts = X[idx], []
+        for j in range(N):
+            Y = F(Xj, C[3 * j:3 * j + 3] + V[:, 3 * j:3 * j + 3] * S[3 * j:3 * j + 3])
+            Y[:, :2] += bias[idx]
+            if held is not None:
+                Y[:, 2:] = held
+            parts.append((Y[:, :2] - T[j]) / W[j])
+            Xj = Y
+        return np.hstack([*parts, mu * V])
+
+    if N == 1:  # the deadbeat form: per-row targets and centres
+        residual = deadbeat_residual(F, X, np.tile(T[0], (n, 1)), np.tile(C, (n, 1)), bias, S,
+                                     mu)
+    else:
+        residual = F.tracking(X, C, S, T, W, bias, mu, held=held)
+    idx = rng.permutation(n)[:150]
+    V = rng.uniform(-0.4, 0.4, (150, 3 * N))
+    np.testing.assert_array_equal(residual(V, idx), transcription(V, idx))
+    R1, J1 = _residual_and_jacobian(residual, V, idx, 1e-6)
+    R0, J0 = _residual_and_jacobian(transcription, V, idx, 1e-6)
+    np.testing.assert_array_equal(R1, R0)
+    np.testing.assert_array_equal(J1, J0)
+    assert J1.strides == J0.strides  # the same layout: the solver's sums run in one order
+    assert np.isnan(R0).any(axis=1).sum() > 0 and np.isfinite(R0).all(axis=1).sum() > 50
 
 
 def test_extended_approximate_map_is_the_thesis_map_without_a_switch(setup):

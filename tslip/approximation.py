@@ -35,6 +35,7 @@ from .geometry import (
     ascent,
     cartesian_to_virtual,
     decompression_stiffness,
+    exact_jit,
     jit,
     natural_frequency,
     virtual_to_cartesian,
@@ -199,30 +200,109 @@ def _batch(apex, alpha, kv, kv_d, apex_pitch, phys, out, status):
 _APEX = tuple(METHOD_FIELDS.index(f"apex_{q}") for q in ("z", "xd", "theta", "thetadot"))
 
 
-@jit
-def _rollout(X, U, method, apex_pitch, phys, bias, add_bias, held, hold, Y):
-    """Y[i, j] = the apex after stride j of the approximate map of ``method`` from X[i], with
-    the inputs (alpha, kv, kv_d) = U[i, 3j:3j+3]; NaN where a stride has no touchdown or no
-    liftoff. ``add_bias``: bias[i] is added to each predicted (z, xdot); ``hold``: each
-    predicted pitch state is ``held`` (theta, thetadot) before the next stride."""
-    out = np.empty(N_FIELDS)
+@exact_jit
+def _row(a, i):
+    """Row i of an array with a row per point, or its one shared row."""
+    return i if a.shape[0] > 1 else 0
+
+
+@exact_jit
+def _next_apex(x0, x1, x2, x3, u, j, method, apex_pitch, phys, bias, add_bias, held, hold,
+               out):
+    """The apex after stride j (inputs u[3j:3j+3]) of one method's map from (x0..x3); NaN
+    without touchdown or liftoff; ``add_bias``: plus bias on (z, xdot); ``hold``: the pitch
+    state ``held``."""
+    st = approximate_point(x0, x1, x2, x3, u[3 * j], u[3 * j + 1], u[3 * j + 2], apex_pitch,
+                           phys, out, method)
     at = N_SHARED + method * N_METHOD
+    if st == APPROX_OK:
+        x0, x1, x2, x3 = (out[at + _APEX[0]], out[at + _APEX[1]], out[at + _APEX[2]],
+                          out[at + _APEX[3]])
+    else:
+        x0 = x1 = x2 = x3 = np.nan
+    if add_bias:
+        x0 += bias[0]
+        x1 += bias[1]
+    if hold:
+        x2, x3 = held[0], held[1]
+    return x0, x1, x2, x3
+
+
+@exact_jit
+def _rollout(X, U, method, apex_pitch, phys, bias, add_bias, held, hold, Y):
+    """Y[i, j] = the apex after stride j from X[i] with the inputs U[i] (``_next_apex``);
+    U and bias have a row per point or one shared row."""
+    out = np.empty(N_FIELDS)
     for i in range(X.shape[0]):
+        iu, ib = _row(U, i), _row(bias, i)
         x0, x1, x2, x3 = X[i, 0], X[i, 1], X[i, 2], X[i, 3]
         for j in range(Y.shape[1]):
-            st = approximate_point(x0, x1, x2, x3, U[i, 3 * j], U[i, 3 * j + 1],
-                                   U[i, 3 * j + 2], apex_pitch, phys, out, method)
-            if st == APPROX_OK:
-                x0, x1, x2, x3 = (out[at + _APEX[0]], out[at + _APEX[1]], out[at + _APEX[2]],
-                                  out[at + _APEX[3]])
-            else:
-                x0 = x1 = x2 = x3 = np.nan
-            if add_bias:
-                x0 += bias[i, 0]
-                x1 += bias[i, 1]
-            if hold:
-                x2, x3 = held[0], held[1]
+            x0, x1, x2, x3 = _next_apex(x0, x1, x2, x3, U[iu], j, method, apex_pitch, phys,
+                                        bias[ib], add_bias, held, hold, out)
             Y[i, j, 0], Y[i, j, 1], Y[i, j, 2], Y[i, j, 3] = x0, x1, x2, x3
+
+
+@exact_jit
+def _misses(x, u, T, W, method, apex_pitch, phys, bias, held, hold, out, r):
+    """r[2j:2j+2] = (apex j + bias - T[j]) / W[j] over the strides of inputs u."""
+    x0, x1, x2, x3 = x[0], x[1], x[2], x[3]
+    for j in range(T.shape[0]):
+        x0, x1, x2, x3 = _next_apex(x0, x1, x2, x3, u, j, method, apex_pitch, phys, bias,
+                                    True, held, hold, out)
+        r[2 * j] = (x0 - T[j, 0]) / W[j]
+        r[2 * j + 1] = (x1 - T[j, 1]) / W[j]
+
+
+@exact_jit
+def _tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitch, phys, R, J):
+    """R[i] = [misses of inputs C[i] + V[i] S, mu V[i]]; with ``J`` of rows, its central
+    differences J[i, j] = dR[i]/dV[i, j] (steps h, non-finite -> 0). C, T and W have a row
+    per point or one shared row."""
+    n, k = V.shape
+    N2 = 2 * T.shape[1]
+    out = np.empty(N_FIELDS)
+    u = np.empty(k)
+    v = np.empty(k)
+    rp = np.empty(N2 + k)
+    rm = np.empty(N2 + k)
+    for i in range(n):
+        ic, it, iw = _row(C, i), _row(T, i), _row(W, i)
+        for q in range(k):
+            u[q] = C[ic, q] + V[i, q] * S[q]
+            R[i, N2 + q] = mu * V[i, q]
+        _misses(X[i], u, T[it], W[iw], method, apex_pitch, phys, bias[i], held, hold, out,
+                R[i])
+        if J.shape[0] == 0:
+            continue
+        for j in range(k):
+            for sign in (1.0, -1.0):
+                r = rp if sign > 0.0 else rm
+                for q in range(k):
+                    step = h if q == j else 0.0
+                    v[q] = V[i, q] + step if sign > 0.0 else V[i, q] - step
+                    u[q] = C[ic, q] + v[q] * S[q]
+                    r[N2 + q] = mu * v[q]
+                _misses(X[i], u, T[it], W[iw], method, apex_pitch, phys, bias[i], held, hold,
+                        out, r)
+            for q in range(N2 + k):
+                d = (rp[q] - rm[q]) / (2.0 * h)
+                J[i, j, q] = d if np.isfinite(d) else 0.0
+
+
+def _method_args(method: str, touchdown_pitch: str, phys):
+    if touchdown_pitch not in TOUCHDOWN_PITCH:
+        raise ValueError(f"touchdown_pitch must be one of {TOUCHDOWN_PITCH}")
+    return METHODS.index(method), touchdown_pitch == "apex", np.asarray(phys, dtype=np.float64)
+
+
+def _rows(a, *shape):
+    """``a`` as a C-contiguous float array (rows, *shape): its own rows, or one shared row."""
+    a = np.asarray(a, dtype=np.float64)
+    return np.ascontiguousarray(a[None] if a.shape == shape else a)
+
+
+def _held(held):
+    return np.asarray((0.0, 0.0) if held is None else held, dtype=np.float64)
 
 
 def approximate_rollout(X, U, method: str, phys, touchdown_pitch: str = "touchdown",
@@ -234,18 +314,38 @@ def approximate_rollout(X, U, method: str, phys, touchdown_pitch: str = "touchdo
     (n, 2): added to each predicted (z, xdot); ``held`` (theta, thetadot): the pitch state
     each prediction carries to the next stride (the stance PD's; None: the map's own).
     """
-    if touchdown_pitch not in TOUCHDOWN_PITCH:
-        raise ValueError(f"touchdown_pitch must be one of {TOUCHDOWN_PITCH}")
+    m, apex_pitch, phys = _method_args(method, touchdown_pitch, phys)
     X = np.ascontiguousarray(X, dtype=np.float64)
-    U = np.ascontiguousarray(U, dtype=np.float64)
     n, N = X.shape[0], U.shape[1] // 3
     Y = np.empty((n, N, 4))
-    _rollout(X, U, METHODS.index(method), touchdown_pitch == "apex",
-             np.asarray(phys, dtype=np.float64),
-             np.zeros((n, 2)) if bias is None else np.ascontiguousarray(bias, dtype=np.float64),
-             bias is not None, np.zeros(2) if held is None else np.asarray(held, dtype=np.float64),
-             held is not None, Y)
+    _rollout(X, _rows(U, 3 * N), m, apex_pitch, phys, _rows((0.0, 0.0) if bias is None
+             else bias, 2), bias is not None, _held(held), held is not None, Y)
     return Y
+
+
+def tracking_residual(X, C, S, V, T, W, bias, mu: float, method: str, phys,
+                      touchdown_pitch: str = "touchdown", held=None, h: float | None = None):
+    """The controllers' residual of tracking N targets on one method's map, compiled.
+
+    Rows i: r_i = [(apex_j(X_i, C_i + V_i S) + b_i - T_ij) / W_ij for j = 1..N, mu V_i], with
+    the apexes of ``approximate_rollout`` (the bias added to each, ``held`` the pitch between
+    strides). X (n, 4), V (n, 3N), bias (n, 2); C (n, 3N) or (3N,), S (3N,), T (n, N, 2) or
+    (N, 2), W (n, N) or (N,). Returns R (n, 2N + 3N) and, with a step ``h``, the central
+    differences dR/dV (n, 2N + 3N, 3N) (non-finite entries 0), else None.
+    """
+    m, apex_pitch, phys = _method_args(method, touchdown_pitch, phys)
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    n, k = V.shape
+    N = k // 3
+    R = np.empty((n, 2 * N + k))
+    J = np.empty((n if h is not None else 0, k, 2 * N + k))
+    _tracking(np.ascontiguousarray(X, dtype=np.float64), _rows(C, k),
+              np.asarray(S, dtype=np.float64), V, _rows(T, N, 2), _rows(W, N),
+              _rows(bias, 2), _held(held), held is not None, float(mu),
+              1.0 if h is None else float(h), m, apex_pitch, phys, R, J)
+    # dR/dV as the (n, m, k) view of (n, k, m) memory: the layout numpy's differences have,
+    # so that the solver's einsums sum in the same order
+    return R, (J.transpose(0, 2, 1) if h is not None else None)
 
 
 def _column(v, n):

@@ -41,7 +41,9 @@ Choices (NOTES style; also in the README section "Model-based control"):
 - One solver for every controller and map: a bounded Gauss-Newton with a projected
   backtracking line search and the active bounds held fixed (Bertsekas' projected Newton),
   vectorized over rows, with the Jacobian by central differences of the batched map in one
-  call. ``solver.kind=scipy`` solves the same residuals row by row with
+  call. On the approximate map the residual and its differences are one compiled call
+  (``tslip.approximation.tracking_residual``) that equals the numpy transcription bit for
+  bit. ``solver.kind=scipy`` solves the same residuals row by row with
   ``scipy.optimize.least_squares(method="trf", bounds=...)`` and the same Jacobian; the tests
   show both give the same inputs. The batched solver exists because scipy's per-call overhead
   (about 0.5 ms per iteration) would make the study's 10^6 decisions take hours.
@@ -61,7 +63,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .approximation import approximate_rollout
+from .approximation import approximate_rollout, tracking_residual
 from .model import ConfigError, Model, Tolerances
 from .return_map import STATE, step
 from .settings import check_table
@@ -85,14 +87,40 @@ LABELS = {"lqr": "LQR (thesis design)", "deadbeat_approx": "deadbeat, approximat
 Map = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
-def approximate_map(model: Model, method: str, touchdown_pitch: str = "touchdown") -> Map:
+@dataclass(frozen=True, eq=False)
+class ApproximateMap:
     """X, U (n, 4), (n, 3) -> the next apex (n, 4) of the approximate map, NaN where it has
-    none (no touchdown or no liftoff)."""
-    phys = model.physical()
+    none (no touchdown or no liftoff); its tracking residuals are compiled (``tracking``)."""
 
-    def F(X, U):
-        return approximate_rollout(X, U, method, phys, touchdown_pitch)[:, 0]
-    return F
+    method: str
+    touchdown_pitch: str
+    phys: np.ndarray
+
+    def __call__(self, X, U):
+        return approximate_rollout(X, U, self.method, self.phys, self.touchdown_pitch)[:, 0]
+
+    def tracking(self, X, C, S, T, W, bias, mu, held=None):
+        """The residual ``residual(V, idx)`` of problems with rows X (n, 4) and bias (n, 2):
+        ``tracking_residual`` of rows idx, with ``residual.jacobian(V, idx, h)`` (R and
+        dR/dV in the same compiled call). C (3N,), T (N, 2) and W (N,) are shared by the
+        problems, or have rows: (n, 3N), (n, N, 2), (n, N)."""
+        C, T, W = (np.asarray(a, dtype=np.float64) for a in (C, T, W))
+        own = (C.ndim == 2, T.ndim == 3, W.ndim == 2)
+
+        def jacobian(V, idx, h):
+            c, t, w = (a[idx] if rows else a for a, rows in zip((C, T, W), own))
+            return tracking_residual(X[idx], c, S, V, t, w, bias[idx], mu, self.method,
+                                     self.phys, self.touchdown_pitch, held, h)
+
+        def residual(V, idx):
+            return jacobian(V, idx, None)[0]
+        residual.jacobian = jacobian
+        return residual
+
+
+def approximate_map(model: Model, method: str, touchdown_pitch: str = "touchdown") -> Map:
+    """The approximate map of ``method`` (``ApproximateMap``)."""
+    return ApproximateMap(method, touchdown_pitch, model.physical())
 
 
 def numerical_map(model: Model, tol: Tolerances) -> Map:
@@ -124,7 +152,10 @@ class SolverOptions:
 
 
 def _residual_and_jacobian(residual, V, idx, h):
-    """r (n, m) and dr/dV (n, m, k) by central differences, in one batched call."""
+    """r (n, m) and dr/dV (n, m, k) by central differences, in one batched call (the
+    residual's own ``jacobian`` when it has one: the same differences, compiled)."""
+    if hasattr(residual, "jacobian"):
+        return residual.jacobian(V, idx, h)
     n, k = V.shape
     E = np.eye(k) * h
     plus = (V[:, None, :] + E).reshape(-1, k)
@@ -320,6 +351,8 @@ def deadbeat_residual(F: Map, X, targets, centers, bias, scale, mu):
     """The residual of a one-stride decision for problems with rows of X, t, c, b (module
     docstring): r(v) = [(F(X, c + s v)_(z, xdot) + b - t) / ||t||, mu v]."""
     norm = np.linalg.norm(targets, axis=1)
+    if isinstance(F, ApproximateMap):
+        return F.tracking(X, centers, scale, targets[:, None], norm[:, None], bias, mu)
 
     def residual(V, idx):
         Y = F(X[idx], centers[idx] + V * scale)
@@ -480,15 +513,8 @@ class MPC(Controller):
         bias = self.bias[rows]
         F = self.F
         held = (d.model.theta_ref, 0.0)  # the stance PD holds the pitch (the thesis' 3.3)
-        phys = d.model.physical()
-
-        def residual(V, idx):
-            # the N apexes ahead, each with the bias, in one compiled call
-            Y = approximate_rollout(X[idx], C + V * S, d.approx_method, phys,
-                                    d.touchdown_pitch, bias=bias[idx], held=held)
-            miss = (Y[:, :, :2] - ahead) / norm[:, None]
-            return np.hstack([miss.reshape(len(V), 2 * N), d.mu * V])
-
+        # the N apexes ahead, each with the bias, and the differences: one compiled call
+        residual = F.tracking(X, C, S, ahead, norm, bias, d.mu, held=held)
         lo = np.concatenate([d.bounds.scaled(C[3 * j:3 * j + 3])[0] for j in range(N)])
         hi = np.concatenate([d.bounds.scaled(C[3 * j:3 * j + 3])[1] for j in range(N)])
         # warm start: the last plan shifted by one stride
@@ -501,8 +527,8 @@ class MPC(Controller):
         # those rows again from the centres u*(t) and keep the better plan
         retry = np.where(~(cost <= RETRY_COST))[0]
         if retry.size:
-            V1, cost1, _ = solve_rows(lambda W, idx: residual(W, retry[idx]),
-                                      np.zeros((retry.size, 3 * N)), lo, hi, d.opts)
+            again = F.tracking(X[retry], C, S, ahead, norm, bias[retry], d.mu, held=held)
+            V1, cost1, _ = solve_rows(again, np.zeros((retry.size, 3 * N)), lo, hi, d.opts)
             better = cost1 < cost[retry]
             V[retry[better]] = V1[better]
         U_all = C + V * S

@@ -26,6 +26,10 @@ FASTMATH = {"contract", "arcp"}
 JIT_OPTIONS = {"cache": True, "fastmath": FASTMATH, "error_model": "numpy"}
 
 jit = njit(**JIT_OPTIONS)
+#: Kernels whose own arithmetic must equal numpy's bit for bit (the controllers' residuals,
+#: which replace numpy code): no FMA contraction and no reciprocals. The kernels they call
+#: keep their own flags.
+exact_jit = njit(**{**JIT_OPTIONS, "fastmath": False})
 #: Small formulas called from the compiled kernels are inlined into them (numba IR inlining):
 #: the stance right-hand side runs ~2.5x faster than with separate calls.
 inline = njit(**JIT_OPTIONS, inline="always")
