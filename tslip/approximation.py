@@ -243,10 +243,12 @@ def _rollout(X, U, method, apex_pitch, phys, bias, add_bias, held, hold, Y):
 
 
 @exact_jit
-def _misses(x, u, T, W, method, apex_pitch, phys, bias, held, hold, out, r):
-    """r[2j:2j+2] = (apex j + bias - T[j]) / W[j] over the strides of inputs u."""
+def _misses(x, j0, u, T, W, method, apex_pitch, phys, bias, held, hold, out, r, xs):
+    """r[2j:2j+2] = (apex j + bias - T[j]) / W[j] for the strides j >= j0 of inputs u, from
+    the state x before stride j0; xs[j] gets the state before each stride j."""
     x0, x1, x2, x3 = x[0], x[1], x[2], x[3]
-    for j in range(T.shape[0]):
+    for j in range(j0, T.shape[0]):
+        xs[j, 0], xs[j, 1], xs[j, 2], xs[j, 3] = x0, x1, x2, x3
         x0, x1, x2, x3 = _next_apex(x0, x1, x2, x3, u, j, method, apex_pitch, phys, bias,
                                     True, held, hold, out)
         r[2 * j] = (x0 - T[j, 0]) / W[j]
@@ -257,24 +259,29 @@ def _misses(x, u, T, W, method, apex_pitch, phys, bias, held, hold, out, r):
 def _tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitch, phys, R, J):
     """R[i] = [misses of inputs C[i] + V[i] S, mu V[i]]; with ``J`` of rows, its central
     differences J[i, j] = dR[i]/dV[i, j] (steps h, non-finite -> 0). C, T and W have a row
-    per point or one shared row."""
+    per point or one shared row. A step in an input of stride s leaves the strides before s
+    as they were: those misses are the unperturbed ones, not computed again."""
     n, k = V.shape
-    N2 = 2 * T.shape[1]
+    N = T.shape[1]
+    N2 = 2 * N
     out = np.empty(N_FIELDS)
     u = np.empty(k)
     v = np.empty(k)
     rp = np.empty(N2 + k)
     rm = np.empty(N2 + k)
+    xs = np.empty((N, 4))  # the unperturbed state before each stride
+    scratch = np.empty((N, 4))
     for i in range(n):
         ic, it, iw = _row(C, i), _row(T, i), _row(W, i)
         for q in range(k):
             u[q] = C[ic, q] + V[i, q] * S[q]
             R[i, N2 + q] = mu * V[i, q]
-        _misses(X[i], u, T[it], W[iw], method, apex_pitch, phys, bias[i], held, hold, out,
-                R[i])
+        _misses(X[i], 0, u, T[it], W[iw], method, apex_pitch, phys, bias[i], held, hold, out,
+                R[i], xs)
         if J.shape[0] == 0:
             continue
         for j in range(k):
+            s0 = j // 3  # the stride whose input j is
             for sign in (1.0, -1.0):
                 r = rp if sign > 0.0 else rm
                 for q in range(k):
@@ -282,8 +289,10 @@ def _tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitch, phy
                     v[q] = V[i, q] + step if sign > 0.0 else V[i, q] - step
                     u[q] = C[ic, q] + v[q] * S[q]
                     r[N2 + q] = mu * v[q]
-                _misses(X[i], u, T[it], W[iw], method, apex_pitch, phys, bias[i], held, hold,
-                        out, r)
+                for q in range(2 * s0):
+                    r[q] = R[i, q]
+                _misses(xs[s0], s0, u, T[it], W[iw], method, apex_pitch, phys, bias[i], held,
+                        hold, out, r, scratch)
             for q in range(N2 + k):
                 d = (rp[q] - rm[q]) / (2.0 * h)
                 J[i, j, q] = d if np.isfinite(d) else 0.0
