@@ -89,9 +89,11 @@ def write_bytes(data: bytes, path: Path) -> None:
 
 #: Parquet writer settings. zstd; string columns (the statuses) dictionary-encoded; floating
 #: columns byte-stream-split, so that zstd sees their sign/exponent bytes apart from the
-#: mantissas (about 35 % smaller than snappy with dictionaries, and faster to write). The two
+#: mantissas (about 35 % smaller than snappy with dictionaries, and faster to write). zstd
+#: level 1: on the full sweep's chunks 0.6 % larger than level 3 and a third cheaper to write
+#: (2.1 against 3.1 us a row), and a chunk's write is about a sixth of its sweep time. The two
 #: encodings name Arrow type families, resolved per table by ``parquet_options``.
-PARQUET_OPTIONS = {"compression": "zstd", "compression_level": 3, "use_dictionary": "string",
+PARQUET_OPTIONS = {"compression": "zstd", "compression_level": 1, "use_dictionary": "string",
                    "use_byte_stream_split": "floating"}
 
 
