@@ -156,6 +156,19 @@ def test_compiled_residual_and_jacobian_equal_numpy(setup, horizon):
     np.testing.assert_array_equal(J1, J0)
     assert J1.strides == J0.strides  # the same layout: the solver's sums run in one order
     assert np.isnan(R0).any(axis=1).sum() > 0 and np.isfinite(R0).all(axis=1).sum() > 50
+    # a shared bias is every row's bias; rows that do not fit are refused, not read past
+    from tslip.approximation import tracking_residual
+
+    args = (C, S, V[:3], T, W)
+    one = tracking_residual(X[:3], *args, bias[0], mu, "saranli", design.model.physical(),
+                            held=held)[0]
+    rows = tracking_residual(X[:3], *args, np.tile(bias[0], (3, 1)), mu, "saranli",
+                             design.model.physical(), held=held)[0]
+    np.testing.assert_array_equal(one, rows)
+    with pytest.raises(ValueError):
+        tracking_residual(X[:2], *args, bias[:3], mu, "saranli", design.model.physical())
+    with pytest.raises(ValueError):
+        tracking_residual(X[:3], *args, bias[:2], mu, "saranli", design.model.physical())
 
 
 def test_extended_approximate_map_is_the_thesis_map_without_a_switch(setup):

@@ -258,8 +258,8 @@ def _misses(x, j0, u, T, W, method, apex_pitch, phys, bias, held, hold, out, r, 
 @exact_jit
 def _tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitch, phys, R, J):
     """R[i] = [misses of inputs C[i] + V[i] S, mu V[i]]; with ``J`` of rows, its central
-    differences J[i, j] = dR[i]/dV[i, j] (steps h, non-finite -> 0). C, T and W have a row
-    per point or one shared row. A step in an input of stride s leaves the strides before s
+    differences J[i, j] = dR[i]/dV[i, j] (steps h, non-finite -> 0). C, T, W and bias have
+    a row per point or one shared row. A step in an input of stride s leaves the strides before s
     as they were: those misses are the unperturbed ones, not computed again."""
     n, k = V.shape
     N = T.shape[1]
@@ -272,12 +272,12 @@ def _tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitch, phy
     xs = np.empty((N, 4))  # the unperturbed state before each stride
     scratch = np.empty((N, 4))
     for i in range(n):
-        ic, it, iw = _row(C, i), _row(T, i), _row(W, i)
+        ic, it, iw, ib = _row(C, i), _row(T, i), _row(W, i), _row(bias, i)
         for q in range(k):
             u[q] = C[ic, q] + V[i, q] * S[q]
             R[i, N2 + q] = mu * V[i, q]
-        _misses(X[i], 0, u, T[it], W[iw], method, apex_pitch, phys, bias[i], held, hold, out,
-                R[i], xs)
+        _misses(X[i], 0, u, T[it], W[iw], method, apex_pitch, phys, bias[ib], held, hold,
+                out, R[i], xs)
         if J.shape[0] == 0:
             continue
         for j in range(k):
@@ -291,8 +291,8 @@ def _tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitch, phy
                     r[N2 + q] = mu * v[q]
                 for q in range(2 * s0):
                     r[q] = R[i, q]
-                _misses(xs[s0], s0, u, T[it], W[iw], method, apex_pitch, phys, bias[i], held,
-                        hold, out, r, scratch)
+                _misses(xs[s0], s0, u, T[it], W[iw], method, apex_pitch, phys, bias[ib],
+                        held, hold, out, r, scratch)
             for q in range(N2 + k):
                 d = (rp[q] - rm[q]) / (2.0 * h)
                 J[i, j, q] = d if np.isfinite(d) else 0.0
@@ -304,10 +304,15 @@ def _method_args(method: str, touchdown_pitch: str, phys):
     return METHODS.index(method), touchdown_pitch == "apex", np.asarray(phys, dtype=np.float64)
 
 
-def _rows(a, *shape):
-    """``a`` as a C-contiguous float array (rows, *shape): its own rows, or one shared row."""
+def _rows(a, *shape, n=None, name="array"):
+    """``a`` as a C-contiguous float array (rows, *shape): its own rows, or one shared row.
+    With ``n``, own rows must number n (the kernels index them without a check)."""
     a = np.asarray(a, dtype=np.float64)
-    return np.ascontiguousarray(a[None] if a.shape == shape else a)
+    if a.shape == shape:
+        a = a[None]
+    elif n is not None and a.shape != (n, *shape):
+        raise ValueError(f"{name} must have shape {shape} or {(n, *shape)}, not {a.shape}")
+    return np.ascontiguousarray(a)
 
 
 def _held(held):
@@ -319,16 +324,19 @@ def approximate_rollout(X, U, method: str, phys, touchdown_pitch: str = "touchdo
     """The apexes of N strides of one method's approximate map, compiled in one call.
 
     X (n, 4) apex states; U (n, 3 N) the inputs (alpha, kv, kv_d) of strides 1..N. Returns
-    Y (n, N, 4), NaN where a stride has no touchdown or no liftoff (and after it). ``bias``
-    (n, 2): added to each predicted (z, xdot); ``held`` (theta, thetadot): the pitch state
-    each prediction carries to the next stride (the stance PD's; None: the map's own).
+    Y (n, N, 4), NaN where a stride has no touchdown or no liftoff (and after it). U may be
+    one shared row (3 N,). ``bias`` (n, 2) or (2,): added to each predicted (z, xdot);
+    ``held`` (theta, thetadot): the pitch state each prediction carries to the next stride
+    (the stance PD's; None: the map's own).
     """
     m, apex_pitch, phys = _method_args(method, touchdown_pitch, phys)
-    X = np.ascontiguousarray(X, dtype=np.float64)
+    X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
+    U = np.atleast_2d(U)
     n, N = X.shape[0], U.shape[1] // 3
     Y = np.empty((n, N, 4))
-    _rollout(X, _rows(U, 3 * N), m, apex_pitch, phys, _rows((0.0, 0.0) if bias is None
-             else bias, 2), bias is not None, _held(held), held is not None, Y)
+    _rollout(X, _rows(U, 3 * N, n=n, name="U"), m, apex_pitch, phys,
+             _rows((0.0, 0.0) if bias is None else bias, 2, n=n, name="bias"),
+             bias is not None, _held(held), held is not None, Y)
     return Y
 
 
@@ -338,19 +346,24 @@ def tracking_residual(X, C, S, V, T, W, bias, mu: float, method: str, phys,
 
     Rows i: r_i = [(apex_j(X_i, C_i + V_i S) + b_i - T_ij) / W_ij for j = 1..N, mu V_i], with
     the apexes of ``approximate_rollout`` (the bias added to each, ``held`` the pitch between
-    strides). X (n, 4), V (n, 3N), bias (n, 2); C (n, 3N) or (3N,), S (3N,), T (n, N, 2) or
-    (N, 2), W (n, N) or (N,). Returns R (n, 2N + 3N) and, with a step ``h``, the central
-    differences dR/dV (n, 2N + 3N, 3N) (non-finite entries 0), else None.
+    strides). X (n, 4), V (n, 3N), S (3N,); C (n, 3N) or (3N,), T (n, N, 2) or (N, 2),
+    W (n, N) or (N,), bias (n, 2) or (2,) (per row, or shared). Returns R (n, 2N + 3N) and,
+    with a step ``h``, the central differences dR/dV (n, 2N + 3N, 3N) (non-finite entries
+    0), else None.
     """
     m, apex_pitch, phys = _method_args(method, touchdown_pitch, phys)
     V = np.ascontiguousarray(V, dtype=np.float64)
     n, k = V.shape
     N = k // 3
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    S = np.asarray(S, dtype=np.float64)
+    if X.shape != (n, 4) or S.shape != (k,) or k != 3 * N:
+        raise ValueError(f"X {X.shape}, S {S.shape} do not fit V {V.shape}")
     R = np.empty((n, 2 * N + k))
     J = np.empty((n if h is not None else 0, k, 2 * N + k))
-    _tracking(np.ascontiguousarray(X, dtype=np.float64), _rows(C, k),
-              np.asarray(S, dtype=np.float64), V, _rows(T, N, 2), _rows(W, N),
-              _rows(bias, 2), _held(held), held is not None, float(mu),
+    _tracking(X, _rows(C, k, n=n, name="C"), S, V, _rows(T, N, 2, n=n, name="T"),
+              _rows(W, N, n=n, name="W"), _rows(bias, 2, n=n, name="bias"), _held(held),
+              held is not None, float(mu),
               1.0 if h is None else float(h), m, apex_pitch, phys, R, J)
     # dR/dV as the (n, m, k) view of (n, k, m) memory: the layout numpy's differences have,
     # so that the solver's einsums sum in the same order

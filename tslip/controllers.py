@@ -349,7 +349,8 @@ def target_states(targets) -> np.ndarray:
 
 def deadbeat_residual(F: Map, X, targets, centers, bias, scale, mu):
     """The residual of a one-stride decision for problems with rows of X, t, c, b (module
-    docstring): r(v) = [(F(X, c + s v)_(z, xdot) + b - t) / ||t||, mu v]."""
+    docstring): r(v) = [(F(X, c + s v)_(z, xdot) + b - t) / ||t||, mu v]. On an
+    ``ApproximateMap`` it is the compiled ``tracking`` residual (the same numbers)."""
     norm = np.linalg.norm(targets, axis=1)
     if isinstance(F, ApproximateMap):
         return F.tracking(X, centers, scale, targets[:, None], norm[:, None], bias, mu)
