@@ -266,7 +266,6 @@ def _tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitch, phy
     N2 = 2 * N
     out = np.empty(N_FIELDS)
     u = np.empty(k)
-    v = np.empty(k)
     rp = np.empty(N2 + k)
     rm = np.empty(N2 + k)
     xs = np.empty((N, 4))  # the unperturbed state before each stride
@@ -282,26 +281,26 @@ def _tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitch, phy
             continue
         for j in range(k):
             s0 = j // 3  # the stride whose input j is
+            base = u[j]
             for sign in (1.0, -1.0):
                 r = rp if sign > 0.0 else rm
-                for q in range(k):
-                    step = h if q == j else 0.0
-                    v[q] = V[i, q] + step if sign > 0.0 else V[i, q] - step
-                    u[q] = C[ic, q] + v[q] * S[q]
-                    r[N2 + q] = mu * v[q]
-                for q in range(2 * s0):
-                    r[q] = R[i, q]
+                r[:] = R[i]  # the other inputs, and the misses before stride s0, as they were
+                vj = V[i, j] + h if sign > 0.0 else V[i, j] - h
+                u[j] = C[ic, j] + vj * S[j]
+                r[N2 + j] = mu * vj
                 _misses(xs[s0], s0, u, T[it], W[iw], method, apex_pitch, phys, bias[ib],
                         held, hold, out, r, scratch)
+            u[j] = base
             for q in range(N2 + k):
                 d = (rp[q] - rm[q]) / (2.0 * h)
                 J[i, j, q] = d if np.isfinite(d) else 0.0
 
 
-def _method_args(method: str, touchdown_pitch: str, phys):
+def _apex_pitch(touchdown_pitch: str) -> bool:
+    """The kernels' flag for ``touchdown_pitch`` (module docstring), checked."""
     if touchdown_pitch not in TOUCHDOWN_PITCH:
         raise ValueError(f"touchdown_pitch must be one of {TOUCHDOWN_PITCH}")
-    return METHODS.index(method), touchdown_pitch == "apex", np.asarray(phys, dtype=np.float64)
+    return touchdown_pitch == "apex"
 
 
 def _rows(a, *shape, n=None, name="array"):
@@ -329,12 +328,13 @@ def approximate_rollout(X, U, method: str, phys, touchdown_pitch: str = "touchdo
     ``held`` (theta, thetadot): the pitch state each prediction carries to the next stride
     (the stance PD's; None: the map's own).
     """
-    m, apex_pitch, phys = _method_args(method, touchdown_pitch, phys)
+    apex_pitch = _apex_pitch(touchdown_pitch)
     X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
     U = np.atleast_2d(U)
     n, N = X.shape[0], U.shape[1] // 3
     Y = np.empty((n, N, 4))
-    _rollout(X, _rows(U, 3 * N, n=n, name="U"), m, apex_pitch, phys,
+    _rollout(X, _rows(U, 3 * N, n=n, name="U"), METHODS.index(method), apex_pitch,
+             np.asarray(phys, dtype=np.float64),
              _rows((0.0, 0.0) if bias is None else bias, 2, n=n, name="bias"),
              bias is not None, _held(held), held is not None, Y)
     return Y
@@ -351,7 +351,7 @@ def tracking_residual(X, C, S, V, T, W, bias, mu: float, method: str, phys,
     with a step ``h``, the central differences dR/dV (n, 2N + 3N, 3N) (non-finite entries
     0), else None.
     """
-    m, apex_pitch, phys = _method_args(method, touchdown_pitch, phys)
+    apex_pitch = _apex_pitch(touchdown_pitch)
     V = np.ascontiguousarray(V, dtype=np.float64)
     n, k = V.shape
     N = k // 3
@@ -364,7 +364,8 @@ def tracking_residual(X, C, S, V, T, W, bias, mu: float, method: str, phys,
     _tracking(X, _rows(C, k, n=n, name="C"), S, V, _rows(T, N, 2, n=n, name="T"),
               _rows(W, N, n=n, name="W"), _rows(bias, 2, n=n, name="bias"), _held(held),
               held is not None, float(mu),
-              1.0 if h is None else float(h), m, apex_pitch, phys, R, J)
+              1.0 if h is None else float(h), METHODS.index(method), apex_pitch,
+              np.asarray(phys, dtype=np.float64), R, J)
     # dR/dV as the (n, m, k) view of (n, k, m) memory: the layout numpy's differences have,
     # so that the solver's einsums sum in the same order
     return R, (J.transpose(0, 2, 1) if h is not None else None)
@@ -397,15 +398,14 @@ def approximate_batch(apex, alpha, kv, phys, kv_d=None, touchdown_pitch: str = "
     status : array (n,) of int8
         Index into ``APPROX_STATUS``.
     """
-    if touchdown_pitch not in TOUCHDOWN_PITCH:
-        raise ValueError(f"touchdown_pitch must be one of {TOUCHDOWN_PITCH}")
+    apex_pitch = _apex_pitch(touchdown_pitch)
     apex = np.ascontiguousarray(np.atleast_2d(apex), dtype=np.float64)
     n = apex.shape[0]
     alpha, kv = _column(alpha, n), _column(kv, n)
     kv_d = kv if kv_d is None else _column(kv_d, n)
     out = np.empty((n, N_FIELDS))
     status = np.empty(n, dtype=np.int8)
-    _batch(apex, alpha, kv, kv_d, touchdown_pitch == "apex", np.asarray(phys, dtype=np.float64),
+    _batch(apex, alpha, kv, kv_d, apex_pitch, np.asarray(phys, dtype=np.float64),
            out, status)
     return out, status
 

@@ -18,6 +18,7 @@ from .methods import METHODS
 from .prediction import LABELS as QUANTITY
 from .prediction import QUANTITIES, SWEEP_STATUS
 from .render import Figure, Skipped, Table, Text, article, count, num, percent, signed
+from .settings import Interval, axis_values
 from .stats import BLOCKS, count_table, z_bands
 
 #: The embedded search's k_v the thesis uses for its fixed points (N/m).
@@ -777,8 +778,6 @@ class Minima:
     def edges(self, r) -> str:
         """The searched axes on whose first or last value the point ``r`` lies ("" if none):
         a minimum there may continue beyond the search."""
-        from .settings import Interval, axis_values
-
         out = []
         for axis, (label, unit) in self.AXES.items():
             if self.ranges.get(axis) is None:
