@@ -28,13 +28,13 @@ from __future__ import annotations
 import argparse
 import os
 import statistics
-import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from bench_stride import export_tree
 
 from _measure import run_measured
 
@@ -114,16 +114,6 @@ def make_store(path: Path, scale: int = 1, seed: int = 0) -> int:
     return grid.size * scale
 
 
-def checkout(rev: str, where: Path) -> Path:
-    """tslip at git revision ``rev`` as an importable folder (the package and its conf)."""
-    where.mkdir(parents=True)
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "tslip", "conf"],
-                             capture_output=True, check=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(where)], input=archive, check=True)
-    (where / "conf").rename(where / "tslip" / "conf")
-    return where
-
-
 def command(label: str, run: Path) -> list[str]:
     out = Path(tempfile.gettempdir()) / f"tslip-bench-report-{label.replace(' ', '-')}"
     return [sys.executable, "-m", "tslip", "report", f"run={run.resolve()}", f"out={out}"]
@@ -168,7 +158,7 @@ def main() -> None:
         print(f"load average before: {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
         versions = {"this checkout": env}
         if args.baseline != "none":
-            code = checkout(args.baseline, Path(tmp) / "baseline")
+            code = export_tree(args.baseline, Path(tmp) / "baseline")
             versions[f"baseline {args.baseline}"] = {
                 **os.environ, "PYTHONPATH": str(code),
                 "NUMBA_CACHE_DIR": str(Path(tmp) / "baseline-numba")}
