@@ -1,13 +1,17 @@
 """Bad input, end to end through the command line (issue 10, section 2).
 
-Every case runs ``python -m tslip ...`` in a subprocess, in a folder of its own that holds the
-input files it needs. A bad input must exit with code 2 and exactly one line on stderr that
+Every case runs the command line in a process of its own, in a folder of its own that holds
+the input files it needs. A bad input must exit with code 2 and exactly one line on stderr that
 names the offending setting, with no traceback, and nothing may be written: the folder's
 tree (names, sizes and hashes) is the same after the run as before, and no out= is created.
 
-The cases run two at a time in a thread pool (one fixture), and each case is then its own
-test, so a failure names its case. Bad input is refused before any kernel loads, so a case
-costs about as much as the command line's start-up.
+A case's process is forked from a warm interpreter (``tests/forkserver.py``) that has already
+imported the command line, so a case costs its own checks and not the interpreter's start-up.
+A sample of the cases also runs as a real ``python -m tslip`` subprocess, and must give the
+same exit code, the same stderr and the same (unchanged) folder.
+
+The cases run two at a time (one fixture), and each case is then its own test, so a failure
+names its case.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import queue
 import subprocess
 import sys
 from concurrent.futures import ThreadPoolExecutor
@@ -421,30 +426,83 @@ def _prepare(case: Case, where: Path) -> None:
         os.chmod(where / rel, mode)
 
 
-def _run(case: Case, where: Path) -> dict:
-    _prepare(case, where)
-    before = _tree(where)
+class ForkServer:
+    """``tests/forkserver.py``: each case a fresh forked process of one warm interpreter."""
+
+    def __init__(self, cwd: Path):
+        self.proc = subprocess.Popen([sys.executable, str(Path(__file__).with_name(
+            "forkserver.py"))], cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            env={**os.environ, "COLUMNS": "100"}, text=True)
+
+    def __call__(self, args: list[str], where: Path, err: Path) -> int | str:
+        self.proc.stdin.write(json.dumps({"args": args, "cwd": str(where), "err": str(err),
+                                          "timeout": 60}) + "\n")
+        self.proc.stdin.flush()
+        return json.loads(self.proc.stdout.readline())["code"]
+
+    def close(self) -> None:
+        self.proc.stdin.close()
+        self.proc.wait(timeout=60)
+
+
+def command_line(args: list[str], where: Path, err: Path) -> int | str:
+    """A real ``python -m tslip`` subprocess."""
     env = {**os.environ, "COLUMNS": "100"}
     try:
-        res = subprocess.run([sys.executable, "-m", "tslip", *case.args], cwd=where, env=env,
+        res = subprocess.run([sys.executable, "-m", "tslip", *args], cwd=where, env=env,
                              capture_output=True, text=True, timeout=60)
-        code, err = res.returncode, res.stderr
     except subprocess.TimeoutExpired:
-        code, err = "hang", ""
+        return "hang"
+    err.write_text(res.stderr)
+    return res.returncode
+
+
+def _run(case: Case, where: Path, runner) -> dict:
+    _prepare(case, where)
+    before = _tree(where)
+    err = where.with_name(where.name + ".stderr")  # beside the case's folder, not in it
+    code = runner(case.args, where, err)
+    stderr = err.read_text() if err.exists() else ""
     after = _tree(where)
     for rel in case.chmod:
         os.chmod(where / rel, 0o755)
-    return {"code": code, "stderr": err, "before": before, "after": after}
+    return {"code": code, "stderr": stderr, "before": before, "after": after}
+
+
+TODO = [c for c in CASES if not (c.root_skips and ROOT)]
+#: cases also run as a real ``python -m tslip`` subprocess, to show that the fork server runs
+#: a command line as the interpreter does: every 20th case and the command line's own errors
+SAMPLE = [c for i, c in enumerate(TODO) if i % 20 == 0 or c.name.startswith("cli-")]
 
 
 @pytest.fixture(scope="module")
 def results(tmp_path_factory):
-    """Every case's outcome, run two at a time."""
+    """Every case's outcome through the fork server, and the sample's through real
+    subprocesses (key ``("subprocess", name)``), two at a time."""
     base = tmp_path_factory.mktemp("bad-inputs")
-    todo = [c for c in CASES if not (c.root_skips and ROOT)]
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        outcomes = pool.map(lambda ic: _run(ic[1], base / f"case-{ic[0]:03d}"), enumerate(todo))
-        return {c.name: r for c, r in zip(todo, outcomes)}
+    servers = queue.Queue()
+    for _ in range(2):
+        servers.put(ForkServer(base))
+
+    def forked(ic):
+        server = servers.get()
+        try:
+            return _run(ic[1], base / f"case-{ic[0]:03d}", server)
+        finally:
+            servers.put(server)
+
+    def real(ic):
+        return _run(ic[1], base / f"subprocess-{ic[0]:03d}", command_line)
+
+    try:
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            outcomes = dict(zip([c.name for c in TODO], pool.map(forked, enumerate(TODO))))
+            sampled = pool.map(real, enumerate(SAMPLE))
+            outcomes.update({("subprocess", c.name): r for c, r in zip(SAMPLE, sampled)})
+    finally:
+        while not servers.empty():
+            servers.get().close()
+    return outcomes
 
 
 def test_the_cases_have_distinct_names():
@@ -464,3 +522,11 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(case, results):
     assert lines[0].startswith("error: ")
     assert case.needle.lower() in lines[0].lower(), lines[0]
     assert r["after"] == r["before"], "files were written"
+
+
+@pytest.mark.parametrize("case", SAMPLE, ids=[c.name for c in SAMPLE])
+def test_the_fork_server_runs_a_case_as_the_command_line_does(case, results):
+    forked, real = results[case.name], results[("subprocess", case.name)]
+    assert forked["code"] == real["code"]
+    assert forked["stderr"] == real["stderr"]
+    assert forked["after"] == forked["before"] and real["after"] == real["before"]

@@ -72,7 +72,7 @@ def stance_at_x_star(ctx) -> dict | None:
     def make():
         from .approximation import virtual_trajectory
         from .neutral import neutral_angles
-        from .stride import controls_for
+        from .stride import controls_for, stance_samples
 
         if not (ctx.manifest.get("config") or {}).get("model"):
             return None  # a store without its model config: nothing to integrate
@@ -82,7 +82,7 @@ def stance_at_x_star(ctx) -> dict | None:
                                        tol)[0])
         if not math.isfinite(alpha_n):
             return None
-        status, t, Y, f = stance_curve(model, x_star, alpha_n, tol, n=240)
+        status, t, Y, f = stance_samples(model, x_star, alpha_n, n=240, tol=tol)
         curves = virtual_trajectory(x_star, alpha_n, model.kv, model.physical(), t)
         if t is None or curves is None:
             return None
@@ -90,50 +90,6 @@ def stance_at_x_star(ctx) -> dict | None:
                 "curves": curves, "model": model, "tol": tol, "status": status}
 
     return ctx.once("stance", make)
-
-
-def stance_curve(model, apex, alpha: float, tol, n: int = 240):
-    """The integrated stance of one stride at n times from touchdown: (status, t, Y, fields)
-    with Y (n, 6) in the toe frame (x, z, theta, xdot, zdot, thetadot).
-
-    The stride's events come from the compiled map (``apex_map``); the states in between are
-    integrated again from its touchdown state with scipy's DOP853 on the compiled stance
-    equations, in two legs around the bottom event (where a stiffness switch would act).
-    Like ``tslip.stride.stance_samples``, without compiling its integrator for a Python
-    right-hand side in every process.
-    """
-    from scipy.integrate import solve_ivp
-
-    from .dynamics import C_KV_D, P_KV, param_vector, stance_rhs
-    from .stride import apex_map, controls_for
-
-    status, f = apex_map(model, apex, alpha, tol)
-    if not np.isfinite(f["t_stance"]):
-        return status, None, None, f
-    ctrl = controls_for(model, alpha)
-    y = np.array([f["td_x"] - f["x_toe"], f["td_z"], f["td_theta"], f["td_xd"], f["td_zd"],
-                  f["td_thetadot"]])
-    p = param_vector(model.physical(), ctrl, r0v=f["td_rv"])
-    buf = np.empty((1, 6))
-    t = np.linspace(0.0, f["t_stance"], n)
-    Y = np.empty((n, 6))
-    t_b = f["t_bottom"] if model.name == "embedded" and ctrl[C_KV_D] != p[P_KV] else t[-1]
-    legs = [(0.0, t_b, p)]
-    if t_b < t[-1]:
-        p_d = p.copy()
-        p_d[P_KV] = ctrl[C_KV_D]
-        legs.append((t_b, t[-1], p_d))
-    for t0, t1, pk in legs:
-        def rhs(_t, yy, pk=pk):
-            stance_rhs(_t, yy, pk, buf, 0)
-            return buf[0].copy()
-
-        sol = solve_ivp(rhs, (t0, t1), y, method="DOP853", rtol=1e-11, atol=1e-13,
-                        dense_output=True)
-        at = (t >= t0) & (t <= t1)
-        Y[at] = sol.sol(t[at]).T
-        y = sol.y[:, -1]
-    return status, t, Y, f
 
 
 # ---------------------------------------------------------------- preamble and headline

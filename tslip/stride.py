@@ -412,29 +412,43 @@ def stance_samples(model, apex, alpha, n=200, tol: Tolerances = Tolerances(), **
 
     Returns ``(status, t, Y, fields)``: n times from touchdown, the stance states Y (n, 6) in the
     toe frame (x, z, theta, xdot, zdot, thetadot), and the stride's ``apex_map`` fields.
+
+    The stride's events come from the compiled map (``apex_map``, with ``tol``); the states in
+    between are integrated again from its touchdown state with scipy's DOP853 (rtol 1e-11,
+    atol 1e-13) on the compiled stance equations, in two legs around the bottom event, where a
+    stiffness switch (kv_d != kv) acts. scipy, and not ``tslip.integrator.solve``, because numba
+    cannot cache a kernel that takes a right-hand side as an argument: it would compile again,
+    for about 30 s, in every process.
     """
+    from scipy.integrate import solve_ivp
+
     from .dynamics import C_KV_D, P_KV, param_vector, stance_rhs
-    from .integrator import solve
 
     status, f = apex_map(model, apex, alpha, tol, **controls)
     if not np.isfinite(f["t_stance"]):
         return status, None, None, f
     ctrl = controls_for(model, alpha, **controls)
-    x_toe = f["x_toe"]
-
-    def toe_frame(prefix):
-        return np.array([f[f"{prefix}x"] - x_toe, f[f"{prefix}z"], f[f"{prefix}theta"],
-                         f[f"{prefix}xd"], f[f"{prefix}zd"], f[f"{prefix}thetadot"]])
-
+    y = np.array([f["td_x"] - f["x_toe"], f["td_z"], f["td_theta"], f["td_xd"], f["td_zd"],
+                  f["td_thetadot"]])
     p = param_vector(model.physical(), ctrl, r0v=f["td_rv"])
-    starts = [(0.0, toe_frame("td_"), p)]
-    if model.name == "embedded" and ctrl[C_KV_D] != p[P_KV]:  # stiffness switch at the bottom
-        p_d = p.copy()
-        p_d[P_KV] = ctrl[C_KV_D]
-        starts.append((f["t_bottom"], toe_frame("b_"), p_d))
+    buf = np.empty((1, 6))
     t = np.linspace(0.0, f["t_stance"], n)
     Y = np.empty((n, 6))
-    for i, ti in enumerate(t):
-        t0, y0, pk = [s for s in starts if s[0] <= ti][-1]
-        Y[i] = y0 if ti == t0 else solve(stance_rhs, t0, y0, ti, pk, tol.rtol, tol.atol, 0.01)[0]
+    switched = model.name == "embedded" and ctrl[C_KV_D] != p[P_KV]
+    t_b = f["t_bottom"] if switched else t[-1]
+    legs = [(0.0, t_b, p)]
+    if t_b < t[-1]:
+        p_d = p.copy()
+        p_d[P_KV] = ctrl[C_KV_D]
+        legs.append((t_b, t[-1], p_d))
+    for t0, t1, pk in legs:
+        def rhs(_t, yy, pk=pk):
+            stance_rhs(_t, yy, pk, buf, 0)
+            return buf[0].copy()
+
+        sol = solve_ivp(rhs, (t0, t1), y, method="DOP853", rtol=1e-11, atol=1e-13,
+                        dense_output=True)
+        at = (t >= t0) & (t <= t1)
+        Y[at] = sol.sol(t[at]).T
+        y = sol.y[:, -1]
     return status, t, Y, f
