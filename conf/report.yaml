@@ -12,4 +12,5 @@ runs:                  # the other studies; null: the sibling folder of that nam
 validity: thesis       # the reading of Table 6.2's first table (thesis or physical)
 thresholds: {values: [1.0e-3, 1.0e-4, 1.0e-5]}   # M of eq. 3.8 for the embedded fixed points
 n_jobs: 2              # processes drawing the figures while the sections are computed
+figures: null          # figure numbers to draw, e.g. [6.3,6.4]; null: all; []: none
 partial: false         # true: report what an incomplete store holds, under a banner

@@ -251,11 +251,18 @@ def test_sweep_then_report_end_to_end(tmp_path):
                                                           rel=1e-12)
     assert got["mean"]["pdot_lo/arslan"] != pytest.approx(
         table.loc[("thetadot_nonzero", "pdot_lo", "arslan"), "mean"], rel=1e-6)
-    # with the fig6_6 sweep present, Figure 6.6 is drawn too
+    # with the fig6_6 sweep present, Figure 6.6 is drawn too; figures= draws only those asked
     assert tslip("sweep", "grid=fig6_6", f"out={tmp_path / 'fig6_6'}", "--no-progress"
                  ).returncode == 0
-    res = tslip("report", f"run={run}")
-    assert res.returncode == 0 and (rep / "fig6_6.png").is_file()
+    only = tmp_path / "only"
+    res = tslip("report", f"run={run}", f"out={only}", "figures=[6.6]")
+    assert res.returncode == 0, res.stderr
+    assert sorted(p.name for p in only.glob("fig*")) == ["fig6_6.pdf", "fig6_6.png"]
+    md = (only / "report.md").read_text()
+    assert "![Figure 6.6]" in md and "![Figure 6.1]" not in md
+    assert md.count("not drawn: this report was asked for figures=[6.6]") == 16
+    # the tables do not depend on which figures were drawn
+    assert (only / "table6_2.csv").read_bytes() == (rep / "table6_2.csv").read_bytes()
 
 
 def test_difference_cells_are_signed_once():
@@ -360,3 +367,9 @@ def test_the_report_settings_name_every_run_a_section_reads():
     from tslip import report, tables
 
     assert set(report.RUNS) == set(tables.REPORT_RUNS)
+
+
+def test_the_figures_setting_names_every_figure_the_report_draws_in_order():
+    from tslip import report_figures, tables
+
+    assert tuple(n for n, _, _ in report_figures.FIGURES) == tables.REPORT_FIGURES

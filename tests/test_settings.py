@@ -57,6 +57,8 @@ def bad_values(spec: Spec, tmp_file) -> list:
         return bad + ["yes", 1]
     if spec.kind == "choice":
         return bad + ["no-such-choice", 3.0]
+    if spec.kind == "subset":
+        return bad + ["abc", [spec.choices[0], spec.choices[0]], ["no-such-choice"], [6]]
     if spec.kind == "text":
         return bad + ["", 3]
     if spec.kind == "out":

@@ -1,6 +1,9 @@
 """A damaged store is never trusted: tampered chunks are recomputed on resume and refused by
 `report`; foreign files are never counted; an incomplete store is refused unless --partial;
-a second writer is refused; files get the umask's permissions (issue 10, section 1)."""
+a second writer is refused; files get the umask's permissions (issue 10, section 1).
+
+The reports here draw no figures (``figures=[]``): what is under test is reading the store.
+"""
 
 import fcntl
 import json
@@ -65,7 +68,7 @@ def test_a_damaged_chunk_is_refused_by_report_and_recomputed_on_resume(reference
         chunk.unlink()
     else:
         _damage(chunk, how)
-    res = tslip("report", f"run={run}")
+    res = tslip("report", f"run={run}", "figures=[]")
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert "chunk-000002" in res.stderr and len(res.stderr.strip().splitlines()) == 1
     assert not (run / "report").exists()
@@ -81,7 +84,7 @@ def test_foreign_and_duplicated_files_are_never_counted(reference, tmp_path):
     assert res.returncode == 0 and "0 computed" in res.stdout
     assert "ignoring data/chunk-000099.parquet" in res.stderr and "notes.txt" in res.stderr
     assert len(load(run)) == 48
-    res = tslip("report", f"run={run}")
+    res = tslip("report", f"run={run}", "figures=[]")
     assert res.returncode == 0, res.stderr
     summary = json.loads((run / "report" / "summary.json").read_text())
     assert sum(summary["counts"].values()) == 48
@@ -94,10 +97,10 @@ def test_an_incomplete_store_is_refused_unless_partial(reference, tmp_path):
         manifest["chunks"][3].pop(key)
     manifest["complete"] = False
     (run / "manifest.json").write_text(json.dumps(manifest))
-    res = tslip("report", f"run={run}")
+    res = tslip("report", f"run={run}", "figures=[]")
     assert res.returncode == 2 and "incomplete: 3 of 4 chunks" in res.stderr
     assert not (run / "report").exists()
-    res = tslip("report", f"run={run}", "--partial")
+    res = tslip("report", f"run={run}", "figures=[]", "--partial")
     assert res.returncode == 0, res.stderr
     md = (run / "report" / "report.md").read_text()
     assert "PARTIAL REPORT" in md and "36 of 48 points" in md
@@ -143,7 +146,7 @@ def test_files_follow_the_umask(tmp_path):
 def test_partial_report_of_a_complete_store_with_a_damaged_chunk_says_so(reference, tmp_path):
     run = _copy(reference, tmp_path / "run")
     _damage(run / "data" / "chunk-000001.parquet", "bit_flipped")
-    res = tslip("report", f"run={run}", "--partial")
+    res = tslip("report", f"run={run}", "figures=[]", "--partial")
     assert res.returncode == 0, res.stderr
     md = (run / "report" / "report.md").read_text()
     assert "PARTIAL REPORT: 3 of 4 chunks verified and read, 36 of 48 points" in md
@@ -190,7 +193,7 @@ def test_a_manifest_that_lies_about_its_chunks_is_refused(reference, tmp_path, n
     run = _copy(reference, tmp_path / "run")
     _edit_manifest(run, change)
     before = sorted(p.name for p in run.rglob("*"))
-    res = tslip("report", f"run={run}", "n_jobs=0")
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0")
     assert res.returncode == 2 and needle in res.stderr, res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
     assert sorted(p.name for p in run.rglob("*")) == before
@@ -210,9 +213,10 @@ def test_a_chunk_whose_rows_do_not_match_its_record_is_skipped_under_partial(ref
         m["chunks"][2]["rows"] = 11
 
     _edit_manifest(run, lie)
-    res = tslip("report", f"run={run}", "n_jobs=0")
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0")
     assert res.returncode == 2 and "12 rows, recorded 11" in res.stderr
-    res = tslip("report", f"run={run}", "n_jobs=0", "--partial", f"out={tmp_path / 'rep'}")
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0", "--partial",
+                f"out={tmp_path / 'rep'}")
     assert res.returncode == 0, res.stderr
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "chunk-000002.parquet" in md and "12 rows, recorded 11" in md
@@ -223,7 +227,7 @@ def test_report_warns_about_foreign_files(reference, tmp_path):
     run = _copy(reference, tmp_path / "run")
     (run / "data" / "chunk-000099.parquet").write_bytes((run / "data" /
                                                         "chunk-000001.parquet").read_bytes())
-    res = tslip("report", f"run={run}", "n_jobs=0", f"out={tmp_path / 'rep'}")
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0", f"out={tmp_path / 'rep'}")
     assert res.returncode == 0, res.stderr
     assert "ignoring" in res.stderr and "chunk-000099.parquet" in res.stderr
     counts = pd.read_csv(tmp_path / "rep" / "status.csv")
@@ -256,6 +260,6 @@ def test_a_chunk_copied_over_another_with_a_forged_record_is_caught(reference, t
 
     _edit_manifest(run, lambda m: m["chunks"][3].update(sha256=sha256(dst.read_bytes()),
                                                         bytes=dst.stat().st_size))
-    res = tslip("report", f"run={run}", "n_jobs=0")
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0")
     assert res.returncode == 2 and "idx column" in res.stderr, res.stderr
     _resume_recomputes(run, reference, "recomputing data/chunk-000003.parquet")

@@ -174,13 +174,14 @@ def figure_pool(n: int):
 def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
           runs: dict | None = None, partial: bool = False, validity: str = "thesis",
           thresholds=(1e-3, 1e-4, 1e-5), sections=None, n_jobs: int = 0,
-          resolved: dict | None = None) -> Context:
+          resolved: dict | None = None, figures=None) -> Context:
     """Write the whole report of sweep ``run`` into ``out`` (default ``<run>/report``).
 
     The sweep's store streams (and is verified) in a thread while the figures that do not
     need it are prepared and drawn into a staging folder; nothing lands in ``out`` before the
     store has been read in full. ``runs`` names the other run folders; a missing entry means
-    the sibling folder of that name. ``n_jobs`` processes draw the figures (0: this process).
+    the sibling folder of that name. ``n_jobs`` processes draw the figures (0: this process);
+    ``figures`` names the figures to draw (None: every one; the others are listed as not drawn).
     ``resolved`` (the report's own config) goes into ``summary.json`` with the version and git
     revision that rendered the report.
     """
@@ -198,7 +199,8 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
                   fig6_6=Path(fig6_6_run) if fig6_6_run is not None
                   else Path(run).parent / "fig6_6",
                   settings={"validity": validity, "thresholds": tuple(thresholds),
-                            "partial": partial}, pool=figure_pool(n_jobs))
+                            "partial": partial, "figures": figures},
+                  pool=figure_pool(n_jobs if figures is None or figures else 0))
     ctx.summary["provenance"] = provenance(resolved or {})
     staging = ctx.staging = Path(tempfile.mkdtemp(prefix="tslip-report-"))
     try:
@@ -251,7 +253,7 @@ def plan(cfg):
     def go(progress=None):
         ctx = build(run, out, None if v["fig6_6_run"] is None else Path(v["fig6_6_run"]),
                     v["runs"], v["partial"], v["validity"], v["thresholds"],
-                    n_jobs=min(v["n_jobs"], _cpus()), resolved=raw)
+                    n_jobs=min(v["n_jobs"], _cpus()), resolved=raw, figures=v["figures"])
         return {"report": ctx}
 
     def lines(res):

@@ -33,6 +33,11 @@ def _fig(number: str, title: str, paths, caption: str) -> Figure:
 
 
 def _figure(ctx, number, draw) -> list:
+    asked = ctx.settings.get("figures")
+    if asked is not None and number not in asked:
+        shown = "[" + ",".join(asked) + "]"
+        return [Skipped(f"Figure {number}", f"not drawn: this report was asked for "
+                                            f"figures={shown}")]
     try:
         got = draw(ctx)
     except FileNotFoundError as exc:

@@ -60,8 +60,8 @@ POSITIVE = Interval(0.0, math.inf, closed_low=False)
 NON_NEGATIVE = Interval(0.0, math.inf)
 REAL = Interval(-1e300, 1e300)
 
-KINDS = ("real", "whole", "flag", "choice", "text", "out", "file", "dir", "vector", "axis",
-         "group", "mapping", "overrides")
+KINDS = ("real", "whole", "flag", "choice", "subset", "text", "out", "file", "dir", "vector",
+         "axis", "group", "mapping", "overrides")
 
 
 @dataclass(frozen=True)
@@ -69,11 +69,13 @@ class Spec:
     """One setting: its kind, its allowed values, unit and meaning.
 
     kind: real (a number in ``interval``), whole (an integer in ``interval``), flag (true or
-    false), choice (one of ``choices``), text (a non-empty string), out (a folder that can be
-    written), file / dir (an existing, readable file or folder), vector (``length`` numbers in
-    ``interval``), axis (a grid axis: start/stop/step or values, at most ``max_count`` of
-    them, in ``interval``), group (a nested ``table``), mapping (any names, each value a
-    group of ``table``), overrides (a list of Hydra overrides).
+    false), choice (one of ``choices``), subset (a list of distinct ``choices``, possibly
+    empty; a number is read as its shortest decimal, so ``[6.3]`` means ``"6.3"``), text (a
+    non-empty string), out (a folder that can be written), file / dir (an existing, readable
+    file or folder), vector (``length`` numbers in ``interval``), axis (a grid axis:
+    start/stop/step or values, at most ``max_count`` of them, in ``interval``), group (a nested
+    ``table``), mapping (any names, each value a group of ``table``), overrides (a list of
+    Hydra overrides).
     """
 
     kind: str
@@ -109,6 +111,10 @@ def flag(**kw) -> Spec:
 
 def choice(*choices, **kw) -> Spec:
     return Spec("choice", choices=tuple(choices), **kw)
+
+
+def subset(*choices, **kw) -> Spec:
+    return Spec("subset", choices=tuple(choices), **kw)
 
 
 def text(**kw) -> Spec:
@@ -296,6 +302,16 @@ def check_value(where: str, value, spec: Spec):
             raise ConfigError(f"{where} must be one of {', '.join(map(str, spec.choices))}, "
                               f"got {value!r}")
         return value
+    if kind == "subset":
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"{where} must be a list of {', '.join(spec.choices)}, "
+                              f"got {value!r}")
+        names = [repr(float(v)) if _is_number(v) else v for v in value]
+        wrong = [v for v in names if v not in spec.choices]
+        if wrong or len(set(names)) != len(names):
+            problem = f"{wrong[0]!r} is none of" if wrong else "repeats one of"
+            raise ConfigError(f"{where}: {problem} {', '.join(spec.choices)}")
+        return tuple(names)
     if kind == "text":
         if not isinstance(value, str) or not value.strip():
             raise ConfigError(f"{where} must be a non-empty text, got {value!r}")

@@ -26,6 +26,7 @@ from .settings import (
     positive,
     real,
     register,
+    subset,
     text,
     vector,
     whole,
@@ -345,6 +346,10 @@ def _sweep_run(v: dict) -> str | None:
 #: names which section reads which (a test checks the two agree).
 REPORT_RUNS = ("fixed_points_cpp", "fixed_points_embedded", "simulate", "basin", "mass_sweep",
                "control")
+#: The report's figures, in the thesis' order (``tslip.report_figures.FIGURES`` draws them; a
+#: test checks the two agree).
+REPORT_FIGURES = ("3.2", "3.3", "3.4", "3.5", "3.6", "3.7", "3.8", "3.9", "5.1", "6.1", "6.2",
+                  "6.3", "6.4", "6.5", "6.6", "6.7", "6.8")
 REPORT_SETTINGS = register("report", {
     "run": Spec("dir", help="the sweep's out="),
     "out": Spec("out", optional=True, help="default: <run>/report"),
@@ -354,6 +359,9 @@ REPORT_SETTINGS = register("report", {
     "thresholds": axis(Interval(0.0, 1.0, closed_low=False), max_count=10,
                        help="thresholds M of eq. 3.8 to filter the embedded fixed points by"),
     "partial": flag(help="report what an incomplete store holds, with a banner"),
+    "figures": subset(*REPORT_FIGURES, optional=True,
+                      help="the figures to draw, by number, e.g. [6.3,6.4] (null: every one; "
+                           "[]: none, the tables and text only)"),
     "n_jobs": whole(0, 64, help="processes drawing the figures while the sections are "
                                 "computed (0: this process draws them)"),
 }, config="report", cross=(_sweep_run,))
