@@ -7,23 +7,20 @@ from scipy.optimize import brentq
 
 from tslip import Tolerances, apex_map, controls_for
 from tslip import dynamics as dyn
-from tslip import integrator as I
 from tslip.geometry import cartesian_to_virtual, hip_height_in_flight, virtual_to_cartesian
+from tslip.stride import stance_samples
 
 X_EMB = [1.2301, 4.1611, 0.0, 0.0]
 ALPHA_EMB = np.deg2rad(113.0)
 
 
 def _stance_samples(model, apex, alpha, n=25, **ctrl):
-    """States along an integrated stance (touchdown .. liftoff) with their parameters."""
-    status, f = apex_map(model, apex, alpha, **ctrl)
+    """States along an integrated stance (touchdown .. liftoff, scipy DOP853 at rtol 1e-11
+    from the map's touchdown state) with their parameters."""
+    status, ts, ys, f = stance_samples(model, apex, alpha, n=n, **ctrl)
     assert status == "ok"
-    y0 = np.array([f["td_x"] - f["x_toe"], f["td_z"], f["td_theta"], f["td_xd"], f["td_zd"],
-                   f["td_thetadot"]])
     p = dyn.param_vector(model.physical(), controls_for(model, alpha, **ctrl), r0v=f["td_rv"])
-    ts = np.linspace(0.0, f["t_stance"], n)
-    ys = [y0] + [I.solve(dyn.stance_rhs, 0.0, y0, t, p, 1e-12, 1e-14, 0.005)[0] for t in ts[1:]]
-    return ts, np.array(ys), p, f
+    return ts, ys, p, f
 
 
 def _accel(y, p):
