@@ -13,11 +13,29 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 from numba.extending import overload
-from scipy.integrate._ivp import dop853_coefficients as _coef
 
 from .geometry import FASTMATH, JIT_OPTIONS
 
 jit = njit(**JIT_OPTIONS)
+
+
+def _scipy_tableau():
+    """scipy's module of DOP853 coefficients, loaded from its file on its own: importing it
+    the usual way runs ``scipy.integrate``'s ``__init__`` (quadrature, BVP, ODE solvers), about
+    0.3 s of every process that loads a kernel."""
+    import importlib.util
+    from pathlib import Path
+
+    import scipy
+
+    path = Path(scipy.__file__).parent / "integrate" / "_ivp" / "dop853_coefficients.py"
+    spec = importlib.util.spec_from_file_location("_tslip_dop853_coefficients", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+_coef = _scipy_tableau()
 
 N_STAGES = 12
 ORDER = 8
