@@ -159,3 +159,46 @@ def test_search_config_validation():
     search, _, _ = search_from(C.compose("fixed_points"))
     assert 109.8 in search.alpha_deg and search.theta_deg == (0.0,)
     assert replace(search, threshold=1.0).digest() != search.digest()
+
+
+def test_lines_roots_are_brentq_roots_of_each_line(embedded):
+    """The batched root search (every line's brackets refined at once) finds the roots of
+    z_next(xdot) = z that brentq finds on each bracket alone, to its tolerance."""
+    from scipy.optimize import brentq
+
+    from tslip.return_map import lines_roots, next_apex
+
+    tol, alpha = Tolerances(), math.radians(112.0)
+    grid = np.arange(0.1, 7.5, 0.1)
+    lines = [(z, th) for th in np.deg2rad([-5.0, 0.0, 7.5]) for z in (0.9, 1.2, 1.25, 1.6)]
+    roots = lines_roots(embedded, tol, lines, alpha, grid)
+    assert sum(map(len, roots)) >= 8
+    for (z, th), found in zip(lines, roots):
+        def gap(xd, z=z, th=th):
+            Y, ok = next_apex(embedded, [[z, xd, th, 0.0]], tol, alpha)
+            return Y[0, 0] - z if ok[0] else math.nan
+
+        g = np.array([gap(xd) for xd in grid])
+        brackets = [i for i in range(len(grid) - 1) if g[i] * g[i + 1] < 0]
+        assert len(found) == len(brackets)
+        for xd, i in zip(found, brackets):
+            ref = brentq(gap, grid[i], grid[i + 1], xtol=1e-13, rtol=1e-14)
+            assert abs(xd - ref) < 2e-13 + 2e-14 * ref
+            assert grid[i] <= xd <= grid[i + 1] and abs(gap(xd)) < 1e-11
+
+
+def test_batched_jacobians_equal_one_at_a_time(embedded):
+    from tslip.return_map import central_jacobian, next_apex, state_jacobian
+
+    tol, alpha = Tolerances(rtol=1e-12, atol=1e-14), math.radians(113.0)
+    X = np.array([[1.2301, 4.1611, 0.0, 0.0], [1.3, 3.5, 0.05, 0.1], [1.1, 5.0, -0.1, 0.0],
+                  [0.2, 9.0, 0.0, 0.0]])  # the last one falls: a row of NaN
+    J = state_jacobian(embedded, X, alpha, tol, 1e-5)
+    assert J.shape == (4, 4, 4) and np.isnan(J[3]).all() and np.isfinite(J[:3]).all()
+    for x, j in zip(X, J):
+        one = central_jacobian(lambda Xs: next_apex(embedded, Xs, tol, alpha), x, 1e-5)
+        np.testing.assert_array_equal(j, one)
+    # and the columns are the map's derivatives: against a one-sided difference
+    Y0, _ = next_apex(embedded, X[:1], tol, alpha)
+    Y1, _ = next_apex(embedded, X[:1] + [0.0, 1e-6, 0.0, 0.0], tol, alpha)
+    np.testing.assert_allclose(J[0][:, 1], (Y1[0] - Y0[0]) / 1e-6, rtol=1e-3, atol=1e-5)

@@ -21,7 +21,7 @@ import pandas as pd
 from . import store
 from .control import closed_loop_jacobian, design, gait_from
 from .model import ConfigError, Model, Tolerances
-from .return_map import line_roots, next_apex, spectral_radius, state_jacobian
+from .return_map import lines_roots, next_apex, spectral_radius, state_jacobian
 from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
 from .settings import check_table
 from .stride import PULL_AT_TOUCHDOWN, apex_map_batch, controls_for
@@ -76,23 +76,24 @@ def search_from(cfg) -> tuple[Search, dict, dict]:
     return search, raw, v
 
 
-def _candidates(model, tol, theta, alpha, search) -> list[tuple[float, float, float]]:
-    """(z, xdot, ||X - F(X)||) at one (alpha, theta) with z_next = z and residual < M
-    (eq. 3.8).
+def _candidates(model, tol, alpha, search) -> list[tuple[float, float, float, float]]:
+    """(theta, z, xdot, ||X - F(X)||) at one alpha with z_next = z and residual < M (eq. 3.8),
+    over every (theta, z) line of the search at once, theta slowest.
 
     On the CPP's curves a conserved energy makes xdot_next = xdot follow from z_next = z (to
     round-off). The embedded map conserves it only nearly: along z_next = z the remaining
     xdot_next - xdot touches zero at its symmetric fixed points, so the set S_X* of eq. 3.8
     is a thin band whose width M sets.
     """
-    found = []
-    for z in search.z:
-        for xd in line_roots(model, tol, z, theta, alpha, np.asarray(search.xd)):
-            Y, ok = next_apex(model, [[z, xd, theta, 0.0]], tol, alpha)
-            residual = float(np.linalg.norm(Y[0] - [z, xd, theta, 0.0])) if ok[0] else math.inf
-            if residual < search.threshold:
-                found.append((z, xd, residual))
-    return found
+    lines = [(theta, z) for theta in np.deg2rad(search.theta_deg) for z in search.z]
+    roots = lines_roots(model, tol, [(z, theta) for theta, z in lines], alpha,
+                        np.asarray(search.xd))
+    X = np.array([(z, xd, theta, 0.0) for (theta, z), xds in zip(lines, roots) for xd in xds])
+    if not len(X):
+        return []
+    Y, ok = next_apex(model, X, tol, alpha)
+    residual = np.where(ok, np.linalg.norm(Y - X, axis=1), math.inf)
+    return [(x[2], x[0], x[1], float(r)) for x, r in zip(X, residual) if r < search.threshold]
 
 
 def _closed_loop_radius(search: Search, model: Model, X, alpha: float) -> float:
@@ -124,30 +125,32 @@ def search_alpha(search: Search, alpha_deg: float, kv_kn: float | None = None,
     alpha = math.radians(alpha_deg)
     ctrl = controls_for(model, alpha)
     rows = []
-    for theta in np.deg2rad(search.theta_deg):
-        for z, xd, residual in _candidates(model, tol, theta, alpha, search):
-            X = np.array([z, xd, theta, 0.0])
-            pull = apex_map_batch(X[None, :], ctrl[None, :], model.physical(), tol)[1][0] \
-                == PULL_AT_TOUCHDOWN
-            J = state_jacobian(model, X, alpha, tight, search.jacobian["step"])
-            good = bool(np.all(np.isfinite(J)))
-            eig = np.linalg.eigvals(J) if good else np.full(4, np.nan)
-            eig_zx = np.linalg.eigvals(J[:2, :2]) if good else np.full(2, np.nan)
-            row = {"alpha": alpha, "alpha_deg": alpha_deg, "z": z, "xd": xd,
-                   "theta": theta, "theta_deg": math.degrees(theta), "thetadot": 0.0,
-                   "kv": model.kv, "residual": residual, "pull_at_touchdown": float(pull),
-                   "lambda_max": float(np.max(np.abs(eig))),
-                   "lambda_max_zx": float(np.max(np.abs(eig_zx))),
-                   "lambda_min_zx": float(np.min(np.abs(eig_zx)))}
-            for i in range(4):
-                row[f"eig{i}_re"], row[f"eig{i}_im"] = eig[i].real, eig[i].imag
-            for i in range(2):
-                row[f"eig_zx{i}_re"], row[f"eig_zx{i}_im"] = eig_zx[i].real, eig_zx[i].imag
-            for i in range(4):
-                for j in range(4):
-                    row[f"J{i}{j}"] = J[i, j]
-            row["lambda_max_closed"] = _closed_loop_radius(search, model, X, alpha)
-            rows.append(row)
+    found = _candidates(model, tol, alpha, search)
+    X_all = np.array([(z, xd, theta, 0.0) for theta, z, xd, _ in found]).reshape(-1, 4)
+    pulls, jacobians = [], []
+    if found:  # each point's touchdown and Jacobian, all in two batches of strides
+        pulls = apex_map_batch(X_all, np.repeat(ctrl[None, :], len(X_all), axis=0),
+                               model.physical(), tol)[1] == PULL_AT_TOUCHDOWN
+        jacobians = state_jacobian(model, X_all, alpha, tight, search.jacobian["step"])
+    for (theta, z, xd, residual), X, pull, J in zip(found, X_all, pulls, jacobians):
+        good = bool(np.all(np.isfinite(J)))
+        eig = np.linalg.eigvals(J) if good else np.full(4, np.nan)
+        eig_zx = np.linalg.eigvals(J[:2, :2]) if good else np.full(2, np.nan)
+        row = {"alpha": alpha, "alpha_deg": alpha_deg, "z": z, "xd": xd,
+               "theta": theta, "theta_deg": math.degrees(theta), "thetadot": 0.0,
+               "kv": model.kv, "residual": residual, "pull_at_touchdown": float(pull),
+               "lambda_max": float(np.max(np.abs(eig))),
+               "lambda_max_zx": float(np.max(np.abs(eig_zx))),
+               "lambda_min_zx": float(np.min(np.abs(eig_zx)))}
+        for i in range(4):
+            row[f"eig{i}_re"], row[f"eig{i}_im"] = eig[i].real, eig[i].imag
+        for i in range(2):
+            row[f"eig_zx{i}_re"], row[f"eig_zx{i}_im"] = eig_zx[i].real, eig_zx[i].imag
+        for i in range(4):
+            for j in range(4):
+                row[f"J{i}{j}"] = J[i, j]
+        row["lambda_max_closed"] = _closed_loop_radius(search, model, X, alpha)
+        rows.append(row)
     frame = pd.DataFrame(rows, columns=COLUMNS[2:]).astype(
         {c: np.float64 for c in COLUMNS[2:]})
     frame.insert(0, "idx", np.arange(len(frame), dtype=np.int64) + key * ROWS_PER_CHUNK)

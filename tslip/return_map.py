@@ -4,8 +4,8 @@ One place for what the fixed-point search, the gait controllers and their studie
 numerical map: ``step`` runs strides for rows of apex states X = (z, xdot, theta, thetadot)
 and inputs u (any columns of ``tslip.dynamics.CONTROLS``, e.g. (alpha, damping) for the
 chapter-3 LQR or (alpha, kv, kv_d) for the embedded controllers); ``central_jacobian``
-differentiates any batched map by central differences; ``line_roots`` and ``fixed_speed``
-find fixed points along a line of speeds.
+differentiates any batched map by central differences; ``lines_roots``, ``line_roots`` and
+``fixed_speed`` find fixed points along lines of speeds.
 """
 
 from __future__ import annotations
@@ -14,7 +14,6 @@ import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .dynamics import C_ALPHA, CONTROLS
 from .model import ConfigError, Model, Tolerances
@@ -53,14 +52,22 @@ def central_jacobian(fn: Callable, x, h) -> np.ndarray:
     ``fn`` maps rows (n, k) to (rows (n, m), reached (n,)); ``h`` is one step or one per
     component. NaN where a stride fails.
     """
-    x = np.asarray(x, dtype=np.float64)
-    h = np.broadcast_to(np.asarray(h, dtype=np.float64), x.shape)
+    return central_jacobians(fn, np.asarray(x, dtype=np.float64)[None, :], h)[0]
+
+
+def central_jacobians(fn: Callable, X, h) -> np.ndarray:
+    """``central_jacobian`` at every row of X (r, k), all 2kr evaluations in one batch:
+    (r, m, k), NaN for a row where one of its strides fails."""
+    X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+    r, k = X.shape
+    h = np.broadcast_to(np.asarray(h, dtype=np.float64), (k,))
     E = np.diag(h)
-    Y, ok = fn(np.vstack([x + E, x - E]))
-    k = x.size
-    if not np.all(ok):
-        return np.full((Y.shape[1], k), np.nan)
-    return (Y[:k] - Y[k:]).T / (2.0 * h)
+    Y, ok = fn(np.vstack([(X[:, None, :] + E).reshape(r * k, k),
+                          (X[:, None, :] - E).reshape(r * k, k)]))
+    m = Y.shape[1]
+    J = (Y[:r * k].reshape(r, k, m) - Y[r * k:].reshape(r, k, m)).transpose(0, 2, 1) / (2.0 * h)
+    J[~ok.reshape(2, r, k).all(axis=(0, 2))] = np.nan
+    return J
 
 
 def spectral_radius(J: np.ndarray) -> float:
@@ -77,35 +84,59 @@ def next_apex(model: Model, X, tol: Tolerances, alpha: float):
 
 
 def state_jacobian(model: Model, X, alpha: float, tol: Tolerances, h: float) -> np.ndarray:
-    """dF/dX (4, 4) of the open-loop map at X."""
-    return central_jacobian(lambda Xs: next_apex(model, Xs, tol, alpha), X, h)
+    """dF/dX (4, 4) of the open-loop map at X; at rows X (r, 4): (r, 4, 4)."""
+    X = np.asarray(X, dtype=np.float64)
+    J = central_jacobians(lambda Xs: next_apex(model, Xs, tol, alpha), np.atleast_2d(X), h)
+    return J[0] if X.ndim == 1 else J
 
 
 def line_roots(model: Model, tol: Tolerances, z: float, theta: float, alpha: float,
                xd_grid) -> list[float]:
-    """Roots of z_next(xdot) - z along a line of speeds at (z, theta, thetadot = 0).
+    """Roots of z_next(xdot) - z along a line of speeds at (z, theta, thetadot = 0)
+    (``lines_roots`` for one line)."""
+    return lines_roots(model, tol, [[z, theta]], alpha, xd_grid)[0]
 
-    A coarse scan over ``xd_grid`` brackets the sign changes where both ends succeed; each is
-    refined with ``scipy.optimize.brentq``.
+
+#: Where a root along a line of speeds is refined to: the final bracket is at most
+#: ``xatol + xrtol |xdot|`` wide (the tolerances of ``scipy.optimize.brentq`` it replaces).
+ROOT_TOLERANCES = {"xatol": 1e-13, "xrtol": 1e-14, "fatol": 0.0, "frtol": 0.0}
+
+
+def lines_roots(model: Model, tol: Tolerances, lines, alpha: float, xd_grid) -> list[list[float]]:
+    """Roots of z_next(xdot) - z along lines of speeds, one line per row (z, theta) of
+    ``lines`` (thetadot = 0): a list of roots per line, in increasing xdot.
+
+    One batch of strides scans every line over ``xd_grid`` and brackets the sign changes
+    where both ends succeed. Every bracket is then refined at once with Chandrupatla's method
+    (``scipy.optimize.elementwise.find_root``, to ``ROOT_TOLERANCES``), each iteration one
+    batch of strides over the brackets still open. A bracket in which a stride fails gives
+    no root.
     """
+    from scipy.optimize.elementwise import find_root
+
+    lines = np.atleast_2d(np.asarray(lines, dtype=np.float64))
     xd_grid = np.asarray(xd_grid, dtype=np.float64)
-    n = len(xd_grid)
-    X = np.column_stack([np.full(n, z), xd_grid, np.full(n, theta), np.zeros(n)])
+    n_lines, n = len(lines), len(xd_grid)
+    z = np.repeat(lines[:, 0], n)
+    X = np.column_stack([z, np.tile(xd_grid, n_lines), np.repeat(lines[:, 1], n),
+                         np.zeros(n_lines * n)])
     Y, ok = next_apex(model, X, tol, alpha)
-    gap = np.where(ok, Y[:, 0] - z, np.nan)
+    gap = np.where(ok, Y[:, 0] - z, np.nan).reshape(n_lines, n)
+    left, right = gap[:, :-1], gap[:, 1:]
+    line, i = np.nonzero(np.isfinite(left) & np.isfinite(right) & (left * right < 0))
+    roots: list[list[float]] = [[] for _ in range(n_lines)]
+    if not len(line):
+        return roots
 
-    def g(xd):
-        y, good = next_apex(model, [[z, xd, theta, 0.0]], tol, alpha)
-        return y[0, 0] - z if good[0] else math.nan
+    def gap_at(xd, z, theta):
+        Y, ok = next_apex(model, np.column_stack([z, xd, theta, np.zeros_like(xd)]), tol,
+                          alpha)
+        return np.where(ok, Y[:, 0] - z, np.nan)
 
-    roots = []
-    for i in range(n - 1):
-        a, b = gap[i], gap[i + 1]
-        if np.isfinite(a) and np.isfinite(b) and a * b < 0:
-            try:
-                roots.append(brentq(g, xd_grid[i], xd_grid[i + 1], xtol=1e-13, rtol=1e-14))
-            except ValueError:  # a failed stride inside the bracket
-                continue
+    res = find_root(gap_at, (xd_grid[i], xd_grid[i + 1]), args=(lines[line, 0], lines[line, 1]),
+                    tolerances=ROOT_TOLERANCES)
+    for k in np.flatnonzero(res.success):
+        roots[line[k]].append(float(res.x[k]))
     return roots
 
 
