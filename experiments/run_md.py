@@ -1,9 +1,10 @@
 """Write results/<preset>/RUN.md from a finished `tslip reproduce` run.
 
-    python experiments/run_md.py results/full --wall 85.1 --peak 1360
+    python experiments/run_md.py results/full --wall 85.1 --peak 1360 [--note "..."]
 
 ``--wall`` and ``--peak`` are the whole command's wall time and the peak memory of its process
-tree, as measured from outside (for example with ``experiments/_measure.py``).
+tree, as measured from outside (for example with ``experiments/_measure.py``); each ``--note``
+is one more line under "Machine" (where the run was made, a same-day baseline).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ def main() -> None:
     ap.add_argument("root", type=Path)
     ap.add_argument("--wall", type=float, required=True)
     ap.add_argument("--peak", type=float, required=True)
+    ap.add_argument("--note", action="append", default=[])
     args = ap.parse_args()
     import numba
     import numpy
@@ -45,7 +47,8 @@ def main() -> None:
         f"- {os.cpu_count()} cores ({cpu}), {mem / 1024 / 1024:.0f} GiB memory, no GPU",
         f"- Python {platform.python_version()}, numpy {numpy.__version__}, scipy "
         f"{scipy.__version__}, numba {numba.__version__}",
-        f"- tslip at git {rev}; numba kernels already cached (a first compile adds about 15 s)",
+        f"- tslip at git {rev}; numba kernels already cached (a first compile adds about a "
+        "minute)", *[f"- {note}" for note in args.note],
         "", "## Wall time per stage (n_jobs = 2)", "", "| stage | wall time [s] | result |",
         "|---|---:|---|"]
     lines += [f"| {s['name']} | {s['seconds']:.1f} | {s['detail']} |" for s in stages]
