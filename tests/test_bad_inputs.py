@@ -394,6 +394,7 @@ for words, needle in [
 for args, needle in [(["nosuch"], "nosuch"), (["stride", "--z"], "--z"),
                      (["sweep", "--no-progress=3"], "--no-progress")]:
     add(Case("cli-" + "-".join(args), args, needle))
+add(Case("cli-undecodable-byte", ["sweep", "out=\udcff/x"], "out="))  # a byte argv cannot decode
 
 
 def _tree(root: Path) -> dict:

@@ -254,15 +254,16 @@ def test_sweep_then_report_end_to_end(tmp_path):
     # with the fig6_6 sweep present, Figure 6.6 is drawn too; figures= draws only those asked
     assert tslip("sweep", "grid=fig6_6", f"out={tmp_path / 'fig6_6'}", "--no-progress"
                  ).returncode == 0
-    only = tmp_path / "only"
-    res = tslip("report", f"run={run}", f"out={only}", "figures=[6.6]")
+    table = (rep / "table6_2.csv").read_bytes()
+    # drawn again into the same folder: the figures not asked for leave no file behind
+    res = tslip("report", f"run={run}", "figures=[6.6]")
     assert res.returncode == 0, res.stderr
-    assert sorted(p.name for p in only.glob("fig*")) == ["fig6_6.pdf", "fig6_6.png"]
-    md = (only / "report.md").read_text()
+    assert sorted(p.name for p in rep.glob("fig*")) == ["fig6_6.pdf", "fig6_6.png"]
+    md = (rep / "report.md").read_text()
     assert "![Figure 6.6]" in md and "![Figure 6.1]" not in md
     assert md.count("not drawn: this report was asked for figures=[6.6]") == 16
     # the tables do not depend on which figures were drawn
-    assert (only / "table6_2.csv").read_bytes() == (rep / "table6_2.csv").read_bytes()
+    assert (rep / "table6_2.csv").read_bytes() == table
 
 
 def test_difference_cells_are_signed_once():
@@ -373,3 +374,14 @@ def test_the_figures_setting_names_every_figure_the_report_draws_in_order():
     from tslip import report_figures, tables
 
     assert tuple(n for n, _, _ in report_figures.FIGURES) == tables.REPORT_FIGURES
+
+
+def test_build_reads_figures_as_the_setting_does(tmp_path):
+    from tslip import report
+    from tslip.settings import ConfigError
+
+    write_store(tmp_path / "run", hand_made(), 6)
+    for bad in (["9.9"], "6.3", [6.3, "6.3"]):
+        with pytest.raises(ConfigError, match="figures"):
+            report.build(tmp_path / "run", tmp_path / "rep", figures=bad)
+    assert not (tmp_path / "rep").exists()

@@ -29,6 +29,10 @@ def _scipy_tableau():
     import scipy
 
     path = Path(scipy.__file__).parent / "integrate" / "_ivp" / "dop853_coefficients.py"
+    if not path.is_file():  # an install without the sources: the usual import
+        from scipy.integrate._ivp import dop853_coefficients
+
+        return dop853_coefficients
     spec = importlib.util.spec_from_file_location("_tslip_dop853_coefficients", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

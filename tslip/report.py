@@ -192,6 +192,11 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
     from .store import provenance, write_json, write_table, write_text
 
     manifest = open_run(run, partial)
+    if figures is not None:  # as the setting reads it: numbers or names, each known, once
+        from .settings import check_value
+        from .tables import REPORT_SETTINGS
+
+        figures = check_value("figures", list(figures), REPORT_SETTINGS["figures"])
     out = Path(out) if out is not None else Path(run) / "report"
     siblings = {k: Path(run).parent / k for k in RUNS}
     siblings.update({k: Path(v) for k, v in (runs or {}).items() if v is not None})

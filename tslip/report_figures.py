@@ -53,11 +53,20 @@ def early_figures(ctx) -> None:
 
 
 def figures(ctx) -> list:
-    """Every figure the runs allow, in the thesis' order, each with its caption."""
+    """Every figure the runs allow, in the thesis' order, each with its caption.
+
+    A figure this report does not draw (not asked for, or its data missing) leaves no file of
+    an earlier report in ``out`` behind: the folder holds what its report.md shows.
+    """
     early = ctx.cache.get("early", {})
     out = []
     for number, draw, _ in FIGURES:
-        out.extend(early[number] if number in early else _figure(ctx, number, draw))
+        blocks = early[number] if number in early else _figure(ctx, number, draw)
+        if not any(isinstance(b, Figure) for b in blocks):
+            stem = ctx.out / ("fig" + number.replace(".", "_"))
+            for suffix in (".png", ".pdf"):
+                stem.with_suffix(suffix).unlink(missing_ok=True)
+        out.extend(blocks)
     return out
 
 

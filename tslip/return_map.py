@@ -114,7 +114,7 @@ def lines_roots(model: Model, tol: Tolerances, lines, alpha: float, xd_grid) -> 
     """
     from scipy.optimize.elementwise import find_root
 
-    lines = np.atleast_2d(np.asarray(lines, dtype=np.float64))
+    lines = np.asarray(lines, dtype=np.float64).reshape(-1, 2)
     xd_grid = np.asarray(xd_grid, dtype=np.float64)
     n_lines, n = len(lines), len(xd_grid)
     z = np.repeat(lines[:, 0], n)

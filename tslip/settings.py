@@ -307,7 +307,7 @@ def check_value(where: str, value, spec: Spec):
             raise ConfigError(f"{where} must be a list of {', '.join(spec.choices)}, "
                               f"got {value!r}")
         names = [repr(float(v)) if _is_number(v) else v for v in value]
-        wrong = [v for v in names if v not in spec.choices]
+        wrong = [v for v, name in zip(value, names) if name not in spec.choices]
         if wrong or len(set(names)) != len(names):
             problem = f"{wrong[0]!r} is none of" if wrong else "repeats one of"
             raise ConfigError(f"{where}: {problem} {', '.join(spec.choices)}")

@@ -434,6 +434,8 @@ def stance_samples(model, apex, alpha, n=200, tol: Tolerances = Tolerances(), **
     buf = np.empty((1, 6))
     t = np.linspace(0.0, f["t_stance"], n)
     Y = np.empty((n, 6))
+    if n == 0:
+        return status, t, Y, f
     switched = model.name == "embedded" and ctrl[C_KV_D] != p[P_KV]
     t_b = f["t_bottom"] if switched else t[-1]
     legs = [(0.0, t_b, p)]
