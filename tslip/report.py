@@ -204,14 +204,16 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
                   fig6_6=Path(fig6_6_run) if fig6_6_run is not None
                   else Path(run).parent / "fig6_6",
                   settings={"validity": validity, "thresholds": tuple(thresholds),
-                            "partial": partial, "figures": figures},
-                  pool=figure_pool(n_jobs if figures is None or figures else 0))
+                            "partial": partial, "figures": figures})
     ctx.summary["provenance"] = provenance(resolved or {})
     staging = ctx.staging = Path(tempfile.mkdtemp(prefix="tslip-report-"))
     try:
         with ThreadPoolExecutor(1) as reader:
+            # the store streams from the start; the figure processes start beside it (their
+            # fork server imports matplotlib first, about a second)
             job = reader.submit(sweep_statistics, run, manifest, validity, partial)
             try:
+                ctx.pool = figure_pool(n_jobs if figures is None or figures else 0)
                 rf.early_figures(ctx)
             finally:
                 ctx.stats = job.result()
