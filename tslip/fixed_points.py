@@ -76,24 +76,26 @@ def search_from(cfg) -> tuple[Search, dict, dict]:
     return search, raw, v
 
 
-def _candidates(model, tol, alpha, search) -> list[tuple[float, float, float, float]]:
-    """(theta, z, xdot, ||X - F(X)||) at one alpha with z_next = z and residual < M (eq. 3.8),
-    over every (theta, z) line of the search at once, theta slowest.
+def _candidates(model, tol, alpha, search) -> tuple[np.ndarray, np.ndarray]:
+    """The apex states X (n, 4) at one alpha with z_next = z and residual ||X - F(X)|| < M
+    (eq. 3.8), and their residuals, over every (theta, z) line of the search at once, theta
+    slowest.
 
     On the CPP's curves a conserved energy makes xdot_next = xdot follow from z_next = z (to
     round-off). The embedded map conserves it only nearly: along z_next = z the remaining
     xdot_next - xdot touches zero at its symmetric fixed points, so the set S_X* of eq. 3.8
     is a thin band whose width M sets.
     """
-    lines = [(theta, z) for theta in np.deg2rad(search.theta_deg) for z in search.z]
-    roots = lines_roots(model, tol, [(z, theta) for theta, z in lines], alpha,
-                        np.asarray(search.xd))
-    X = np.array([(z, xd, theta, 0.0) for (theta, z), xds in zip(lines, roots) for xd in xds])
+    lines = [(z, theta) for theta in np.deg2rad(search.theta_deg) for z in search.z]
+    roots = lines_roots(model, tol, lines, alpha, np.asarray(search.xd))
+    X = np.array([(z, xd, theta, 0.0) for (z, theta), xds in zip(lines, roots)
+                  for xd in xds]).reshape(-1, 4)
     if not len(X):
-        return []
+        return X, np.empty(0)
     Y, ok = next_apex(model, X, tol, alpha)
     residual = np.where(ok, np.linalg.norm(Y - X, axis=1), math.inf)
-    return [(x[2], x[0], x[1], float(r)) for x, r in zip(X, residual) if r < search.threshold]
+    keep = residual < search.threshold
+    return X[keep], residual[keep]
 
 
 def _closed_loop_radius(search: Search, model: Model, X, alpha: float) -> float:
@@ -125,20 +127,20 @@ def search_alpha(search: Search, alpha_deg: float, kv_kn: float | None = None,
     alpha = math.radians(alpha_deg)
     ctrl = controls_for(model, alpha)
     rows = []
-    found = _candidates(model, tol, alpha, search)
-    X_all = np.array([(z, xd, theta, 0.0) for theta, z, xd, _ in found]).reshape(-1, 4)
+    X_all, residuals = _candidates(model, tol, alpha, search)
     pulls, jacobians = [], []
-    if found:  # each point's touchdown and Jacobian, all in two batches of strides
+    if len(X_all):  # each point's touchdown and Jacobian, all in two batches of strides
         pulls = apex_map_batch(X_all, np.repeat(ctrl[None, :], len(X_all), axis=0),
                                model.physical(), tol)[1] == PULL_AT_TOUCHDOWN
         jacobians = state_jacobian(model, X_all, alpha, tight, search.jacobian["step"])
-    for (theta, z, xd, residual), X, pull, J in zip(found, X_all, pulls, jacobians):
+    for X, residual, pull, J in zip(X_all, residuals, pulls, jacobians):
+        z, xd, theta = float(X[0]), float(X[1]), float(X[2])
         good = bool(np.all(np.isfinite(J)))
         eig = np.linalg.eigvals(J) if good else np.full(4, np.nan)
         eig_zx = np.linalg.eigvals(J[:2, :2]) if good else np.full(2, np.nan)
         row = {"alpha": alpha, "alpha_deg": alpha_deg, "z": z, "xd": xd,
                "theta": theta, "theta_deg": math.degrees(theta), "thetadot": 0.0,
-               "kv": model.kv, "residual": residual, "pull_at_touchdown": float(pull),
+               "kv": model.kv, "residual": float(residual), "pull_at_touchdown": float(pull),
                "lambda_max": float(np.max(np.abs(eig))),
                "lambda_max_zx": float(np.max(np.abs(eig_zx))),
                "lambda_min_zx": float(np.min(np.abs(eig_zx)))}

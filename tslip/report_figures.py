@@ -32,6 +32,11 @@ def _fig(number: str, title: str, paths, caption: str) -> Figure:
     return Figure(number, title, paths, caption, thesis.FIGURES.get(number, ""))
 
 
+def _stem(ctx, number: str):
+    """Where Figure ``number`` goes: ``<out>/fig<number with _ for .>`` (.png and .pdf)."""
+    return ctx.out / f"fig{number.replace('.', '_')}"
+
+
 def _figure(ctx, number, draw) -> list:
     asked = ctx.settings.get("figures")
     if asked is not None and number not in asked:
@@ -63,7 +68,7 @@ def figures(ctx) -> list:
     for number, draw, _ in FIGURES:
         blocks = early[number] if number in early else _figure(ctx, number, draw)
         if not any(isinstance(b, Figure) for b in blocks):
-            stem = ctx.out / ("fig" + number.replace(".", "_"))
+            stem = _stem(ctx, number)
             for suffix in (".png", ".pdf"):
                 stem.with_suffix(suffix).unlink(missing_ok=True)
         out.extend(blocks)
@@ -84,7 +89,7 @@ def fig3_2(ctx):
         return _missing_cpp(ctx, "3.2")
     c = _cpp_x_star(ctx)
     return _fig("3.2", "CPP fixed points at α = 109.8°",
-                ctx.draw(draw, fp, thesis.cpp_x_star(), ctx.out / "fig3_2"),
+                ctx.draw(draw, fp, thesis.cpp_x_star(), _stem(ctx, "3.2")),
                 f"The fixed points of the CPP model at α = {c['alpha_deg']:g}° from "
                 f"`{ctx.runs['fixed_points_cpp']}`; at z = {c['z']:g} m ours has ẋ* = "
                 f"{c['xd']:.5f} m/s against the thesis' {c['thesis_xd']:g} m/s "
@@ -123,7 +128,7 @@ def fig3_3(ctx):
                              "min_xd": float(best.xd), "slope_per_deg": slope,
                              "next_smallest": float(second)}
     return _fig("3.3", "the return error on z = 1.2 m",
-                ctx.draw(draw, plane, valley, thesis.cpp_x_star(), ctx.out / "fig3_3"),
+                ctx.draw(draw, plane, valley, thesis.cpp_x_star(), _stem(ctx, "3.3")),
                 f"(a) log10 ‖X_k − X_k+1‖ over (ẋ, θ) at z = 1.2 m, α = 109.8° "
                 f"({len(plane):,} strides); the dashed line is the valley floor, the smallest "
                 f"error over ẋ at each of {len(valley)} θ values (refined to "
@@ -145,7 +150,7 @@ def fig3_4(ctx):
     leans = ", ".join(f"{v:g}°" for v in sorted(steps.theta0_deg.unique()))
     spin = float(np.degrees(steps.thetadot.abs().max()))
     last = steps[steps.stride == steps.stride.max()].sort_values("theta0_deg")
-    return _fig("3.4", "open-loop strides from X*", ctx.draw(draw, steps, ctx.out / "fig3_4"),
+    return _fig("3.4", "open-loop strides from X*", ctx.draw(draw, steps, _stem(ctx, "3.4")),
                 f"Apex states of {int(steps.stride.max())} open-loop strides (d = Kp = Kd = 0) "
                 f"from X* leaning θ0 = {leans}: the largest apex |θ̇| is {spin:.2g}°/s (the "
                 "pitch keeps its lean), and after the last stride (θ, z, ẋ) is "
@@ -163,7 +168,7 @@ def _cpp_scatter(ctx, number: str, title: str, color: str, label: str, caption) 
         return _missing_cpp(ctx, number)
     if not fp[color].notna().any():
         return Skipped(f"Figure {number}", f"the fixed-point run has no {color}")
-    stem = ctx.out / f"fig{number.replace('.', '_')}"
+    stem = _stem(ctx, number)
     return _fig(number, title, ctx.draw(scatter, fp, color, label,
                                         f"Fig. {number}: {title}", stem), caption(fp))
 
@@ -188,7 +193,7 @@ def fig3_6(ctx):
     ctx.summary["fig3_6"] = {"below_one": int(below.sum()), "points": len(fp),
                              "min": float(lam[i])}
     return _fig("3.6", "open-loop stability of the CPP fixed points",
-                ctx.draw(draw, fp, ctx.out / "fig3_6"),
+                ctx.draw(draw, fp, _stem(ctx, "3.6")),
                 "Colour: the non-unit eigenvalue |λ| of the (z, ẋ) block of the open-loop "
                 "Jacobian on a diverging map centred on 1 (log scale). The other eigenvalue "
                 "is 1 along the conserved energy, so λ_max ≥ 1 everywhere; the full Jacobian "
@@ -221,7 +226,7 @@ def fig3_8(ctx):
     frame = pd.read_parquet(path / "apexes.parquet")
     x_star = json.loads((path / "simulate.json").read_text())["x_star"]
     sim = _simulate(ctx)
-    return _fig("3.8", "a closed-loop run", ctx.draw(draw, frame, x_star, ctx.out / "fig3_8"),
+    return _fig("3.8", "a closed-loop run", ctx.draw(draw, frame, x_star, _stem(ctx, "3.8")),
                 f"The run of `{path}` ({sim['strides']} strides) under PD + LQR towards "
                 f"X* = ({', '.join(f'{v:.4f}' for v in x_star)}): within 1 % of X* from "
                 f"stride {sim['first_within_1pct']}, final error "
@@ -236,7 +241,7 @@ def fig3_9(ctx):
     if not b or not (path / "fig3_9.png").is_file():
         return Skipped("Figure 3.9", f"no basin run at {path}; produce it with "
                                      f"`tslip basin out={path}`")
-    paths = ctx.draw(copy_figure, path / "fig3_9", ctx.out / "fig3_9")
+    paths = ctx.draw(copy_figure, path / "fig3_9", _stem(ctx, "3.9"))
     fr = ", ".join(f"({c}) {100 * v:.1f} %" for c, v in b["stable_fraction"].items())
     return _fig("3.9", "basins of attraction", paths,
                 f"Drawn by `tslip basin` from its store `{path}`: initial (ẋ, z) from which "
@@ -273,7 +278,7 @@ def fig5_1(ctx):
     title = (f"Fig. 5.1: one stance at X* = ({x_star}), k_v = {st['model'].kv / 1000:g} kN/m, "
              "α = α_n")
     paths = ctx.draw(figures.fig5_1, tw, rw, {"t": t, "r_v": cur["r_v"]}, thv_num, cur,
-                     events, marks, title, ctx.out / "fig5_1")
+                     events, marks, title, _stem(ctx, "5.1"))
     return _fig("5.1", "the virtual leg over one stance", paths,
                 f"The stride at X* = ({x_star}) with α_n = {math.degrees(st['alpha_n']):.4f}° "
                 f"(symmetric), integrated with the sweep's model and tolerances (not from the "
@@ -309,7 +314,7 @@ def fig6_1(ctx):
     n = int(tab["n"].iloc[0])
     below = {who: int((t["mean"] < t["std"]).sum()) for who, t in (("ours", tab), ("thesis", tt))}
     return _fig("6.1", "prediction errors of the valid strides",
-                ctx.draw(figures.fig6_1, tab, tt, ctx.out / "fig6_1"),
+                ctx.draw(figures.fig6_1, tab, tt, _stem(ctx, "6.1")),
                 f"The {n:,} valid strides with θ̇ = 0 (`{s.main}` reading): mean (hollow), "
                 "max (filled) and the 5–95 % quantile range (bars, from a histogram with "
                 f"{BINS_PER_DECADE} bins per decade, so never below 0) of each PE per "
@@ -335,7 +340,7 @@ def fig6_2(ctx):
     return _fig("6.2", "liftoff position and velocity against α_rel",
                 ctx.draw(figures.bands, _bands(ctx, "alpha_rel"), ("p_lo", "pdot_lo"),
                          "α_rel [rad]", "Fig. 6.2: liftoff position and velocity, θ̇ = 0",
-                         ctx.out / "fig6_2"),
+                         _stem(ctx, "6.2")),
                 f"Mean (lines) and ±σ (shaded, clipped at 0) of the PE of p_lo and ṗ_lo per "
                 f"α_rel, θ̇ = 0, `{s.main}` reading.")
 
@@ -347,7 +352,7 @@ def fig6_3(ctx):
         return []
     return _fig("6.3", "apex position and height against α_rel",
                 ctx.draw(figures.bands, _bands(ctx, "alpha_rel"), ("p_a", "z_a"), "α_rel [rad]",
-                              "Fig. 6.3: apex position and height, θ̇ = 0", ctx.out / "fig6_3"),
+                              "Fig. 6.3: apex position and height, θ̇ = 0", _stem(ctx, "6.3")),
                 "Mean (lines) and ±σ (shaded, clipped at 0) of the PE of p_a and z_a per "
                 "α_rel, θ̇ = 0.")
 
@@ -360,7 +365,7 @@ def fig6_4(ctx):
     return _fig("6.4", "against the natural frequency",
                 ctx.draw(figures.bands, _bands(ctx, "omega0"), ("pdot_lo", "p_a"), "ω0 [rad/s]",
                               "Fig. 6.4: against the natural frequency, θ̇ = 0",
-                              ctx.out / "fig6_4"),
+                              _stem(ctx, "6.4")),
                 "Mean (lines) and ±σ (shaded, clipped at 0) of the PE of ṗ_lo and p_a per "
                 "ω0 = √(k_v/m), θ̇ = 0 (the claims section quotes the gap between the "
                 "corrections).")
@@ -379,7 +384,7 @@ def fig6_5(ctx):
                          index=frame.index).astype(float)
         best[q] = pick.unstack("alpha_rel")
     return _fig("6.5", "the best correction over (α_rel, ω0)",
-                ctx.draw(figures.fig6_5, best, ctx.out / "fig6_5"),
+                ctx.draw(figures.fig6_5, best, _stem(ctx, "6.5")),
                 "The correction with the smallest mean PE of ṗ_lo and p_a in each "
                 "(α_rel, ω0) cell, θ̇ = 0 (white: no valid stride).")
 
@@ -402,7 +407,7 @@ def fig6_6(ctx):
     thv_n = float(at_n.num_td_thv.iloc[0]) if len(at_n) else float(frame.num_td_thv.median())
     return _fig("6.6", "PE against the virtual touchdown angle",
                 ctx.draw(figures.fig6_6, frame, thv_n, thesis.embedded_x_star(),
-                         ctx.out / "fig6_6"),
+                         _stem(ctx, "6.6")),
                 f"PE of ṗ_lo and p_a against θ_v around X* from `{run6}` ({len(frame):,} "
                 f"valid strides of its own status column); θ_v,n = {math.degrees(thv_n):.2f}°.")
 
@@ -420,7 +425,7 @@ def fig6_7(ctx):
     pull = int((at.pull_at_touchdown > 0.5).sum())
     ctx.summary.setdefault("embedded", {})
     return _fig("6.7", "the embedded fixed-point manifold",
-                ctx.draw(draw, fp, KV_THESIS, ctx.out / "fig6_7"),
+                ctx.draw(draw, fp, KV_THESIS, _stem(ctx, "6.7")),
                 f"Fixed points with ‖X − F(X)‖ < M = {M:g}. (a) "
                 f"k_v = {KV_THESIS / 1000:g} kN/m: {len(at)} points over (ẋ, θ, z) coloured "
                 f"by α; {pull} of them ({percent(pull, len(at), '.0f')}) need a pulling "
@@ -438,7 +443,7 @@ def fig6_8(ctx):
     t = thesis.numbers()["embedded_min_lambda_max"]
     best = emb.best(M)
     return _fig("6.8", "λ_max of the embedded fixed points",
-                ctx.draw(draw, fp, emb.table, t, ctx.out / "fig6_8"),
+                ctx.draw(draw, fp, emb.table, t, _stem(ctx, "6.8")),
                 f"(a) λ_max of the (z, ẋ) block of every fixed point with M = {M:g}, coloured "
                 f"by k_v (pulling hollow); all above 1, as in the thesis; the least unstable "
                 f"{best.min_zx:.4f} at k_v = {best.kv / 1000:g} kN/m ({best.at_zx}) against "
