@@ -54,10 +54,10 @@ def test_dense_output_is_accurate_inside_a_step():
     y_new = np.empty(2)
     h = 0.3
     oscillator(0.0, y0, p, K, 0)
-    I.rk_step(oscillator, 0.0, y0, K[0].copy(), h, p, K, y_new, tmp)
-    I.dense_build(oscillator, 0.0, y0, y_new, h, p, K, F, tmp)
+    I.rk_step(oscillator, 0.0, y0, K[0].copy(), h, p, K, y_new, tmp, 2)
+    I.dense_build(oscillator, 0.0, y0, y_new, h, p, K, F, tmp, 2)
     out = np.empty(2)
     for s in (0.0, 0.25, 0.5, 0.9, 1.0):
-        I.dense_eval(F, y0, s, out)
+        I.dense_eval(F, y0, s, out, 2)
         assert abs(out[0] - np.cos(s * h)) < 1e-10
         assert abs(out[1] + np.sin(s * h)) < 1e-10

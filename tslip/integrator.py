@@ -6,6 +6,10 @@ function ``rhs(t, y, p, K, row)``, writing dy/dt into ``K[row]``, passed in as a
 The pieces are exposed separately (one step, the error norm, the dense output and its
 evaluation) so that an event-driven loop, such as the stance in ``tslip.stride``, is built
 from them.
+
+Every piece takes the state dimension ``n`` and is compiled inline into its caller, so that a
+caller passing a constant (the stance: 6) gets its loops over the components unrolled and
+vectorized: a stance step takes about half the time it takes with ``n = y.size``.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from .geometry import FASTMATH, JIT_OPTIONS
+from .geometry import FASTMATH, JIT_OPTIONS, inline
 
 jit = njit(**JIT_OPTIONS)
 
@@ -95,43 +99,44 @@ def _compiled(name, args, lines, env):
     return scope[name]
 
 
-def _step_stages(rhs, t, y, f, h, p, K, y_new, tmp):
+def _step_stages(rhs, t, y, f, h, p, K, y_new, tmp, n):
     """K[0] = f, stages 1-11, y_new and K[12] = rhs(t + h, y_new) (compiled inline)."""
 
 
 @overload(_step_stages, inline="always", fastmath=FASTMATH)
-def _step_stages_impl(rhs, t, y, f, h, p, K, y_new, tmp):
+def _step_stages_impl(rhs, t, y, f, h, p, K, y_new, tmp, n):
     # The right-hand side is bound as a constant, so numba inlines it into the stages: a call
     # through a function argument costs more than the right-hand side itself.
-    lines = ["n = y.size", "for i in range(n):", "    K[0, i] = f[i]"]
+    lines = ["for i in range(n):", "    K[0, i] = f[i]"]
     for s in range(1, N_STAGES):
         lines += _stage_lines(s)
     lines += ["for i in range(n):"] + ["    " + b for b in _sum(B, range(N_STAGES))]
     lines += ["    y_new[i] = y[i] + h * acc", f"fn(t + h, y_new, p, K, {N_STAGES})"]
-    return _compiled("impl", ("rhs", "t", "y", "f", "h", "p", "K", "y_new", "tmp"), lines,
+    return _compiled("impl", ("rhs", "t", "y", "f", "h", "p", "K", "y_new", "tmp", "n"), lines,
                      {"fn": rhs.dispatcher})
 
 
-def _dense_stages(rhs, t, y, h, p, K, tmp):
+def _dense_stages(rhs, t, y, h, p, K, tmp, n):
     """The three extra stages of the dense output, K[13..15] (compiled inline)."""
 
 
 @overload(_dense_stages, inline="always", fastmath=FASTMATH)
-def _dense_stages_impl(rhs, t, y, h, p, K, tmp):
-    lines = ["n = y.size"]
+def _dense_stages_impl(rhs, t, y, h, p, K, tmp, n):
+    lines = []
     for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
         lines += _stage_lines(s)
-    return _compiled("impl", ("rhs", "t", "y", "h", "p", "K", "tmp"), lines,
+    return _compiled("impl", ("rhs", "t", "y", "h", "p", "K", "tmp", "n"), lines,
                      {"fn": rhs.dispatcher})
 
 
-@jit
-def rk_step(rhs, t, y, f, h, p, K, y_new, tmp):
-    """One DOP853 step of size h from (t, y) with f = rhs(t, y); fills K and y_new.
+@inline
+def rk_step(rhs, t, y, f, h, p, K, y_new, tmp, n):
+    """One DOP853 step of size h from (t, y) with f = rhs(t, y) of the n components; fills K
+    and y_new.
 
     K[12] holds rhs(t + h, y_new) on return (the next step's f).
     """
-    _step_stages(rhs, t, y, f, h, p, K, y_new, tmp)
+    _step_stages(rhs, t, y, f, h, p, K, y_new, tmp, n)
 
 
 def _error_sums(K, i):
@@ -145,10 +150,9 @@ def _error_sums_impl(K, i):
     return _compiled("impl", ("K", "i"), lines, {})
 
 
-@jit
-def error_norm(K, h, y, y_new, rtol, atol):
+@inline
+def error_norm(K, h, y, y_new, rtol, atol, n):
     """scipy's DOP853 error norm of the step just taken (< 1 means accept)."""
-    n = y.size
     e5 = 0.0
     e3 = 0.0
     for i in range(n):
@@ -188,11 +192,10 @@ def _dense_sums_impl(K, i):
     return _compiled("impl", ("K", "i"), lines, {})
 
 
-@jit
-def dense_build(rhs, t, y, y_new, h, p, K, F, tmp):
+@inline
+def dense_build(rhs, t, y, y_new, h, p, K, F, tmp, n):
     """The 7th-order dense output of the accepted step [t, t + h] into F (3 extra stages)."""
-    n = y.size
-    _dense_stages(rhs, t, y, h, p, K, tmp)
+    _dense_stages(rhs, t, y, h, p, K, tmp, n)
     for i in range(n):
         dy = y_new[i] - y[i]
         F[0, i] = dy
@@ -203,10 +206,9 @@ def dense_build(rhs, t, y, y_new, h, p, K, F, tmp):
             F[3 + r, i] = h * d[r]
 
 
-@jit
-def dense_eval(F, y, s, out):
+@inline
+def dense_eval(F, y, s, out, n):
     """Dense output at the fraction s in [0, 1] of the step that starts at y."""
-    n = y.size
     for i in range(n):
         acc = 0.0
         for k in range(INTERPOLATOR_POWER - 1, -1, -1):
@@ -240,9 +242,9 @@ def solve(rhs, t0, y0, t_end, p, rtol, atol, h0):
         if t >= t_end:
             return y, nfev, True
         h = min(h, t_end - t)
-        rk_step(rhs, t, y, f, h, p, K, y_new, tmp)
+        rk_step(rhs, t, y, f, h, p, K, y_new, tmp, n)
         nfev += N_STAGES
-        err = error_norm(K, h, y, y_new, rtol, atol)
+        err = error_norm(K, h, y, y_new, rtol, atol, n)
         fac = step_factor(err, rejected)
         if err < 1.0:
             t = t_end if h >= t_end - t else t + h
@@ -265,7 +267,7 @@ def fixed_step(rhs, t0, y0, h, n_steps, p):
     K, y, y_new, f, tmp = _start(rhs, t0, y0, p)
     t = t0
     for _ in range(n_steps):
-        rk_step(rhs, t, y, f, h, p, K, y_new, tmp)
+        rk_step(rhs, t, y, f, h, p, K, y_new, tmp, n)
         t += h
         for i in range(n):
             y[i] = y_new[i]

@@ -83,6 +83,8 @@ _F_CV, _F_C, _F_NRHS = FIELD["compression_v"], FIELD["compression"], FIELD["n_rh
 _F_OUTCOME = FIELD["outcome"]  # the stride's own status code, before the pull flag
 
 _EV_BOTTOM, _EV_LEG, _EV_LIFTOFF = 0, 1, 2
+#: The stance state's dimension, a constant for the integrator's loops (they unroll).
+_N = 6
 _SCRATCH = N_STAGES + 1
 #: A leg force at touchdown below -PULL_TOLERANCE m g is a pulling leg; above, round-off
 #: (with d = 0 the cpp leg starts at F_r = -k (r - r0) = 0 up to rounding).
@@ -118,12 +120,12 @@ def _locate(kind, F, y_old, p, g0, g1, ytmp, K):
         if abs(s - s_prev) <= 1e-15:
             break
         s_prev = s
-        dense_eval(F, y_old, s, ytmp)
+        dense_eval(F, y_old, s, ytmp, _N)
         fs = _event_value(kind, ytmp, p, K)
         if fs == 0.0:
             break
         a, b, fa, fb, side = illinois_update(a, b, fa, fb, s, fs, side)
-    dense_eval(F, y_old, s, ytmp)
+    dense_eval(F, y_old, s, ytmp, _N)
     return s
 
 
@@ -175,9 +177,9 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
         if t >= t_max:
             break
         h = min(h, t_max - t)
-        rk_step(rhs, t, y, f, h, p, K, y_new, tmp)
+        rk_step(rhs, t, y, f, h, p, K, y_new, tmp, _N)
         nfev += N_STAGES
-        err = error_norm(K, h, y, y_new, rtol, atol)
+        err = error_norm(K, h, y, y_new, rtol, atol, _N)
         fac = step_factor(err, rejected)
         if err >= 1.0:
             rejected = True
@@ -195,7 +197,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
         hit_r = g_old[1] < 0.0 <= g_new[1]
         hit_lo = g_old[2] > 0.0 >= g_new[2]
         if hit_b or hit_r or hit_lo:
-            dense_build(rhs, t, y, y_new, h, p, K, F, tmp)
+            dense_build(rhs, t, y, y_new, h, p, K, F, tmp, _N)
             nfev += 3
             if hit_b:
                 s = _locate(_EV_BOTTOM, F, y, p, g_old[0], g_new[0], tmp, K)
