@@ -7,15 +7,16 @@ The pieces are exposed separately (one step, the error norm, the dense output an
 evaluation) so that an event-driven loop, such as the stance in ``tslip.stride``, is built
 from them.
 
-Every piece takes the state dimension ``n`` and is compiled inline into its caller, so that a
-caller passing a constant (the stance: 6) gets its loops over the components unrolled and
-vectorized: a stance step takes about half the time it takes with ``n = y.size``.
+Every piece takes the state dimension ``n`` as a compile-time constant (the stance passes 6):
+``rk_step`` is compiled once for each n it is called with (``numba.literally``), and the
+others inline into their callers, so the loops over the components unroll and vectorize. A
+stance step takes about half the time it takes with ``n = y.size``.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import literally, njit, types
 from numba.extending import overload
 
 from .geometry import FASTMATH, JIT_OPTIONS, inline
@@ -84,6 +85,12 @@ def _sum(coef, rows, i="i"):
     return lines
 
 
+def _literal(n):
+    """The value of a compile-time integer argument as source (``numba.literally``; numba
+    types the call once with the plain integer first)."""
+    return n.literal_value if isinstance(n, types.IntegerLiteral) else "n"
+
+
 def _stage_lines(s, y="y", out="tmp", t="t + {c!r} * h"):
     """Source of stage s: out = y + h sum_j A[s, j] K[j], then K[s] = rhs(t + C[s] h, out)."""
     body = _sum(A[s], range(s)) + [f"{out}[i] = {y}[i] + h * acc"]
@@ -107,7 +114,7 @@ def _step_stages(rhs, t, y, f, h, p, K, y_new, tmp, n):
 def _step_stages_impl(rhs, t, y, f, h, p, K, y_new, tmp, n):
     # The right-hand side is bound as a constant, so numba inlines it into the stages: a call
     # through a function argument costs more than the right-hand side itself.
-    lines = ["for i in range(n):", "    K[0, i] = f[i]"]
+    lines = [f"n = {_literal(n)}", "for i in range(n):", "    K[0, i] = f[i]"]
     for s in range(1, N_STAGES):
         lines += _stage_lines(s)
     lines += ["for i in range(n):"] + ["    " + b for b in _sum(B, range(N_STAGES))]
@@ -129,14 +136,15 @@ def _dense_stages_impl(rhs, t, y, h, p, K, tmp, n):
                      {"fn": rhs.dispatcher})
 
 
-@inline
+@jit
 def rk_step(rhs, t, y, f, h, p, K, y_new, tmp, n):
     """One DOP853 step of size h from (t, y) with f = rhs(t, y) of the n components; fills K
-    and y_new.
+    and y_new. n is a constant: the step is compiled for each value (a separate function, so
+    that the callers' compile stays small).
 
     K[12] holds rhs(t + h, y_new) on return (the next step's f).
     """
-    _step_stages(rhs, t, y, f, h, p, K, y_new, tmp, n)
+    _step_stages(rhs, t, y, f, h, p, K, y_new, tmp, literally(n))
 
 
 def _error_sums(K, i):
@@ -229,10 +237,13 @@ def _start(rhs, t0, y0, p):
     return K, y0.copy(), np.empty(n), K[0].copy(), np.empty(n)
 
 
-@jit
 def solve(rhs, t0, y0, t_end, p, rtol, atol, h0):
     """Integrate from t0 to t_end with adaptive steps; returns (y(t_end), n_rhs, ok)."""
-    n = y0.size
+    return _solve(rhs, t0, y0, t_end, p, rtol, atol, h0, y0.size)
+
+
+@jit
+def _solve(rhs, t0, y0, t_end, p, rtol, atol, h0, n):
     K, y, y_new, f, tmp = _start(rhs, t0, y0, p)
     nfev = 1
     t = t0
@@ -260,10 +271,13 @@ def solve(rhs, t0, y0, t_end, p, rtol, atol, h0):
     return y, nfev, False
 
 
-@jit
 def fixed_step(rhs, t0, y0, h, n_steps, p):
     """n_steps DOP853 steps of constant size h (for the order-of-convergence test)."""
-    n = y0.size
+    return _fixed_step(rhs, t0, y0, h, n_steps, p, y0.size)
+
+
+@jit
+def _fixed_step(rhs, t0, y0, h, n_steps, p, n):
     K, y, y_new, f, tmp = _start(rhs, t0, y0, p)
     t = t0
     for _ in range(n_steps):
