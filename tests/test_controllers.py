@@ -171,6 +171,44 @@ def test_compiled_residual_and_jacobian_equal_numpy(setup, horizon):
         tracking_residual(X[:3], *args, bias[:2], mu, "saranli", design.model.physical())
 
 
+@pytest.mark.parametrize("horizon", [1, 3])
+def test_compiled_solver_takes_the_batched_solvers_steps(setup, horizon):
+    # solve_rows on the approximate map runs compiled row by row (ApproximateMap.tracking's
+    # ``solve``); without it the same residual goes through the numpy iterations. Both reach
+    # the same least-norm inputs: the sums round differently, nothing else may differ
+    design, _ = setup
+    rng = np.random.default_rng(11)
+    n, N = 300, horizon
+    F = approximate_map(design.model, "arslan")
+    X = np.column_stack([rng.uniform(1.1, 1.4, n), rng.uniform(3.4, 4.9, n),
+                         rng.uniform(-0.05, 0.05, n), rng.uniform(-0.3, 0.3, n)])
+    C = np.tile(design.nominal, N)
+    S = np.tile(design.bounds.scale, N)
+    T = np.column_stack([np.full(N, 1.2301), np.linspace(4.1611, 4.4, N)])
+    bias = rng.normal(0.0, 0.01, (n, 2))
+    held = (design.model.theta_ref, 0.0) if N > 1 else None
+    compiled = F.tracking(X, C, S, T, np.linalg.norm(T, axis=1), bias, 1e-4, held=held)
+
+    def numpy_only(V, idx):
+        return compiled(V, idx)
+    numpy_only.jacobian = compiled.jacobian
+    lo, hi = (np.tile(b, N) for b in design.bounds.scaled(design.nominal))
+    opts = SolverOptions(xtol=1e-10)
+    Va, ca, ka = solve_rows(numpy_only, np.zeros((n, 3 * N)), lo, hi, opts)
+    Vb, cb, kb = solve_rows(compiled, np.zeros((n, 3 * N)), lo, hi, opts)
+    finite = np.isfinite(ca)
+    assert np.array_equal(finite, np.isfinite(cb))
+    assert np.all((Vb >= lo - 1e-15) & (Vb <= hi + 1e-15))
+    # the same rows converge (xtol 1e-10; the others stop after max_iter, a few 1e-4 apart)
+    assert np.mean(ka == kb) >= 0.98 and ka.sum() >= n // 2
+    both = finite & ka & kb
+    np.testing.assert_allclose(Vb[both], Va[both], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(cb[both], ca[both], rtol=1e-5, atol=1e-16)
+    np.testing.assert_allclose(cb[finite], ca[finite], rtol=1e-3, atol=1e-16)
+    # most starts meet the targets (the ridge's cost only), so the comparison is not vacuous
+    assert np.mean(ca[finite] < 1e-6) > 0.5
+
+
 def test_extended_approximate_map_is_the_thesis_map_without_a_switch(setup):
     from tslip.approximation import approximate_batch, field_index
 

@@ -43,8 +43,11 @@ Choices (NOTES style; also in the README section "Model-based control"):
   vectorized over rows, with the Jacobian by central differences of the batched map in one
   call. On the approximate map the residual and its differences are one compiled call
   (``tslip.approximation.tracking_residual``) that equals the numpy transcription bit for
-  bit. ``solver.kind=scipy`` solves the same residuals row by row with
-  ``scipy.optimize.least_squares(method="trf", bounds=...)`` and the same Jacobian; the tests
+  bit, and the iterations themselves run compiled, row by row, in one call
+  (``tslip.approximation.solve_tracking``: the same steps, not the same rounding, since its
+  sums run in loop order where numpy's einsums do not). ``solver.kind=scipy`` solves the
+  same residuals row by row with ``scipy.optimize.least_squares(method="trf", bounds=...)``
+  and the same Jacobian; the tests
   show both give the same inputs. The batched solver exists because scipy's per-call overhead
   (about 0.5 ms per iteration) would make the study's 10^6 decisions take hours.
 - Bias correction (``feedback``): b_(k+1) = b_k + gain (X_(k+1) - (F(X_k, u_k) + b_k)) on
@@ -63,7 +66,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .approximation import approximate_rollout, tracking_residual
+from .approximation import approximate_rollout, solve_tracking, tracking_residual
 from .model import ConfigError, Model, Tolerances
 from .return_map import STATE, step
 from .settings import check_table
@@ -114,7 +117,11 @@ class ApproximateMap:
 
         def residual(V, idx):
             return jacobian(V, idx, None)[0]
-        residual.jacobian = jacobian
+
+        def solve(V0, lo, hi, opts):  # solve_rows over every problem, compiled row by row
+            return solve_tracking(X, C, S, V0, T, W, bias, mu, self.method, self.phys, lo, hi,
+                                  opts, LINE_SEARCH, LAMBDA_MIN, self.touchdown_pitch, held)
+        residual.jacobian, residual.solve = jacobian, solve
         return residual
 
 
@@ -186,6 +193,8 @@ def solve_rows(residual, V0, lo, hi, opts: SolverOptions):
     n, k = V.shape
     if opts.kind == "scipy":
         return _solve_scipy(residual, V, lo, hi, opts)
+    if hasattr(residual, "solve"):  # the same iterations, compiled (ApproximateMap.tracking)
+        return residual.solve(V, lo, hi, opts)
     cost = np.full(n, np.inf)
     converged = np.zeros(n, dtype=bool)
     lam = np.full(n, LAMBDA_MIN)
