@@ -86,7 +86,7 @@ def basins_figure(basin: pd.DataFrame, tolerance: float, x_star, stem) -> list:
             stable=lambda d: (d.alive & (d.error_full < tolerance)).astype(float))
         table = g.pivot_table(index="z0", columns="xd0", values="stable", aggfunc="max")
         ax.pcolormesh(table.columns, table.index, table.to_numpy(), cmap="Greens", vmin=0,
-                      vmax=1.5, shading="nearest")
+                      vmax=1.5, shading="nearest", rasterized=True)
         ax.plot(x_star[1], x_star[0], "rx", ms=8, mew=2)
         ax.set_title(f"{_label(name)}\n{100 * g.stable.mean():.0f} % stable", fontsize=8)
         ax.set_xlabel("initial ẋ [m/s]")
