@@ -158,9 +158,10 @@ class SolverOptions:
     fd_step: float = 1e-6
 
 
-def _residual_and_jacobian(residual, V, idx, h):
+def _residual_and_jacobian(residual, V, idx, h, R0=None):
     """r (n, m) and dr/dV (n, m, k) by central differences, in one batched call (the
-    residual's own ``jacobian`` when it has one: the same differences, compiled)."""
+    residual's own ``jacobian`` when it has one: the same differences, compiled). ``R0``: r
+    at V, already known (the map is evaluated only at the differences' points)."""
     if hasattr(residual, "jacobian"):
         return residual.jacobian(V, idx, h)
     n, k = V.shape
@@ -168,7 +169,10 @@ def _residual_and_jacobian(residual, V, idx, h):
     plus = (V[:, None, :] + E).reshape(-1, k)
     minus = (V[:, None, :] - E).reshape(-1, k)
     rep = np.repeat(idx, k)
-    R = residual(np.vstack([V, plus, minus]), np.concatenate([idx, rep, rep]))
+    if R0 is None:
+        R = residual(np.vstack([V, plus, minus]), np.concatenate([idx, rep, rep]))
+    else:  # rows are evaluated one by one, so r at V is the same number either way
+        R = np.vstack([R0, residual(np.vstack([plus, minus]), np.concatenate([rep, rep]))])
     m = R.shape[1]
     Rp = R[n:n + n * k].reshape(n, k, m)
     Rm = R[n + n * k:].reshape(n, k, m)
@@ -189,7 +193,7 @@ def solve_rows(residual, V0, lo, hi, opts: SolverOptions):
     (V (n, k), cost (n,), converged (n,)); a row with no finite residual at all keeps v = 0
     and cost inf.
     """
-    V = feasible_start(residual, np.array(V0, dtype=np.float64), lo, hi)
+    V, known = feasible_start(residual, np.array(V0, dtype=np.float64), lo, hi)
     n, k = V.shape
     if opts.kind == "scipy":
         return _solve_scipy(residual, V, lo, hi, opts)
@@ -205,7 +209,8 @@ def solve_rows(residual, V0, lo, hi, opts: SolverOptions):
         if not todo.size:
             break
         Vt = V[todo]
-        R, J = _residual_and_jacobian(residual, Vt, todo, opts.fd_step)
+        # r at V is known (the start's, or the last accepted step's): only the differences
+        R, J = _residual_and_jacobian(residual, Vt, todo, opts.fd_step, known[todo])
         c0 = _cost(R)
         cost[todo] = c0
         R = np.nan_to_num(R, nan=0.0, posinf=0.0, neginf=0.0)
@@ -231,10 +236,11 @@ def solve_rows(residual, V0, lo, hi, opts: SolverOptions):
             converged[todo[rows[still]]] = True
             rows, p = rows[~still], p[~still]
             trial = np.clip(Vt[rows] + p, lo, hi)
-            c1 = _cost(residual(trial, todo[rows]))
+            R1 = residual(trial, todo[rows])
+            c1 = _cost(R1)
             better = c1 <= c0[rows]
             took = todo[rows[better]]
-            V[took], cost[took] = trial[better], c1[better]
+            V[took], cost[took], known[took] = trial[better], c1[better], R1[better]
             lam[took] = np.maximum(lam[took] / 3.0, LAMBDA_MIN)
             moved = np.max(np.abs(trial[better] - Vt[rows[better]]), axis=1)
             converged[took] = moved <= opts.xtol
@@ -249,25 +255,29 @@ def solve_rows(residual, V0, lo, hi, opts: SolverOptions):
 def feasible_start(residual, V0, lo, hi, points: int = 5, block: int = 3):
     """V0 clipped to the box; a row whose residual is not finite there starts at v = 0, and
     if not there either, at the best point of a lattice of ``points`` per input in the box
-    (one lattice of ``block`` inputs, repeated over the strides of a horizon)."""
+    (one lattice of ``block`` inputs, repeated over the strides of a horizon). Returns the
+    starts and the residual rows at them."""
     n, k = V0.shape
     lo_b, hi_b = np.broadcast_to(lo, (n, k)), np.broadcast_to(hi, (n, k))
     V = np.clip(V0, lo_b, hi_b)
-    bad = np.where(~np.isfinite(_cost(residual(V, np.arange(n)))))[0]
+    R = residual(V, np.arange(n))
+    bad = np.where(~np.isfinite(_cost(R)))[0]
     if bad.size:
         V[bad] = np.clip(0.0, lo_b[bad], hi_b[bad])
-        bad = bad[~np.isfinite(_cost(residual(V[bad], bad)))]
+        R[bad] = residual(V[bad], bad)
+        bad = bad[~np.isfinite(_cost(R[bad]))]
     if bad.size:
         grid = np.stack(np.meshgrid(*[np.linspace(0.0, 1.0, points)] * block,
                                     indexing="ij"), axis=-1).reshape(-1, block)
         grid = np.tile(grid, (1, k // block))
         trial = lo_b[bad, None, :] + grid[None] * (hi_b[bad] - lo_b[bad])[:, None, :]
-        c = _cost(residual(trial.reshape(-1, k), np.repeat(bad, len(grid))))
-        c = c.reshape(len(bad), len(grid))
+        Rl = residual(trial.reshape(-1, k), np.repeat(bad, len(grid)))
+        c = _cost(Rl).reshape(len(bad), len(grid))
         best = np.argmin(c, axis=1)
         found = np.isfinite(c[np.arange(len(bad)), best])
         V[bad[found]] = trial[np.arange(len(bad)), best][found]
-    return V
+        R[bad[found]] = Rl.reshape(len(bad), len(grid), -1)[np.arange(len(bad)), best][found]
+    return V, R
 
 
 def _solve_scipy(residual, V, lo, hi, opts: SolverOptions):
