@@ -90,11 +90,14 @@ def write_bytes(data: bytes, path: Path) -> None:
 #: Parquet writer settings. zstd; string columns (the statuses) dictionary-encoded; floating
 #: columns byte-stream-split, so that zstd sees their sign/exponent bytes apart from the
 #: mantissas (about 35 % smaller than snappy with dictionaries, and faster to write). zstd
-#: level 1: on the full sweep's chunks 0.6 % larger than level 3 and a third cheaper to write
-#: (2.1 against 3.1 us a row), and a chunk's write is about a sixth of its sweep time. The two
-#: encodings name Arrow type families, resolved per table by ``parquet_options``.
-PARQUET_OPTIONS = {"compression": "zstd", "compression_level": 1, "use_dictionary": "string",
-                   "use_byte_stream_split": "floating"}
+#: level -1 (its fast mode) and min/max statistics only for the columns that are not floating
+#: (idx, statuses, flags; float states of a 20,000-row chunk's one row group hardly narrow a
+#: filter): a full-sweep chunk written in 28.0 / 28.6 against 35.0 / 35.8 ms with level 1
+#: and every column's statistics (medians of 24 chunks, two runs), 0.2 % larger. Level 1 was
+#: 0.6 % larger than level 3 and a third cheaper to write. The encodings name Arrow type
+#: families, resolved per table by ``parquet_options``.
+PARQUET_OPTIONS = {"compression": "zstd", "compression_level": -1, "use_dictionary": "string",
+                   "use_byte_stream_split": "floating", "write_statistics": "not floating"}
 
 
 def parquet_options(schema) -> dict:
@@ -102,9 +105,10 @@ def parquet_options(schema) -> dict:
     import pyarrow as pa
 
     families = {"string": lambda t: pa.types.is_string(t) or pa.types.is_large_string(t),
-                "floating": pa.types.is_floating}
+                "floating": pa.types.is_floating,
+                "not floating": lambda t: not pa.types.is_floating(t)}
     options = dict(PARQUET_OPTIONS)
-    for key in ("use_dictionary", "use_byte_stream_split"):
+    for key in ("use_dictionary", "use_byte_stream_split", "write_statistics"):
         family = families[options[key]]
         options[key] = [f.name for f in schema if family(f.type)] or False
     return options
