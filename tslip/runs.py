@@ -42,6 +42,9 @@ REVISION = ("tslip_version", "git_revision")
 RECORD = ("rows", "bytes", "sha256", *REVISION)
 #: Chunks with fewer rows are decoded on the reading thread alone (``RunFolder.scan``).
 SMALL_CHUNK_ROWS = 10_000
+#: Chunks read, hashed and decoded at once when a whole store is scanned (``scan(threads=)``):
+#: hashing and decoding release the GIL, so the two cores share the work.
+SCAN_THREADS = 2
 
 
 def config_digest(obj) -> str:
@@ -365,7 +368,8 @@ class RunFolder:
 
         cols = None if columns is None else list(dict.fromkeys(
             ([order] if order else []) + list(columns)))
-        tables = list(self.scan(cols, partial=partial, incomplete_ok=incomplete_ok))
+        tables = list(self.scan(cols, partial=partial, incomplete_ok=incomplete_ok,
+                                threads=SCAN_THREADS))
         if not tables:
             raise ConfigError(f"{self.path} holds no {self.kind} chunks")
         frame = pa.concat_tables(tables).to_pandas()

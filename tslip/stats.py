@@ -62,8 +62,6 @@ def z_bands(z_values) -> tuple[float, ...]:
 #: batches of at least this many rows (two chunks of the full grid), which halves the
 #: arithmetic's calls while memory stays bounded by a few batches.
 BATCH_ROWS = 32_768
-#: Chunks read, hashed and decoded at once (``RunFolder.scan(threads=...)``).
-READ_THREADS = 2
 #: Threads folding batches into partial statistics at once.
 FOLD_THREADS = 2
 #: Histogram bins of the PEs (%): 0, then BINS_PER_DECADE per decade from 1e-6 to 1e4.
@@ -619,7 +617,7 @@ def sweep_stats(run: Path, readings: dict[str, Validity], main: str, model: dict
     ``workers`` beyond round-off).
     """
     from .model import Model
-    from .runs import RunFolder
+    from .runs import SCAN_THREADS, RunFolder
 
     tables_for = [r for r in ("thesis", "physical") if r in readings] or [main]
     if main not in tables_for:
@@ -632,7 +630,7 @@ def sweep_stats(run: Path, readings: dict[str, Validity], main: str, model: dict
     columns = list(dict.fromkeys([*STATUS_COLUMNS, "status", *keys, *PE_COLUMNS,
                                   *(ALT_INPUTS if alt else ())]))
     skipped: list = []
-    scan = folder.scan(columns, partial=partial, threads=READ_THREADS,
+    scan = folder.scan(columns, partial=partial, threads=SCAN_THREADS,
                        dictionary=["status", "num_outcome", "approx_status"], skipped=skipped)
     batches = batched(scan, BATCH_ROWS)
     parts = [_empty(readings, main, touchdown_pitch, alt, tables_for)
