@@ -47,9 +47,9 @@ Choices (NOTES style; also in the README section "Model-based control"):
   (``tslip.approximation.solve_tracking``: the same steps, not the same rounding, since its
   sums run in loop order where numpy's einsums do not). ``solver.kind=scipy`` solves the
   same residuals row by row with ``scipy.optimize.least_squares(method="trf", bounds=...)``
-  and the same Jacobian; the tests
-  show both give the same inputs. The batched solver exists because scipy's per-call overhead
-  (about 0.5 ms per iteration) would make the study's 10^6 decisions take hours.
+  and the same Jacobian; the tests show both give the same inputs. The batched solver exists
+  because scipy's per-call overhead (about 0.5 ms per iteration) would make the study's 10^6
+  decisions take hours.
 - Bias correction (``feedback``): b_(k+1) = b_k + gain (X_(k+1) - (F(X_k, u_k) + b_k)) on
   (z, xdot): the one-stride prediction error, integrated. At a steady state
   F(X*, u) + b = t and X* = F(X*, u), so the plant reaches the target with zero error
