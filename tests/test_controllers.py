@@ -75,6 +75,19 @@ def test_deadbeat_approx_with_feedback_reaches_zero_steady_error(setup):
     assert np.all(open_loop.errors()[:, 20] > 1e-3)
 
 
+def test_deadbeat_from_the_thesis_example_start_leaves_the_corner_it_is_led_into(setup):
+    # from (1.4 m, 2.91 m/s, 20 deg, 100 deg/s) the second decision, warm-started from the
+    # first, ends in a local minimum with every input on its lower bound (a relative miss of
+    # ~8 %, and the plant falls a stride later); solved again from the centre it meets the
+    # target (``retry_from_centres``)
+    X0 = [[1.4, 2.91, math.radians(20.0), math.radians(100.0)],
+          [1.4, 2.91, 0.0, 0.0]]
+    loop = closed_loop(setup, "deadbeat_approx", X0, X_STAR[:2], 20)
+    err = loop.errors()
+    assert loop.alive.all()
+    assert np.all(err[:, 20] < 1e-6) and np.all(np.argmax(err < 0.01, axis=1) <= 6)
+
+
 def test_lqr_and_mpc_converge_and_respect_the_bounds(setup):
     design, _ = setup
     X0 = [[1.3, 3.9, math.radians(3.0), 0.0]]

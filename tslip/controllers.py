@@ -141,8 +141,8 @@ def numerical_map(model: Model, tol: Tolerances) -> Map:
 
 # -- the solver -----------------------------------------------------------------------------
 
-#: An MPC plan whose cost is above this (relative tracking errors of ~1e-3) is solved again
-#: from the centres.
+#: A warm-started decision (deadbeat or MPC) whose cost is above this (relative tracking
+#: errors of ~1e-3) is solved again from the centres (``retry_from_centres``).
 RETRY_COST = 1e-6
 #: Tries of a Levenberg-Marquardt step (lambda x 10 each) before a row counts as converged
 #: (no decrease even along the projected gradient: the noise floor), and lambda's floor.
@@ -250,6 +250,20 @@ def solve_rows(residual, V0, lo, hi, opts: SolverOptions):
         converged[todo[~np.isfinite(c0)]] = False
         todo = todo[np.isfinite(c0) & ~converged[todo]]
     return V, cost, converged
+
+
+def retry_from_centres(V, cost, V0, solve_again):
+    """Rows whose warm start V0 ended far from their targets (cost above ``RETRY_COST``) may
+    sit in a local minimum of the box (a corner the last decision led into): they are solved
+    again from the centres (v = 0) by ``solve_again(rows)`` -> (V, cost, converged), and keep
+    the better inputs. A row that started at the centre is not solved twice (the same start
+    gives the same answer). Updates V and cost in place."""
+    retry = np.where(~(cost <= RETRY_COST) & np.any(V0 != 0.0, axis=1))[0]
+    if retry.size:
+        V1, cost1, _ = solve_again(retry)
+        better = cost1 < cost[retry]
+        V[retry[better]], cost[retry[better]] = V1[better], cost1[better]
+    return V, cost
 
 
 def feasible_start(residual, V0, lo, hi, points: int = 5, block: int = 3):
@@ -499,8 +513,12 @@ class Deadbeat(Controller):
         lo, hi = d.bounds.scaled(c[0])
         V0 = (self.last_u[rows] - c) / d.bounds.scale  # warm start from the last decision
         V0[~np.isfinite(V0).all(axis=1)] = 0.0
-        res = deadbeat_residual(self.F, X, t, c, self.bias[rows], d.bounds.scale, d.mu)
-        V, _, _ = solve_rows(res, V0, lo, hi, self.solver_opts())
+        bias, opts = self.bias[rows], self.solver_opts()
+        res = deadbeat_residual(self.F, X, t, c, bias, d.bounds.scale, d.mu)
+        V, cost, _ = solve_rows(res, V0, lo, hi, opts)
+        V, _ = retry_from_centres(V, cost, V0, lambda r: solve_rows(
+            deadbeat_residual(self.F, X[r], t[r], c[r], bias[r], d.bounds.scale, d.mu),
+            np.zeros((r.size, 3)), lo, hi, opts))
         U = c + V * d.bounds.scale
         self.last_u[rows] = U
         self.predicted[rows] = self.F(X, U)[:, :2]
@@ -543,14 +561,10 @@ class MPC(Controller):
         V0 = (U_prev - C) / S
         V0[~np.isfinite(V0).all(axis=1)] = 0.0
         V, cost, _ = solve_rows(residual, V0, lo, hi, d.opts)
-        # a plan far from its targets may sit in a local minimum of the shifted start: solve
-        # those rows again from the centres u*(t) and keep the better plan
-        retry = np.where(~(cost <= RETRY_COST))[0]
-        if retry.size:
-            again = F.tracking(X[retry], C, S, ahead, norm, bias[retry], d.mu, held=held)
-            V1, cost1, _ = solve_rows(again, np.zeros((retry.size, 3 * N)), lo, hi, d.opts)
-            better = cost1 < cost[retry]
-            V[retry[better]] = V1[better]
+        # a plan far from its targets may sit in a local minimum of the shifted start
+        V, _ = retry_from_centres(V, cost, V0, lambda r: solve_rows(
+            F.tracking(X[r], C, S, ahead, norm, bias[r], d.mu, held=held),
+            np.zeros((r.size, 3 * N)), lo, hi, d.opts))
         U_all = C + V * S
         self.plan[rows] = U_all
         U = U_all[:, :3]
