@@ -222,6 +222,30 @@ def test_compiled_solver_takes_the_batched_solvers_steps(setup, horizon):
     assert np.mean(ca[finite] < 1e-6) > 0.5
 
 
+def test_compiled_solver_takes_an_overflowing_step_as_a_failed_try(setup):
+    # targets weighted by 1/W with W = 1e-155: the cost is finite (~1e304) but J^T J is not;
+    # numpy's solve then gives a NaN step that no try accepts (the noise floor), and the
+    # compiled solver must do the same instead of raising
+    design, _ = setup
+    F = approximate_map(design.model, "arslan")
+    X = np.tile([1.25, 4.0, 0.0, 0.0], (2, 1))
+    C, S = design.nominal, design.bounds.scale
+    Y = F(X[:1], C[None])[0]
+    T = np.array([[Y[0] + 1e-3, Y[1] + 1e-3]])
+    compiled = F.tracking(X, C, S, T, np.array([1e-155]), np.zeros((2, 2)), 1e-4)
+
+    def numpy_only(V, idx):
+        return compiled(V, idx)
+    numpy_only.jacobian = compiled.jacobian
+    lo, hi = design.bounds.scaled(design.nominal)
+    with np.errstate(invalid="ignore", over="ignore"):
+        a = solve_rows(numpy_only, np.zeros((2, 3)), lo, hi, SolverOptions())
+        b = solve_rows(compiled, np.zeros((2, 3)), lo, hi, SolverOptions())
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    assert np.isfinite(b[1]).all() and b[1].min() > 1e300 and b[2].all()
+
+
 def test_extended_approximate_map_is_the_thesis_map_without_a_switch(setup):
     from tslip.approximation import approximate_batch, field_index
 

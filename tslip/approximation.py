@@ -366,6 +366,9 @@ def _solve_tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitc
                     for e in range(k):
                         Hr[a, e] = H[a, e]
                     Hr[a, a] = 1.0 if hold_q[a] else H[a, a] + lam * level
+                if not (np.all(np.isfinite(Hr)) and np.all(np.isfinite(rhs))):
+                    lam *= 10.0  # numpy's solve gives a NaN step here, which no try accepts
+                    continue
                 p = np.linalg.solve(Hr, rhs)
                 if np.max(np.abs(p)) <= xtol:
                     converged[i] = True
@@ -479,10 +482,13 @@ def solve_tracking(X, C, S, V0, T, W, bias, mu: float, method: str, phys, lo, hi
                    opts, line_search: int, lam_min: float, touchdown_pitch: str = "touchdown",
                    held=None):
     """``tslip.controllers.solve_rows`` on ``tracking_residual`` (its arguments), compiled row
-    by row: V0 (n, 3N) the feasible starts, lo and hi (3N,) or (n, 3N) the scaled box,
-    ``opts`` a ``SolverOptions`` (max_iter, xtol, fd_step). Returns (V, cost, converged)."""
+    by row: V0 (n, 3N) the feasible starts, lo and hi (3N,) the scaled box shared by the rows
+    (as ``solve_rows`` takes it), ``opts`` a ``SolverOptions`` (max_iter, xtol, fd_step).
+    Returns (V, cost, converged)."""
     V = np.array(V0, dtype=np.float64, order="C")
     n, k = V.shape
+    if np.shape(lo) != (k,) or np.shape(hi) != (k,):
+        raise ValueError(f"lo {np.shape(lo)} and hi {np.shape(hi)} must have shape {(k,)}")
     args = _tracking_args(X, C, S, n, k, T, W, bias, mu, method, phys, touchdown_pitch, held,
                           opts.fd_step)
     cost = np.empty(n)

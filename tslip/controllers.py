@@ -45,7 +45,10 @@ Choices (NOTES style; also in the README section "Model-based control"):
   (``tslip.approximation.tracking_residual``) that equals the numpy transcription bit for
   bit, and the iterations themselves run compiled, row by row, in one call
   (``tslip.approximation.solve_tracking``: the same steps, not the same rounding, since its
-  sums run in loop order where numpy's einsums do not). ``solver.kind=scipy`` solves the
+  sums run in loop order where numpy's einsums do not; with mu = 1e-4 the normal equations
+  are ill-conditioned enough that one iteration's inputs differ by up to ~2e-7, and after
+  max_iter an unconverged MPC row's by up to ~1e-2, while the same rows converge, to the
+  same inputs within ~1e-7). ``solver.kind=scipy`` solves the
   same residuals row by row with ``scipy.optimize.least_squares(method="trf", bounds=...)``
   and the same Jacobian; the tests show both give the same inputs. The batched solver exists
   because scipy's per-call overhead (about 0.5 ms per iteration) would make the study's 10^6
@@ -188,8 +191,9 @@ def _cost(R):
 def solve_rows(residual, V0, lo, hi, opts: SolverOptions):
     """min 0.5 ||residual(v)||^2 over lo <= v <= hi for each row, independently.
 
-    ``residual(V, idx)`` maps rows V (p, k) of the problems ``idx`` (p,) to residuals (p, m).
-    A row whose start has no finite residual restarts at v = 0 (the centre). Returns
+    ``residual(V, idx)`` maps rows V (p, k) of the problems ``idx`` (p,) to residuals (p, m);
+    lo and hi (k,) are the box, shared by the rows. A row whose start has no finite residual
+    restarts at v = 0 (the centre). Returns
     (V (n, k), cost (n,), converged (n,)); a row with no finite residual at all keeps v = 0
     and cost inf.
     """
