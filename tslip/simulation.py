@@ -171,11 +171,12 @@ def run_embedded(sim: Simulation) -> dict:
     store.write_json(meta, out / "simulate.json")
     figure = run_figure(frame, cc.name, out / "control_run")
     below = np.where(frame.error < 0.01)[0]
+    timed = 1e6 * loop.decision_s[np.isfinite(loop.decision_s)]  # a failed stride's too
     return {"out": out, "strides": len(frame) - 1, "completed": completed,
             "controller": cc.name, "x_star": frame[["z_target", "xd_target"]].iloc[-1].to_numpy(),
             "final_error": float(frame.error.iloc[-1]),
             "first_within_1pct": int(below[0]) if below.size else None,
-            "decision_us": float(np.nanmedian(frame.decision_us)), "figure": figure}
+            "decision_us": float(np.median(timed)) if timed.size else None, "figure": figure}
 
 
 def plan(cfg):
@@ -201,7 +202,8 @@ def plan(cfg):
             return [f"{res['controller']}: {res['strides']} strides ({status}) toward (z, xd) "
                     f"= ({xs}); within 1 % from stride {res['first_within_1pct']}, final error "
                     f"{100 * res['final_error']:.4f} %, median decision "
-                    f"{res['decision_us']:.0f} us; wrote {res['out']}"]
+                    + (f"{res['decision_us']:.0f} us" if res["decision_us"] is not None
+                       else "not timed") + f"; wrote {res['out']}"]
         return [f"{res['strides']} strides ({status}) to X* = ({xs}); within 1 % from stride "
                 f"{res['first_within_1pct']}, final error {100 * res['final_error']:.3f} %; "
                 f"wrote {res['out']}"]
