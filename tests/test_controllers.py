@@ -184,6 +184,15 @@ def test_compiled_residual_and_jacobian_equal_numpy(setup, horizon):
         tracking_residual(X[:3], *args, bias[:2], mu, "saranli", design.model.physical())
 
 
+def _without_compiled_solve(residual):
+    """The same tracking residual and Jacobian without its compiled ``solve``: solve_rows
+    then runs its numpy iterations."""
+    def numpy_only(V, idx):
+        return residual(V, idx)
+    numpy_only.jacobian = residual.jacobian
+    return numpy_only
+
+
 @pytest.mark.parametrize("horizon", [1, 3])
 def test_compiled_solver_takes_the_batched_solvers_steps(setup, horizon):
     # solve_rows on the approximate map runs compiled row by row (ApproximateMap.tracking's
@@ -201,10 +210,7 @@ def test_compiled_solver_takes_the_batched_solvers_steps(setup, horizon):
     bias = rng.normal(0.0, 0.01, (n, 2))
     held = (design.model.theta_ref, 0.0) if N > 1 else None
     compiled = F.tracking(X, C, S, T, np.linalg.norm(T, axis=1), bias, 1e-4, held=held)
-
-    def numpy_only(V, idx):
-        return compiled(V, idx)
-    numpy_only.jacobian = compiled.jacobian
+    numpy_only = _without_compiled_solve(compiled)
     lo, hi = (np.tile(b, N) for b in design.bounds.scaled(design.nominal))
     opts = SolverOptions(xtol=1e-10)
     Va, ca, ka = solve_rows(numpy_only, np.zeros((n, 3 * N)), lo, hi, opts)
@@ -233,10 +239,7 @@ def test_compiled_solver_takes_an_overflowing_step_as_a_failed_try(setup):
     Y = F(X[:1], C[None])[0]
     T = np.array([[Y[0] + 1e-3, Y[1] + 1e-3]])
     compiled = F.tracking(X, C, S, T, np.array([1e-155]), np.zeros((2, 2)), 1e-4)
-
-    def numpy_only(V, idx):
-        return compiled(V, idx)
-    numpy_only.jacobian = compiled.jacobian
+    numpy_only = _without_compiled_solve(compiled)
     lo, hi = design.bounds.scaled(design.nominal)
     with np.errstate(invalid="ignore", over="ignore"):
         a = solve_rows(numpy_only, np.zeros((2, 3)), lo, hi, SolverOptions())

@@ -355,7 +355,7 @@ def test_stats_do_not_depend_on_threads_batches_or_key_source(tmp_path):
         assert (s.hist.counts == ref.hist.counts).all()
     # the reader: two threads and dictionary-decoded strings give the same tables, in order
     folder = RunFolder(run, "sweep")
-    one = [t.to_pandas() for t in folder.scan(["idx", "status", "pe_t_s_none"])]
+    one = [t.to_pandas() for t in folder.scan(["idx", "status", "pe_t_s_none"], threads=1)]
     two = [t.to_pandas() for t in folder.scan(["idx", "status", "pe_t_s_none"], threads=2,
                                               dictionary=["status"])]
     assert len(one) == len(two) == 8

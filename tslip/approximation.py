@@ -312,8 +312,8 @@ def _solve_tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitc
     """``tslip.controllers.solve_rows`` on the tracking residual (``_tracking``), row by row
     in one compiled call: the same projected Levenberg-Marquardt (held bounds, lambda /3 on
     a decrease, x10 on a failure, ``line_search`` tries, then the noise floor). V (n, k) is
-    updated in place from its feasible start; lo and hi have a row per point or one shared
-    row; cost (n,) and converged (n,) are written."""
+    updated in place from its feasible start; lo and hi (k,) are the box of every row; cost
+    (n,) and converged (n,) are written."""
     n, k = V.shape
     m = 2 * T.shape[1] + k
     R = np.empty((1, m))
@@ -327,8 +327,7 @@ def _solve_tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitc
     rhs = np.empty(k)
     hold_q = np.zeros(k, dtype=np.bool_)
     for i in range(n):
-        ic, it, iw, ib, il, ih = (_row(C, i), _row(T, i), _row(W, i), _row(bias, i),
-                                  _row(lo, i), _row(hi, i))
+        ic, it, iw, ib = _row(C, i), _row(T, i), _row(W, i), _row(bias, i)
         x, c, t, w, b, v = (X[i:i + 1], C[ic:ic + 1], T[it:it + 1], W[iw:iw + 1],
                             bias[ib:ib + 1], V[i:i + 1])
         lam = lam_min
@@ -346,10 +345,10 @@ def _solve_tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitc
                 for q in range(m):
                     s += J[0, a, q] * R[0, q]
                 g[a] = s
-                eps = 1e-12 * (hi[ih, a] - lo[il, a])
+                eps = 1e-12 * (hi[a] - lo[a])
                 # an input on a bound that the gradient pushes outward is held
-                hold_q[a] = ((v[0, a] <= lo[il, a] + eps and s > 0.0)
-                             or (v[0, a] >= hi[ih, a] - eps and s < 0.0))
+                hold_q[a] = ((v[0, a] <= lo[a] + eps and s > 0.0)
+                             or (v[0, a] >= hi[a] - eps and s < 0.0))
                 rhs[a] = 0.0 if hold_q[a] else -s
             for a in range(k):
                 for e in range(k):
@@ -375,7 +374,7 @@ def _solve_tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitc
                     left = False
                     break
                 for a in range(k):
-                    trial[0, a] = min(max(v[0, a] + p[a], lo[il, a]), hi[ih, a])
+                    trial[0, a] = min(max(v[0, a] + p[a], lo[a]), hi[a])
                 _tracking(x, c, S, trial, t, w, b, held, hold, mu, h, method, apex_pitch,
                           phys, Rt, none)
                 c1 = _half_square(Rt[0])
@@ -493,8 +492,8 @@ def solve_tracking(X, C, S, V0, T, W, bias, mu: float, method: str, phys, lo, hi
                           opts.fd_step)
     cost = np.empty(n)
     converged = np.empty(n, dtype=np.bool_)
-    _solve_tracking(*args[:3], V, *args[3:], _rows(lo, k, n=n, name="lo"),
-                    _rows(hi, k, n=n, name="hi"), int(opts.max_iter), float(opts.xtol),
+    _solve_tracking(*args[:3], V, *args[3:], np.asarray(lo, dtype=np.float64),
+                    np.asarray(hi, dtype=np.float64), int(opts.max_iter), float(opts.xtol),
                     int(line_search), float(lam_min), cost, converged)
     return V, cost, converged
 

@@ -42,7 +42,7 @@ REVISION = ("tslip_version", "git_revision")
 RECORD = ("rows", "bytes", "sha256", *REVISION)
 #: Chunks with fewer rows are decoded on the reading thread alone (``RunFolder.scan``).
 SMALL_CHUNK_ROWS = 10_000
-#: Chunks read, hashed and decoded at once when a whole store is scanned (``scan(threads=)``):
+#: Chunks read, hashed and decoded at once when a store is scanned (``RunFolder.scan``):
 #: hashing and decoding release the GIL, so the two cores share the work.
 SCAN_THREADS = 2
 
@@ -257,7 +257,7 @@ class RunFolder:
         return check
 
     def scan(self, columns: list[str] | None = None, partial: bool = False,
-             filter=None, threads: int = 1, dictionary: list[str] | None = None,
+             filter=None, threads: int = SCAN_THREADS, dictionary: list[str] | None = None,
              incomplete_ok: bool = False, skipped: list | None = None) -> Iterator:
         """Yield one pyarrow Table per trusted chunk, verifying each chunk's bytes as read.
 
@@ -265,10 +265,10 @@ class RunFolder:
         summary, made before its run is marked complete). A damaged or missing chunk raises
         ``ConfigError`` naming it, unless ``partial`` (what a report of what exists wants):
         then it is skipped, and named with the reason in ``skipped`` (a list) if given.
-        ``threads`` > 1 reads, hashes and decodes that many chunks at once (hashing and
-        decoding release the GIL), still yielding them in order, at most ``2 * threads``
-        ahead of the consumer. ``dictionary`` names (string) columns to decode as
-        dictionary arrays, which skips building their strings.
+        ``threads`` > 1 (the default ``SCAN_THREADS``) reads, hashes and decodes that many
+        chunks at once (hashing and decoding release the GIL), still yielding them in order,
+        at most ``2 * threads`` ahead of the consumer. ``dictionary`` names (string) columns to
+        decode as dictionary arrays, which skips building their strings.
         """
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -368,8 +368,7 @@ class RunFolder:
 
         cols = None if columns is None else list(dict.fromkeys(
             ([order] if order else []) + list(columns)))
-        tables = list(self.scan(cols, partial=partial, incomplete_ok=incomplete_ok,
-                                threads=SCAN_THREADS))
+        tables = list(self.scan(cols, partial=partial, incomplete_ok=incomplete_ok))
         if not tables:
             raise ConfigError(f"{self.path} holds no {self.kind} chunks")
         frame = pa.concat_tables(tables).to_pandas()

@@ -617,7 +617,7 @@ def sweep_stats(run: Path, readings: dict[str, Validity], main: str, model: dict
     ``workers`` beyond round-off).
     """
     from .model import Model
-    from .runs import SCAN_THREADS, RunFolder
+    from .runs import RunFolder
 
     tables_for = [r for r in ("thesis", "physical") if r in readings] or [main]
     if main not in tables_for:
@@ -630,7 +630,7 @@ def sweep_stats(run: Path, readings: dict[str, Validity], main: str, model: dict
     columns = list(dict.fromkeys([*STATUS_COLUMNS, "status", *keys, *PE_COLUMNS,
                                   *(ALT_INPUTS if alt else ())]))
     skipped: list = []
-    scan = folder.scan(columns, partial=partial, threads=SCAN_THREADS,
+    scan = folder.scan(columns, partial=partial,
                        dictionary=["status", "num_outcome", "approx_status"], skipped=skipped)
     batches = batched(scan, BATCH_ROWS)
     parts = [_empty(readings, main, touchdown_pitch, alt, tables_for)

@@ -25,15 +25,7 @@ from .methods import METHODS
 from .model import Model, Tolerances
 from .neutral import neutral_angles
 from .prediction import QUANTITIES, SWEEP_STATUS, Validity, prediction_errors, sweep_status
-from .runs import (
-    SCAN_THREADS,
-    Backend,
-    Chunk,
-    RunFolder,
-    check_target,
-    config_digest,
-    run_chunks,
-)
+from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
 from .settings import check_table
 from .store import provenance
 from .stride import FIELD, STATUS, apex_map_batch, control_rows
@@ -214,7 +206,7 @@ def status_counts(out: Path, partial: bool = False, incomplete_ok: bool = False)
     import pyarrow.compute as pc
 
     counts: dict = {}
-    for table in RunFolder(out, KIND).scan(["status"], partial=partial, threads=SCAN_THREADS,
+    for table in RunFolder(out, KIND).scan(["status"], partial=partial,
                                            incomplete_ok=incomplete_ok):
         for c in pc.value_counts(table.column("status")).to_pylist():
             counts[c["values"]] = counts.get(c["values"], 0) + c["counts"]
