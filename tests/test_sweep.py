@@ -34,6 +34,12 @@ def test_smoke_sweep_end_to_end(tmp_path, embedded):
     assert manifest["complete"] and manifest["points"] == 48
     n_valid = int((frame.status == "valid").sum())
     assert manifest["summary"]["status_counts"]["valid"] == n_valid
+    # the summary adds up the chunks' tallies, which are the counts of their own rows
+    assert manifest["summary"]["status_counts"] == {
+        s: int((frame.status == s).sum()) for s in manifest["summary"]["status_counts"]}
+    for e in manifest["chunks"]:
+        rows = pq.read_table(out / e["file"], columns=["status"]).column("status").to_pylist()
+        assert e["tally"] == {s: rows.count(s) for s in set(rows)}
     first = next((out / "data").glob("chunk-*.parquet"))
     schema = pq.read_schema(first)
     meta = json.loads(schema.metadata[b"tslip"])
@@ -90,6 +96,10 @@ def test_resume_after_kill_9_equals_an_uninterrupted_run(tmp_path):
     assert f"{13650 - 210 * n_before:,} computed" in res.stdout
     pd.testing.assert_frame_equal(load(run), load(ref))
     assert not list((run / "data").glob(".*.tmp"))
+    # the summary (the kept chunks' tallies and the new ones') is the uninterrupted run's
+    summary = {r: json.loads((r / "manifest.json").read_text())["summary"] for r in (run, ref)}
+    assert summary[run]["status_counts"] == summary[ref]["status_counts"]
+    assert sum(summary[run]["status_counts"].values()) == 13650
 
 
 def test_a_changed_config_never_mixes_into_an_old_run(tmp_path):
@@ -123,3 +133,26 @@ def test_dask_local_cluster_gives_the_same_store(tmp_path):
                 "n_jobs=2", f"out={b}", "--no-progress")
     assert res.returncode == 0, res.stderr
     pd.testing.assert_frame_equal(load(a), load(b))
+
+
+def test_a_chunk_without_a_tally_is_counted_from_the_store(tmp_path):
+    from tslip.runs import RunFolder, tally_total
+    from tslip.sweep import summarize
+
+    out = tmp_path / "s"
+    assert tslip("sweep", "grid=smoke", "chunk_size=12", f"out={out}", "--no-progress"
+                 ).returncode == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    want = {s: n for s, n in manifest["summary"]["status_counts"].items() if n}
+    assert tally_total(manifest) == want and sum(want.values()) == 48
+    for bad in (None, {"valid": -1}, {"valid": True}, {"valid": 1.5}, "12"):
+        broken = json.loads(json.dumps(manifest))
+        if bad is None:
+            del broken["chunks"][1]["tally"]
+        else:
+            broken["chunks"][1]["tally"] = bad
+        assert tally_total(broken) is None
+        (out / "manifest.json").write_text(json.dumps(broken))
+        # the summary then comes from the status column itself: the same counts
+        assert summarize(RunFolder(out, "sweep")) == {
+            k: manifest["summary"][k] for k in ("points", "valid", "status_counts")}

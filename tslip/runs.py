@@ -40,6 +40,9 @@ LOCK = ".tslip.lock"
 #: What a chunk's record holds: its content, and the code that wrote it.
 REVISION = ("tslip_version", "git_revision")
 RECORD = ("rows", "bytes", "sha256", *REVISION)
+#: What a chunk's record may also hold: the study's ``tally`` of the chunk (counts its worker
+#: took from the rows it wrote, e.g. the sweep's statuses), trusted with the chunk's hash.
+TALLY = "tally"
 #: Chunks with fewer rows are decoded on the reading thread alone (``RunFolder.scan``).
 SMALL_CHUNK_ROWS = 10_000
 #: Chunks read, hashed and decoded at once when a store is scanned (``RunFolder.scan``):
@@ -450,23 +453,46 @@ def check_target(folder: RunFolder, digest: str) -> dict | None:
     return old
 
 
-def _compute(work: Callable, chunk: Chunk, path: str, meta: dict) -> tuple[int, dict]:
-    """Worker side: compute one chunk and write it atomically; returns its record."""
+def _compute(work: Callable, chunk: Chunk, path: str, meta: dict,
+             tally: Callable | None = None) -> tuple[int, dict]:
+    """Worker side: compute one chunk and write it atomically; returns its record (with
+    ``tally(frame)`` as its tally, if given)."""
     frame = work(chunk)
     if chunk.rows is not None and len(frame) != chunk.rows:
         raise RuntimeError(f"chunk {chunk.key} has {len(frame)} rows, planned {chunk.rows}")
-    return chunk.key, store.write_table(frame, Path(path), meta)
+    record = store.write_table(frame, Path(path), meta)
+    return chunk.key, record if tally is None else {**record, TALLY: tally(frame)}
+
+
+def tally_total(manifest: dict) -> dict[str, int] | None:
+    """The sum of the chunks' tallies (name -> count), or None if a written chunk has none
+    (or a malformed one): then the caller counts from the store itself."""
+    total: dict[str, int] = {}
+    for entry in manifest.get("chunks", []):
+        if "sha256" not in entry:
+            continue
+        tally = entry.get(TALLY)
+        if not isinstance(tally, dict) or not all(
+                isinstance(k, str) and type(v) is int and v >= 0 for k, v in tally.items()):
+            return None
+        for k, v in tally.items():
+            total[k] = total.get(k, 0) + v
+    return total
 
 
 def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
                work: Callable, summarize: Callable[[RunFolder], dict],
                backend: Backend = Backend(), progress=None,
-               weight: Callable[[Chunk], int] | None = None, extra: dict | None = None) -> dict:
+               weight: Callable[[Chunk], int] | None = None, extra: dict | None = None,
+               tally: Callable | None = None) -> dict:
     """Run (or resume) a chunked study into ``folder``; returns its summary.
 
     ``work(chunk)`` returns the chunk's DataFrame (a picklable callable, it runs in a worker);
     ``summarize(folder)`` makes the summary from the finished store; ``weight(chunk)`` is what
     the progress meter counts (default: 1 per chunk); ``extra`` goes into the manifest.
+    ``tally(frame)`` (picklable; it runs in the worker on the chunk it wrote) returns counts
+    (name -> int) kept in the chunk's record, so that ``summarize`` may add them up
+    (``tally_total``) instead of reading the store again.
     """
     from .progress import NoProgress
 
@@ -506,7 +532,8 @@ def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
                          f"{other['tslip_version']} at git {other['git_revision']}, this is "
                          f"{made_by['tslip_version']} at git {made_by['git_revision']}")
                     continue
-                entries[k].update({key: record[key] for key in RECORD})
+                entries[k].update({key: record[key] for key in (*RECORD, TALLY)
+                                   if key in record})
         store.write_json(manifest, folder.path / MANIFEST)
 
         todo = [c for c in chunks if "sha256" not in entries[c.key]]
@@ -518,7 +545,8 @@ def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
                 with backend.parallel(len(todo)) as parallel:
                     import joblib
 
-                    jobs = (joblib.delayed(_compute)(work, c, str(folder.chunk(c.key)), meta)
+                    jobs = (joblib.delayed(_compute)(work, c, str(folder.chunk(c.key)), meta,
+                                                     tally)
                             for c in todo)
                     by_key = {c.key: c for c in todo}
                     for key, record in parallel(jobs):

@@ -25,7 +25,15 @@ from .methods import METHODS
 from .model import Model, Tolerances
 from .neutral import neutral_angles
 from .prediction import QUANTITIES, SWEEP_STATUS, Validity, prediction_errors, sweep_status
-from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
+from .runs import (
+    Backend,
+    Chunk,
+    RunFolder,
+    check_target,
+    config_digest,
+    run_chunks,
+    tally_total,
+)
 from .settings import check_table
 from .store import provenance
 from .stride import FIELD, STATUS, apex_map_batch, control_rows
@@ -179,8 +187,20 @@ def _work(science: Science, chunk: Chunk):
     return chunk_table(science, chunk.start, chunk.stop)
 
 
+def tally(table) -> dict[str, int]:
+    """A chunk's status counts (its record's tally, ``tslip.runs.run_chunks``)."""
+    import pyarrow.compute as pc
+
+    return {c["values"]: int(c["counts"])
+            for c in pc.value_counts(table.column("status")).to_pylist()}
+
+
 def summarize(folder: RunFolder) -> dict:
-    counts = status_counts(folder.path, incomplete_ok=True)
+    # the chunks' tallies, taken by the workers from the rows they wrote (a resumed chunk's
+    # was verified with its hash); the store's status column only when a chunk has none
+    counts = tally_total(folder.require())
+    if counts is None:
+        counts = status_counts(folder.path, incomplete_ok=True)
     return {"points": sum(counts.values()), "valid": counts.get("valid", 0),
             "status_counts": {s: counts.get(s, 0) for s in SWEEP_STATUS}}
 
@@ -194,7 +214,7 @@ def run_sweep(settings: Settings, progress=None) -> dict:
     summary = run_chunks(
         RunFolder(settings.out, KIND), science.digest(), meta, chunks,
         partial(_work, science), summarize, settings.backend, progress,
-        weight=lambda c: c.rows,
+        weight=lambda c: c.rows, tally=tally,
         extra={"points": grid.size, "shape": dict(zip([a.name for a in grid.axes],
                                                       grid.shape))})
     summary["computed_points"] = summary.pop("computed")
