@@ -190,3 +190,28 @@ def test_row_blocks_cover_the_rows_in_order(n, threads):
     assert all(a.stop == b.start for a, b in zip(blocks, blocks[1:]))
     assert len(blocks) <= max(1, threads)
     assert len(blocks) == 1 or min(b.stop - b.start for b in blocks) >= MIN_ROWS_PER_THREAD - 1
+
+
+JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.text(max_size=8)
+    | st.floats(allow_nan=False, allow_infinity=False),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner,
+                                                                 max_size=4),
+    max_leaves=30)
+
+
+@given(st.dictionaries(st.text(max_size=6), JSON | st.lists(
+    st.dictionaries(st.text(max_size=6), JSON, max_size=4), max_size=5), max_size=6))
+def test_manifest_json_reads_back_as_written(obj):
+    """store.json_text (one line per chunk record) is JSON that reads back to the same
+    object, key order included."""
+    import json
+
+    from tslip.store import json_text
+
+    text = json_text(obj)
+    back = json.loads(text)
+    assert back == obj and json.dumps(back) == json.dumps(obj)
+    lists = [v for v in obj.values() if isinstance(v, list) and v
+             and all(isinstance(e, dict) for e in v)]
+    assert len(text.splitlines()) >= sum(len(v) for v in lists)

@@ -188,9 +188,26 @@ def arrow_csv_bytes(table, threads: int = 1) -> bytes:
     raise AssertionError("unreachable: quoting 'needed' writes any table")
 
 
+def json_text(obj) -> str:
+    """``obj`` as indented JSON, except that a list of objects (a manifest's chunk records)
+    has one compact line per object: as readable, and the C encoder writes those lines
+    (``indent`` takes Python's, about 5x slower; a run rewrites its manifest after each
+    chunk)."""
+    if not isinstance(obj, dict):
+        return json.dumps(obj, indent=2)
+    items = []
+    for key, value in obj.items():
+        if isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+            text = "[\n    " + ",\n    ".join(json.dumps(v) for v in value) + "\n  ]"
+        else:
+            text = json.dumps(value, indent=2).replace("\n", "\n  ")
+        items.append(f"  {json.dumps(key)}: {text}")
+    return "{\n" + ",\n".join(items) + "\n}" if items else "{}"
+
+
 def write_json(obj, path: Path) -> None:
-    """Write JSON atomically."""
-    write_bytes((json.dumps(obj, indent=2) + "\n").encode(), Path(path))
+    """Write JSON atomically (``json_text``)."""
+    write_bytes((json_text(obj) + "\n").encode(), Path(path))
 
 
 def read_table(path: Path) -> pd.DataFrame:
