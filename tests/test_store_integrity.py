@@ -263,3 +263,37 @@ def test_a_chunk_copied_over_another_with_a_forged_record_is_caught(reference, t
     res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0")
     assert res.returncode == 2 and "idx column" in res.stderr, res.stderr
     _resume_recomputes(run, reference, "recomputing data/chunk-000003.parquet")
+
+
+def test_the_manifest_is_rewritten_at_most_a_twentieth_of_the_time(tmp_path, monkeypatch):
+    """runs._Records: with a rewrite that takes 5 ms and a record every 1 ms, the manifest is
+    rewritten about once per RECORD_SHARE x 5 ms, not once per record, and the last flush
+    leaves every record on disk."""
+    import time
+
+    from tslip import runs, store
+
+    writes = []
+    real = store.write_json
+
+    def slow(obj, path):
+        time.sleep(0.005)
+        writes.append(len(obj["chunks"]))
+        real(obj, path)
+
+    monkeypatch.setattr(store, "write_json", slow)
+    manifest = {"chunks": []}
+    book = runs._Records(tmp_path / "manifest.json", manifest)
+    start = time.perf_counter()
+    for k in range(300):
+        manifest["chunks"].append({"file": f"c{k}", "sha256": "x"})
+        book.added()
+        time.sleep(0.001)
+    book.flush()
+    elapsed = time.perf_counter() - start
+    assert writes[0] == 1 and writes[-1] == 300  # the first record at once, the rest at the end
+    # each rewrite waits 20 x its own time: writes take at most ~1/21 of the time, plus one
+    assert 2 <= len(writes) <= elapsed / (runs.RECORD_SHARE * 0.005) + 2 < 10
+    assert json.loads((tmp_path / "manifest.json").read_text()) == manifest
+    book.flush()  # nothing pending: no rewrite
+    assert len(writes) <= elapsed / (runs.RECORD_SHARE * 0.005) + 2

@@ -81,8 +81,15 @@ def test_resume_after_kill_9_equals_an_uninterrupted_run(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "tslip", "sweep", *BIG, f"out={run}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
+    def recorded():
+        try:
+            return sum("sha256" in e for e in json.loads(
+                (run / "manifest.json").read_text())["chunks"])
+        except (OSError, ValueError, KeyError):
+            return 0
+
     deadline = time.time() + 300
-    while time.time() < deadline and len(list((run / "data").glob("chunk-*.parquet"))) < 5:
+    while time.time() < deadline and recorded() < 4:
         time.sleep(0.02)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()

@@ -10,7 +10,8 @@ driver, ``run_chunks``:
    reads and its rows match the record (and the chunk's index range); any other chunk is
    recomputed, so a resumed run equals an uninterrupted one;
 4. computes the rest in a joblib pool (loky here, or Dask), each worker writing its chunk
-   atomically and returning its record, which the parent adds to the manifest at once;
+   atomically and returning its record, which the parent adds to the manifest (rewritten
+   as records come in, at most 1 / ``RECORD_SHARE`` of the time);
 5. marks the run complete with the study's summary.
 
 Files in ``data/`` that the plan does not name (a copied chunk, notes) are never read; they
@@ -48,6 +49,13 @@ SMALL_CHUNK_ROWS = 10_000
 #: Chunks read, hashed and decoded at once when a store is scanned (``RunFolder.scan``):
 #: hashing and decoding release the GIL, so the two cores share the work.
 SCAN_THREADS = 2
+#: A run rewrites its manifest with the records of the chunks it finished, but spends at most
+#: 1 / RECORD_SHARE of its time on it (a rewrite waits RECORD_SHARE times as long as the last
+#: one took): the manifest grows with the chunks, so a rewrite after every chunk would cost
+#: time quadratic in their number on a large grid, with small chunks or on a fast cluster. A
+#: kill then loses the records of at most that much finished work: those chunks' files exist
+#: without a record, and a resume recomputes them.
+RECORD_SHARE = 20
 
 
 def config_digest(obj) -> str:
@@ -480,6 +488,30 @@ def tally_total(manifest: dict) -> dict[str, int] | None:
     return total
 
 
+class _Records:
+    """The manifest of a running study, rewritten as its chunks' records come in, at most
+    ``RECORD_SHARE`` times less often than a rewrite takes (``flush`` writes what is left)."""
+
+    def __init__(self, path: Path, manifest: dict) -> None:
+        self.path, self.manifest = path, manifest
+        self.pending = 0
+        self.due = time.perf_counter()
+
+    def added(self) -> None:
+        self.pending += 1
+        if time.perf_counter() >= self.due:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self.pending:
+            return
+        start = time.perf_counter()
+        store.write_json(self.manifest, self.path)
+        self.pending = 0
+        end = time.perf_counter()
+        self.due = end + RECORD_SHARE * (end - start)
+
+
 def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
                work: Callable, summarize: Callable[[RunFolder], dict],
                backend: Backend = Backend(), progress=None,
@@ -549,10 +581,14 @@ def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
                                                      tally)
                             for c in todo)
                     by_key = {c.key: c for c in todo}
-                    for key, record in parallel(jobs):
-                        entries[key].update(record, **{k: meta.get(k) for k in REVISION})
-                        store.write_json(manifest, folder.path / MANIFEST)
-                        progress.advance(weight(by_key[key]))
+                    book = _Records(folder.path / MANIFEST, manifest)
+                    try:
+                        for key, record in parallel(jobs):
+                            entries[key].update(record, **{k: meta.get(k) for k in REVISION})
+                            book.added()
+                            progress.advance(weight(by_key[key]))
+                    finally:
+                        book.flush()
         finally:
             progress.close()
         summary = {**summarize(folder), "wall_time_s": time.perf_counter() - t0,
