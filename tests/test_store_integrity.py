@@ -267,9 +267,12 @@ def test_a_chunk_copied_over_another_with_a_forged_record_is_caught(reference, t
 
 def test_the_manifest_is_rewritten_at_most_a_twentieth_of_the_time(tmp_path, monkeypatch):
     """runs._Records: with a rewrite that takes 5 ms and a record every 1 ms, the manifest is
-    rewritten about once per RECORD_SHARE x 5 ms, not once per record, and the last flush
-    leaves every record on disk."""
+    rewritten about once per RECORD_SHARE x 5 ms, not once per record; a record that comes
+    while a rewrite is not due is written by the timer when it is, without waiting for the
+    next record; close leaves every record on disk; a failed timed write is raised."""
     import time
+
+    import pytest
 
     from tslip import runs, store
 
@@ -278,22 +281,45 @@ def test_the_manifest_is_rewritten_at_most_a_twentieth_of_the_time(tmp_path, mon
 
     def slow(obj, path):
         time.sleep(0.005)
-        writes.append(len(obj["chunks"]))
+        writes.append(sum("sha256" in e for e in obj["chunks"]))
         real(obj, path)
 
+    def on_disk():
+        return sum("sha256" in e for e in json.loads(
+            (tmp_path / "manifest.json").read_text())["chunks"])
+
     monkeypatch.setattr(store, "write_json", slow)
-    manifest = {"chunks": []}
+    manifest = {"chunks": [{"file": f"c{k}"} for k in range(301)]}
     book = runs._Records(tmp_path / "manifest.json", manifest)
     start = time.perf_counter()
     for k in range(300):
-        manifest["chunks"].append({"file": f"c{k}", "sha256": "x"})
-        book.added()
+        book.add(manifest["chunks"][k], {"sha256": "x"})
         time.sleep(0.001)
-    book.flush()
     elapsed = time.perf_counter() - start
-    assert writes[0] == 1 and writes[-1] == 300  # the first record at once, the rest at the end
-    # each rewrite waits 20 x its own time: writes take at most ~1/21 of the time, plus one
+    assert writes[0] == 1  # the first record at once
+    # each rewrite waits 20 x its own time: the rewrites take at most ~1/21 of the time
     assert 2 <= len(writes) <= elapsed / (runs.RECORD_SHARE * 0.005) + 2 < 10
+    time.sleep(2 * runs.RECORD_SHARE * 0.005 + 0.05)  # no further record: the timer writes
+    assert on_disk() == 300 and writes[-1] == 300
+    book.add(manifest["chunks"][300], {"sha256": "x"})
+    book.close()
     assert json.loads((tmp_path / "manifest.json").read_text()) == manifest
-    book.flush()  # nothing pending: no rewrite
-    assert len(writes) <= elapsed / (runs.RECORD_SHARE * 0.005) + 2
+    n = len(writes)
+    book.close()  # nothing pending: no rewrite
+    assert len(writes) == n
+
+    def full(obj, path):
+        raise OSError(28, "No space left on device", str(path))
+
+    book = runs._Records(tmp_path / "manifest.json", manifest)
+    monkeypatch.setattr(store, "write_json", full)
+    with pytest.raises(OSError):  # a write that is due fails at once
+        book.add({}, {})
+    monkeypatch.setattr(store, "write_json", slow)
+    book = runs._Records(tmp_path / "manifest.json", manifest)
+    book.add({}, {})
+    monkeypatch.setattr(store, "write_json", full)
+    book.add({}, {})  # not due: the timer's write fails in its thread
+    time.sleep(2 * runs.RECORD_SHARE * 0.005 + 0.05)
+    with pytest.raises(OSError, match="No space"):
+        book.close()

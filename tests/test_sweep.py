@@ -163,3 +163,27 @@ def test_a_chunk_without_a_tally_is_counted_from_the_store(tmp_path):
         # the summary then comes from the status column itself: the same counts
         assert summarize(RunFolder(out, "sweep")) == {
             k: manifest["summary"][k] for k in ("points", "valid", "status_counts")}
+
+
+@pytest.mark.parametrize("tampered", [{"valid": 999}, {"valid": 6, "excluded_compression": 6},
+                                      {"valid": 12, "bogus": 5}])
+def test_a_tampered_tally_is_not_trusted_on_resume(tmp_path, tampered):
+    """The tally a resume keeps is the one inside the chunk's own (hashed) bytes: a manifest
+    whose tally was edited, even to one that adds up to the chunk's rows, gives the true
+    summary."""
+    out = tmp_path / "s"
+    args = ["sweep", "grid=smoke", "chunk_size=12", f"out={out}", "--no-progress"]
+    assert tslip(*args).returncode == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    want, true_tally = manifest["summary"], manifest["chunks"][0]["tally"]
+    assert true_tally != tampered
+    manifest["chunks"][0]["tally"] = tampered
+    manifest["complete"] = False
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    res = tslip(*args)
+    assert res.returncode == 0, res.stderr
+    assert "48 points" in res.stdout and f"{want['valid']:,} valid" in res.stdout
+    got = json.loads((out / "manifest.json").read_text())
+    assert got["chunks"][0]["tally"] == true_tally
+    assert got["summary"]["status_counts"] == want["status_counts"]
+    assert got["summary"]["computed_chunks"] == 0

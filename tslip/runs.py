@@ -261,7 +261,9 @@ class RunFolder:
                     why = record_mismatch(pf, entry, None if planned is None or k >= len(planned)
                                           else planned[k].rows)
             if why is None:
-                check.trusted[k] = entry
+                # the tally the chunk's own (hashed) metadata holds, not the manifest's copy
+                check.trusted[k] = {**{key: v for key, v in entry.items() if key != TALLY},
+                                    **footer_tally(pf)}
             else:
                 check.damaged.append((name, why))
         check.foreign = self.foreign(manifest)
@@ -463,25 +465,39 @@ def check_target(folder: RunFolder, digest: str) -> dict | None:
 
 def _compute(work: Callable, chunk: Chunk, path: str, meta: dict,
              tally: Callable | None = None) -> tuple[int, dict]:
-    """Worker side: compute one chunk and write it atomically; returns its record (with
-    ``tally(frame)`` as its tally, if given)."""
+    """Worker side: compute one chunk and write it atomically; returns its record. With
+    ``tally``, ``tally(frame)`` goes into the record and into the file's own metadata, where
+    the hash covers it (a resume takes it from there, ``footer_tally``)."""
     frame = work(chunk)
     if chunk.rows is not None and len(frame) != chunk.rows:
         raise RuntimeError(f"chunk {chunk.key} has {len(frame)} rows, planned {chunk.rows}")
-    record = store.write_table(frame, Path(path), meta)
-    return chunk.key, record if tally is None else {**record, TALLY: tally(frame)}
+    if tally is None:
+        return chunk.key, store.write_table(frame, Path(path), meta)
+    counts = tally(frame)
+    return chunk.key, {**store.write_table(frame, Path(path), {**meta, TALLY: counts}),
+                       TALLY: counts}
+
+
+def footer_tally(pf) -> dict:
+    """{TALLY: counts} from a chunk's Parquet metadata (``_compute``), or {} if it has none."""
+    try:
+        meta = json.loads((pf.schema_arrow.metadata or {})[b"tslip"])
+        return {TALLY: meta[TALLY]} if isinstance(meta, dict) and TALLY in meta else {}
+    except (KeyError, ValueError, TypeError):
+        return {}
 
 
 def tally_total(manifest: dict) -> dict[str, int] | None:
-    """The sum of the chunks' tallies (name -> count), or None if a written chunk has none
-    (or a malformed one): then the caller counts from the store itself."""
+    """The sum of the chunks' tallies (name -> count), or None if a written chunk has none,
+    or one that does not add up to its rows: then the caller counts from the store itself."""
     total: dict[str, int] = {}
     for entry in manifest.get("chunks", []):
         if "sha256" not in entry:
             continue
         tally = entry.get(TALLY)
         if not isinstance(tally, dict) or not all(
-                isinstance(k, str) and type(v) is int and v >= 0 for k, v in tally.items()):
+                isinstance(k, str) and type(v) is int and v >= 0 for k, v in tally.items()) \
+                or sum(tally.values()) != entry.get("rows"):
             return None
         for k, v in tally.items():
             total[k] = total.get(k, 0) + v
@@ -489,20 +505,59 @@ def tally_total(manifest: dict) -> dict[str, int] | None:
 
 
 class _Records:
-    """The manifest of a running study, rewritten as its chunks' records come in, at most
-    ``RECORD_SHARE`` times less often than a rewrite takes (``flush`` writes what is left)."""
+    """The manifest of a running study, rewritten as its chunks' records come in: at once if
+    the last rewrite is ``RECORD_SHARE`` times its own duration ago, otherwise by a timer
+    when that time comes (a record never waits for the next chunk). ``close`` writes what is
+    left; a failed timed write is raised there, or at the next record."""
 
     def __init__(self, path: Path, manifest: dict) -> None:
+        import threading
+
         self.path, self.manifest = path, manifest
+        self.lock = threading.Lock()
         self.pending = 0
         self.due = time.perf_counter()
+        self.timer = None
+        self.failed: BaseException | None = None
 
-    def added(self) -> None:
-        self.pending += 1
-        if time.perf_counter() >= self.due:
-            self.flush()
+    def add(self, entry: dict, record: dict) -> None:
+        """``entry.update(record)``, and the manifest rewritten when due."""
+        import threading
 
-    def flush(self) -> None:
+        with self.lock:
+            self._raise()
+            entry.update(record)
+            self.pending += 1
+            wait = self.due - time.perf_counter()
+            if wait <= 0.0:
+                self._write()
+            elif self.timer is None:
+                self.timer = threading.Timer(wait, self._timed)
+                self.timer.daemon = True
+                self.timer.start()
+
+    def close(self) -> None:
+        with self.lock:
+            if self.timer is not None:
+                self.timer.cancel()
+                self.timer = None
+            self._raise()
+            self._write()
+
+    def _timed(self) -> None:
+        with self.lock:
+            self.timer = None
+            try:
+                self._write()
+            except BaseException as exc:  # noqa: BLE001 - raised in the run's own thread
+                self.failed = exc
+
+    def _raise(self) -> None:
+        if self.failed is not None:
+            failed, self.failed = self.failed, None
+            raise failed
+
+    def _write(self) -> None:
         if not self.pending:
             return
         start = time.perf_counter()
@@ -584,11 +639,11 @@ def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
                     book = _Records(folder.path / MANIFEST, manifest)
                     try:
                         for key, record in parallel(jobs):
-                            entries[key].update(record, **{k: meta.get(k) for k in REVISION})
-                            book.added()
+                            book.add(entries[key],
+                                     {**record, **{k: meta.get(k) for k in REVISION}})
                             progress.advance(weight(by_key[key]))
                     finally:
-                        book.flush()
+                        book.close()
         finally:
             progress.close()
         summary = {**summarize(folder), "wall_time_s": time.perf_counter() - t0,
