@@ -13,6 +13,9 @@
 3. ``--full``: `grid=table6_1` with n_jobs 1 and 2 for both (once each): wall times, the
    scaling 1 -> 2 workers, peak memory, store size; with ``--ref`` a store of the baseline
    (e.g. /tmp/ref/full), the numerical states and statuses of ours against it.
+4. ``--chunk-size N ...``: `grid=table6_1` n_jobs=2 in chunks of N points (2,000: 2,625
+   chunks) for both, alternately, ``--repeats`` times: what the run driver costs per chunk
+   (its manifest, the summary) when the chunks are many, as on a large grid or a cluster.
 """
 
 from __future__ import annotations
@@ -155,6 +158,8 @@ def main() -> None:
     ap.add_argument("--full", action="store_true", help="also sweep the full grid")
     ap.add_argument("--ref", default=None, help="a baseline store to compare the full run with")
     ap.add_argument("--compare", default=None, help="only compare this store with --ref")
+    ap.add_argument("--chunk-size", type=int, nargs="*", default=[], help="also sweep the "
+                    "full grid (n_jobs=2) in chunks of these sizes")
     args = ap.parse_args()
     if args.compare:
         compare_with_reference(args.compare, args.ref)
@@ -173,6 +178,8 @@ def main() -> None:
             subgrid(args, envs, tmp)
         if args.full:
             full(args, envs, tmp)
+        for size in args.chunk_size:
+            chunked(args, envs, tmp, size)
 
 
 def subgrid(args, envs, tmp) -> None:
@@ -223,6 +230,24 @@ def full(args, envs, tmp) -> None:
               f"{res[who, 1][0] / res[who, 2][0]:.2f}x, peak {res[who, 2][1]:.0f} MiB, store "
               f"{res[who, 2][2] / 1e9:.2f} GB")
     print(f"  ratio baseline / ours, n_jobs=2: {res['baseline', 2][0] / res['ours', 2][0]:.2f}x")
+
+
+def chunked(args, envs, tmp, size: int) -> None:
+    walls = {who: [] for who in envs}
+    for r in range(args.repeats):
+        for who, env in envs.items():
+            out = f"{tmp}/chunked-{who}"
+            wall, _, summary = run_sweep(["grid=table6_1", "n_jobs=2", f"chunk_size={size}",
+                                          f"out={out}"], env, tmp)
+            walls[who].append(wall)
+            print(f"  chunks of {size:,} {who:8s} run {r + 1}: {wall:6.1f} s, valid "
+                  f"{summary['valid']:,}")
+            shutil.rmtree(out, ignore_errors=True)
+    pairs = [b / o for b, o in zip(walls["baseline"], walls["ours"])]
+    chunks = -(-FULL_POINTS // size)
+    print(f"\nfull grid n_jobs=2 in {chunks:,} chunks of {size:,}: baseline "
+          f"{np.median(walls['baseline']):.1f} s, ours {np.median(walls['ours']):.1f} s "
+          f"(medians of {args.repeats}); ratio pair by pair {np.median(pairs):.2f}x")
 
 
 if __name__ == "__main__":
