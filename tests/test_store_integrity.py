@@ -323,3 +323,18 @@ def test_the_manifest_is_rewritten_at_most_a_twentieth_of_the_time(tmp_path, mon
     time.sleep(2 * runs.RECORD_SHARE * 0.005 + 0.05)
     with pytest.raises(OSError, match="No space"):
         book.close()
+    # another error on its way out (quiet): the records are written and the failure is not
+    # raised over it; a timer that fires after close writes nothing
+    book = runs._Records(tmp_path / "manifest.json", manifest)
+    monkeypatch.setattr(store, "write_json", slow)
+    book.add({}, {})
+    monkeypatch.setattr(store, "write_json", full)
+    book.add({}, {})
+    time.sleep(2 * runs.RECORD_SHARE * 0.005 + 0.05)
+    monkeypatch.setattr(store, "write_json", slow)
+    n = len(writes)
+    book.close(quiet=True)
+    assert len(writes) == n + 1
+    book.pending = 1
+    book._timed()
+    assert len(writes) == n + 1

@@ -519,6 +519,7 @@ class _Records:
         self.due = time.perf_counter()
         self.timer = None
         self.failed: BaseException | None = None
+        self.closed = False
 
     def add(self, entry: dict, record: dict) -> None:
         """``entry.update(record)``, and the manifest rewritten when due."""
@@ -536,17 +537,27 @@ class _Records:
                 self.timer.daemon = True
                 self.timer.start()
 
-    def close(self) -> None:
+    def close(self, quiet: bool = False) -> None:
+        """Write what is left and stop the timer; then raise a failed timed write, unless
+        ``quiet`` (another error is on its way out: it must not be hidden)."""
         with self.lock:
+            self.closed = True
             if self.timer is not None:
                 self.timer.cancel()
                 self.timer = None
-            self._raise()
-            self._write()
+            try:
+                self._write()
+            except BaseException:
+                if not quiet:
+                    raise
+            if not quiet:
+                self._raise()
 
     def _timed(self) -> None:
         with self.lock:
             self.timer = None
+            if self.closed:  # close has run (or was interrupted): the folder may be another's
+                return
             try:
                 self._write()
             except BaseException as exc:  # noqa: BLE001 - raised in the run's own thread
@@ -642,8 +653,10 @@ def run_chunks(folder: RunFolder, digest: str, meta: dict, chunks: list[Chunk],
                             book.add(entries[key],
                                      {**record, **{k: meta.get(k) for k in REVISION}})
                             progress.advance(weight(by_key[key]))
-                    finally:
-                        book.close()
+                    except BaseException:
+                        book.close(quiet=True)  # what is finished stays recorded
+                        raise
+                    book.close()
         finally:
             progress.close()
         summary = {**summarize(folder), "wall_time_s": time.perf_counter() - t0,

@@ -192,7 +192,8 @@ def _work(science: Science, chunk: Chunk):
 
 
 def tally(table) -> dict[str, int]:
-    """A chunk's status counts (its record's tally, ``tslip.runs.run_chunks``)."""
+    """A chunk's status counts (its record's tally, ``tslip.runs.run_chunks``); ``table`` is
+    the pyarrow Table ``chunk_table`` returns."""
     import pyarrow.compute as pc
 
     return {c["values"]: int(c["counts"])
