@@ -26,6 +26,7 @@ import fcntl
 import hashlib
 import json
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -490,14 +491,16 @@ def footer_tally(pf) -> dict:
 def tally_total(manifest: dict) -> dict[str, int] | None:
     """The sum of the chunks' tallies (name -> count), or None if a written chunk has none,
     or one that does not add up to its rows: then the caller counts from the store itself."""
+    def counts(tally) -> bool:
+        return isinstance(tally, dict) and all(
+            isinstance(k, str) and type(v) is int and v >= 0 for k, v in tally.items())
+
     total: dict[str, int] = {}
     for entry in manifest.get("chunks", []):
         if "sha256" not in entry:
             continue
         tally = entry.get(TALLY)
-        if not isinstance(tally, dict) or not all(
-                isinstance(k, str) and type(v) is int and v >= 0 for k, v in tally.items()) \
-                or sum(tally.values()) != entry.get("rows"):
+        if not counts(tally) or sum(tally.values()) != entry.get("rows"):
             return None
         for k, v in tally.items():
             total[k] = total.get(k, 0) + v
@@ -511,8 +514,6 @@ class _Records:
     left; a failed timed write is raised there, or at the next record."""
 
     def __init__(self, path: Path, manifest: dict) -> None:
-        import threading
-
         self.path, self.manifest = path, manifest
         self.lock = threading.Lock()
         self.pending = 0
@@ -523,8 +524,6 @@ class _Records:
 
     def add(self, entry: dict, record: dict) -> None:
         """``entry.update(record)``, and the manifest rewritten when due."""
-        import threading
-
         with self.lock:
             self._raise()
             entry.update(record)

@@ -191,8 +191,8 @@ def arrow_csv_bytes(table, threads: int = 1) -> bytes:
 def json_text(obj) -> str:
     """``obj`` as indented JSON, except that a list of objects (a manifest's chunk records)
     has one compact line per object: as readable, and the C encoder writes those lines
-    (``indent`` takes Python's, about 5x slower; a run rewrites its manifest after each
-    chunk)."""
+    (``indent`` takes Python's, about 2.5x slower on a run's manifest, which the run driver
+    rewrites as its chunks finish)."""
     if not isinstance(obj, dict):
         return json.dumps(obj, indent=2)
     items = []

@@ -228,13 +228,11 @@ def run_sweep(settings: Settings, progress=None) -> dict:
 
 def status_counts(out: Path, partial: bool = False, incomplete_ok: bool = False) -> dict:
     """Status counts over the verified chunks of a run folder (reads one column)."""
-    import pyarrow.compute as pc
-
     counts: dict = {}
     for table in RunFolder(out, KIND).scan(["status"], partial=partial,
                                            incomplete_ok=incomplete_ok):
-        for c in pc.value_counts(table.column("status")).to_pylist():
-            counts[c["values"]] = counts.get(c["values"], 0) + c["counts"]
+        for name, n in tally(table).items():
+            counts[name] = counts.get(name, 0) + n
     return counts
 
 
