@@ -1,10 +1,15 @@
-"""The neutral angle: the seeded search finds the bracketed search's roots, in fewer strides."""
+"""The neutral angle: a root wherever the point has one, whatever the batch around it; the
+seeded search finds the bracketed search's roots, in fewer strides."""
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tslip import Tolerances, apex_map
-from tslip.neutral import neutral_angle, neutral_search
+from tslip.dynamics import C_ALPHA
+from tslip.neutral import ALPHA_MAX, ALPHA_MIN, _asymmetry, neutral_angle, neutral_search
+from tslip.reference import apex_map_scipy
 from tslip.stride import N_FIELDS, control_rows, make_workspace
 
 
@@ -31,14 +36,10 @@ def asymmetry(model, apex, alpha, kv):
     return f["lo_thv"] + f["td_thv"]
 
 
-def agree(model, apex, ctrl, alpha, ref):
-    """Roots found by both agree to 1e-9 rad; one found only by ``alpha`` is a root too (the
-    bracketed search gives up when a stride on its path has no symmetric stance)."""
-    both = np.isfinite(alpha) & np.isfinite(ref)
-    np.testing.assert_allclose(alpha[both], ref[both], rtol=0, atol=1e-9)
-    assert not np.any(np.isnan(alpha) & np.isfinite(ref))
-    for i in np.flatnonzero(np.isfinite(alpha) & np.isnan(ref)):
-        assert abs(asymmetry(model, apex[i], alpha[i], ctrl[i, 2])) < 1e-9
+def agree(alpha, ref):
+    """The same points have a neutral angle, and the angles agree to 1e-9 rad."""
+    np.testing.assert_array_equal(np.isfinite(alpha), np.isfinite(ref))
+    np.testing.assert_allclose(alpha, ref, rtol=0, atol=1e-9)  # NaN where both are NaN
 
 
 def test_seeded_search_finds_the_bracketed_roots_in_fewer_strides(embedded, heads):
@@ -47,9 +48,41 @@ def test_seeded_search_finds_the_bracketed_roots_in_fewer_strides(embedded, head
     alpha, strides = neutral_search(apex, ctrl, embedded.physical(), tol)
     ref, ref_strides = bracketed(apex, ctrl, embedded.physical(), tol)
     assert np.isnan(ref).sum() > 5 and np.isfinite(ref).sum() > 100  # both kinds of points
-    agree(embedded, apex, ctrl, alpha, ref)
-    assert np.sum(np.isfinite(alpha) & np.isnan(ref)) < 0.05 * len(ref)
+    agree(alpha, ref)
     assert strides < 0.8 * ref_strides
+
+
+#: Table 6.1 heads (z, xd, theta, thetadot, kv) whose symmetric strides lie in a narrow window
+#: that the steps from the SLIP seed used to miss: the window 0.21 rad below the seed
+#: (the scan finds it), a step that lands past the root on a stride that falls (halved), and
+#: one that lands past it on a stride whose asymmetry grows again (halved). Their roots, from a
+#: 2.5 mrad scan: 2.205, 2.616 and 2.603 rad.
+NARROW = [(4.2, 6.0, 3.0, 0.0, 10e3, 2.205), (1.5, 8.0, 0.0, 15.0, 9e3, 2.616),
+          (1.5, 8.0, 9.0, 15.0, 10e3, 2.603)]
+
+
+@pytest.mark.parametrize("z, xd, theta_deg, thetadot_deg, kv, near", NARROW)
+def test_a_narrow_window_of_symmetric_strides_has_its_neutral_angle(embedded, z, xd, theta_deg,
+                                                                    thetadot_deg, kv, near):
+    apex = np.array([z, xd, np.deg2rad(theta_deg), np.deg2rad(thetadot_deg)])
+    ctrl = control_rows(embedded, 1, kv=np.array([kv]))
+    phys, tol = embedded.physical(), Tolerances()
+    alpha, _ = bracketed(apex[None], ctrl, phys, tol)
+    assert abs(alpha[0] - near) < 3e-3
+    # symmetric by solve_ivp too: theta_v at liftoff, from the toe, is -theta_v at touchdown
+    c = ctrl[0].copy()
+    c[C_ALPHA] = alpha[0]
+    ref = apex_map_scipy(apex, c, phys)
+    _, f = apex_map(embedded, apex, alpha[0], kv=kv)
+    thv_lo = np.arctan2(-(ref["lo"][0] - ref["x_toe"]), ref["lo"][1])
+    assert abs(thv_lo + f["td_thv"]) < 1e-8
+    # and the batch, in either order, finds the same angle
+    block = np.repeat(apex[None], 3, axis=0)
+    kvs = kv + np.array([-1e3, 0.0, 1e3])
+    rows = control_rows(embedded, 3, kv=kvs)
+    for order in (slice(None), slice(None, None, -1)):
+        batch, _ = neutral_search(block[order], rows[order], phys, tol)
+        assert abs(batch[order][1] - alpha[0]) < 1e-9
 
 
 def test_the_stance_is_symmetric_at_the_neutral_angle(embedded, heads):
@@ -63,6 +96,70 @@ def test_order_of_the_batch_changes_only_the_last_digits(embedded, heads):
     apex, ctrl = heads
     alpha, _ = neutral_search(apex, ctrl, embedded.physical(), Tolerances())
     rev, _ = neutral_search(apex[::-1], ctrl[::-1], embedded.physical(), Tolerances())
-    both = np.isfinite(alpha) & np.isfinite(rev[::-1])
-    assert both.sum() > 100
-    np.testing.assert_allclose(rev[::-1][both], alpha[both], rtol=0, atol=1e-9)
+    assert np.isfinite(alpha).sum() > 100
+    agree(rev[::-1], alpha)
+
+
+@settings(max_examples=40, deadline=None)
+@given(z=st.floats(1.1, 5.0), xd=st.floats(4.0, 8.0), theta=st.floats(-0.17, 0.17),
+       thetadot=st.floats(0.0, 0.26), kv=st.floats(8e3, 16e3), dkv=st.floats(250.0, 2e3))
+def test_a_line_of_heads_has_the_same_neutral_angles_in_any_batch(embedded, z, xd, theta,
+                                                                  thetadot, kv, dkv):
+    """At high speed and low k_v, where the symmetric strides span a narrow window of alpha:
+    the line in order and the line reversed (each point seeded by its neighbour) find every
+    angle that each point alone finds, the same to 1e-9 rad. Only in a window narrower than
+    the scan's 5 mrad may a seeded point find one more, and it is a root too."""
+    kvs = kv + dkv * np.arange(6)
+    apex = np.tile([z, xd, theta, thetadot], (6, 1))
+    ctrl = control_rows(embedded, 6, kv=kvs)
+    phys, tol = embedded.physical(), Tolerances()
+    alone, _ = bracketed(apex, ctrl, phys, tol)
+    for batch in (neutral_search(apex, ctrl, phys, tol)[0],
+                  neutral_search(apex[::-1], ctrl[::-1], phys, tol)[0][::-1]):
+        found = np.isfinite(alone)
+        np.testing.assert_allclose(batch[found], alone[found], rtol=0, atol=1e-9)
+        for i in np.flatnonzero(np.isfinite(batch) & ~found):
+            assert abs(asymmetry(embedded, apex[i], batch[i], kvs[i])) < 2e-9
+
+
+def _table_heads(model, xd, z_max):
+    """Heads of Table 6.1 (one per alpha_rel block) at one speed and z <= z_max, in grid order,
+    with their flat head index."""
+    from tslip import config as C
+    from tslip.sweep import settings_from
+
+    grid = settings_from(C.compose("sweep", ["grid=table6_1"])).grid
+    cols = grid.points(0, grid.size)
+    heads = np.arange(0, grid.size, grid.block)
+    heads = heads[(cols["xd"][heads] == xd) & (cols["z"][heads] <= z_max + 1e-9)]
+    apex = np.column_stack([cols[k][heads] for k in ("z", "xd", "theta", "thetadot")])
+    return apex, control_rows(model, len(heads), kv=cols["kv"][heads]), heads // grid.block
+
+
+def test_the_chunking_of_the_sweep_does_not_change_which_points_have_a_neutral_angle(embedded):
+    """The xd_a = 8 m/s plane of Table 6.1 below z = 2 m (10,500 heads), where the symmetric
+    strides span 1-170 mrad of alpha: batches of 800 and 80 heads (chunk_size 20,000 and 2,000)
+    and every head alone find the same neutral angles. A head may differ only where its window
+    is narrower than the scan's 5 mrad (measured: 1 head; before the scan, 114 and 13 heads,
+    and 842 heads alone had no angle). A head without one has no root in [ALPHA_MIN,
+    ALPHA_MAX] by a scan every 2.5 mrad, but in a window that narrow."""
+    apex, ctrl, head = _table_heads(embedded, 8.0, 2.0)
+    phys, tol = embedded.physical(), Tolerances()
+    alone, _ = bracketed(apex, ctrl, phys, tol)
+    for per in (800, 80):
+        alpha = np.empty(len(head))
+        for c in np.unique(head // per):
+            rows = head // per == c
+            alpha[rows] = neutral_search(apex[rows], ctrl[rows], phys, tol)[0]
+        assert np.sum(np.isfinite(alpha) != np.isfinite(alone)) <= 3
+        both = np.isfinite(alpha) & np.isfinite(alone)
+        np.testing.assert_allclose(alpha[both], alone[both], rtol=0, atol=1e-9)
+    none = np.flatnonzero(np.isnan(alone))
+    assert 0 < len(none) < 100
+    ws, out, count = make_workspace(), np.empty(N_FIELDS), np.zeros(1, dtype=np.int64)
+    for i in none:
+        f = np.array([_asymmetry(a, apex[i], ctrl[i].copy(), phys, tol.rtol, tol.atol, tol.t_max,
+                                 out, ws, count)
+                      for a in np.arange(ALPHA_MIN, ALPHA_MAX, 2.5e-3)])
+        for j in np.flatnonzero(np.sign(f[1:]) * np.sign(f[:-1]) < 0):  # not where one is NaN
+            assert np.isnan(f[j - 1]) and np.isnan(f[j + 2])  # a window of two scan nodes

@@ -11,9 +11,12 @@ Each evaluation of the asymmetry is one stride, so the search is the cost. A poi
 neighbours in the batch (the same inputs but for theta or k_v, solved earlier) have a neutral
 angle starts from their extrapolated root and slope and takes two or three secant steps
 (``_seeded``); one without such neighbours, or whose seeded search leaves the neighbourhood
-of the seed or meets a stride without a symmetric stance, takes the bracketed search
-(``neutral_angle``), which also decides that a point has no neutral angle. Both stop at the
-same tolerances, so the angle does not depend on the route beyond them.
+of the seed or meets a stride without a symmetric stance, takes the search of the point alone
+(``neutral_angle``: a bracket from the SLIP estimate, else a scan of its strides), which also
+decides that a point has no neutral angle. Both stop at the same tolerances, so the angle
+does not depend on the route beyond them, and which points have one depends on the route
+(the chunking, the order of the batch) only where the strides with a symmetric stance span
+less than the scan's SCAN_STEP of alpha: 9 of the 210,000 heads of Table 6.1.
 """
 
 from __future__ import annotations
@@ -37,6 +40,19 @@ _TD_THV = FIELD["td_thv"]
 _LO_THV = FIELD["lo_thv"]
 STEP = 0.04  # rad, bracket search step
 MAX_STEPS = 20
+#: Where a step lands on a stride without a symmetric stance, or where |asymmetry| grows, the
+#: bracket search halves it, up to this many times (to STEP / 2**5 = 1.25 mrad), before it
+#: gives up. At xd_a = 8 m/s the strides with a symmetric stance may span only a few mrad of
+#: alpha, with the root near the lower end: a full step past the root lands outside.
+MAX_HALVINGS = 5
+#: Where the seed's stride has no symmetric stance, the strides this many STEPs away in turn.
+SEED_OFFSETS = (0.0, 1.0, -1.0, 2.0, -2.0)
+#: The fallback scan (``_scan``): nodes SCAN_STEP apart, SCAN_NODES either side of
+#: a_slip + SCAN_CENTRE (rad), and at most SCAN_TRIES bracketed searches from them.
+SCAN_STEP = 0.005
+SCAN_CENTRE = -0.22
+SCAN_NODES = 28
+SCAN_TRIES = 3
 # Stop when alpha moves less than XTOL or |asymmetry| < FTOL (rad): both sit just above the
 # noise of the integrated asymmetry at the default tolerances.
 XTOL = 1e-11
@@ -65,46 +81,46 @@ def _asymmetry(alpha, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
 
 
 @jit
-def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
-    """alpha with theta_v,lo + theta_v,td = 0 for one apex state, or NaN; and the slope of the
-    asymmetry there (from the last two strides). ``count[0]`` counts the strides.
+def _bracket(a0, f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
+    """The root reached from a stride with a symmetric stance at ``a0`` (asymmetry ``f0``), and
+    the slope there (from the last two strides); NaN if none.
 
-    The seed is the SLIP estimate theta_v,td ~ xd pi / (2 w0 r0); the bracket grows in steps
-    of STEP rad downhill in |asymmetry|, then the Illinois method refines it (XTOL, FTOL).
+    The bracket grows in steps of STEP rad downhill in |asymmetry| (turning once if the first
+    step goes uphill), halving a step that lands on a stride without a symmetric stance or
+    uphill (MAX_HALVINGS); then the Illinois method refines it (XTOL, FTOL).
     """
-    w0 = natural_frequency(ctrl[C_KV], phys[P_M])
-    a0 = 0.5 * np.pi + apex[1] * np.pi / (2.0 * w0 * phys[P_R0])
-    a0 = min(max(a0, ALPHA_MIN), ALPHA_MAX)
-    f0 = _asymmetry(a0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
-    if np.isnan(f0):  # try a little to either side before giving up
-        for da in (STEP, -STEP, 2 * STEP, -2 * STEP):
-            f0 = _asymmetry(a0 + da, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
-            if not np.isnan(f0):
-                a0 = a0 + da
-                break
-        if np.isnan(f0):
-            return np.nan, np.nan
     if f0 == 0.0:
         return a0, np.nan
     # the asymmetry grows with alpha: step against its sign until it changes
     direction = -1.0 if f0 > 0.0 else 1.0
     a1, f1 = a0, f0
+    step = STEP
+    halvings = 0
+    moved = False
     found = False
-    for _ in range(MAX_STEPS):
-        a1 = a0 + direction * STEP
+    for _ in range(MAX_STEPS + MAX_HALVINGS + 1):
+        a1 = a0 + direction * step
         if a1 < ALPHA_MIN or a1 > ALPHA_MAX:
             return np.nan, np.nan
         f1 = _asymmetry(a1, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
-        if np.isnan(f1):
-            return np.nan, np.nan
-        if (f1 > 0.0) != (f0 > 0.0) or f1 == 0.0:
+        symmetric = not np.isnan(f1)
+        if symmetric and ((f1 > 0.0) != (f0 > 0.0) or f1 == 0.0):
             found = True
             break
-        if abs(f1) > abs(f0):  # wrong way: the asymmetry is not monotone here
-            direction = -direction
-            a1, f1 = a0, f0
+        if not symmetric or abs(f1) > abs(f0):
+            if symmetric and not moved:  # wrong way from the start: turn, once
+                direction = -direction
+                moved = True
+                continue
+            # past the strides with a symmetric stance, or where the asymmetry turns: a shorter
+            # step (until MAX_HALVINGS)
+            if halvings == MAX_HALVINGS:
+                return np.nan, np.nan
+            halvings += 1
+            step *= 0.5
             continue
         a0, f0 = a1, f1
+        moved = True
     if not found:
         return np.nan, np.nan
     lo, hi, flo, fhi = a0, a1, f0, f1
@@ -125,6 +141,57 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
             break
         lo, hi, flo, fhi, side = illinois_update(lo, hi, flo, fhi, x, fx, side)
     return x, (fb - fa) / (xb - xa)
+
+
+@jit
+def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
+    """alpha with theta_v,lo + theta_v,td = 0 for one apex state, or NaN; and the slope of the
+    asymmetry there. ``count[0]`` counts the strides. It depends on this point alone.
+
+    The seed is the SLIP estimate theta_v,td ~ xd pi / (2 w0 r0). From it (or, if its stride
+    has no symmetric stance, from the first of SEED_OFFSETS that has one) ``_bracket`` looks
+    for the root. If that fails, the point's strides are scanned (``_scan``).
+    """
+    w0 = natural_frequency(ctrl[C_KV], phys[P_M])
+    a_slip = 0.5 * np.pi + apex[1] * np.pi / (2.0 * w0 * phys[P_R0])
+    a_slip = min(max(a_slip, ALPHA_MIN), ALPHA_MAX)
+    for k in range(len(SEED_OFFSETS)):
+        a0 = a_slip + SEED_OFFSETS[k] * STEP
+        f0 = _asymmetry(a0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
+        if not np.isnan(f0):
+            a, s = _bracket(a0, f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
+            if np.isfinite(a):
+                return a, s
+            break
+    return _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
+
+
+@jit
+def _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
+    """The fallback of ``neutral_angle``: strides every SCAN_STEP rad outward from
+    a_slip + SCAN_CENTRE, alternately above and below, SCAN_NODES either side; ``_bracket``
+    from each with a symmetric stance, until one finds a root or SCAN_TRIES have failed.
+
+    At high speed and low k_v the strides with a symmetric stance form a window only 1-170 mrad
+    wide, with its root 0.13-0.30 rad below the SLIP estimate (Table 6.1, xd_a >= 4 m/s), which
+    the steps from the seed miss. A window narrower than SCAN_STEP may escape the scan.
+    """
+    tries = 0
+    for k in range(2 * SCAN_NODES + 1):
+        side = 1.0 if k % 2 == 1 else -1.0
+        a0 = a_slip + SCAN_CENTRE + side * ((k + 1) // 2) * SCAN_STEP
+        if a0 < ALPHA_MIN or a0 > ALPHA_MAX:
+            continue
+        f0 = _asymmetry(a0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
+        if np.isnan(f0):
+            continue
+        a, s = _bracket(a0, f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
+        if np.isfinite(a):
+            return a, s
+        tries += 1
+        if tries == SCAN_TRIES:
+            break
+    return np.nan, np.nan
 
 
 @jit
