@@ -3,8 +3,8 @@
     python experiments/bench_sweep.py [--repeats 3] [--baseline REV] [--full] [--ref STORE]
 
 1. Neutral angles over the heads of a grid (default the full Table 6.1 grid, in its chunks):
-   strides of the seeded search (this checkout) and of the bracketed search on every head
-   alone (the baseline's algorithm), and the agreement of the angles.
+   strides of the seeded search (this checkout) and of each head's own search alone (no
+   seeds, the original algorithm's route), and the agreement of the angles.
 2. The sweep of a 312,500-point subgrid of Table 6.1 (every 4th z, every 5th theta; all of
    xd, thetadot, alpha_rel and k_v) with n_jobs 1 and 2, for the baseline revision
    (``git archive`` of REV, default the merge base with main) and this checkout, alternately,
@@ -63,7 +63,7 @@ def store_bytes(out: str) -> int:
 
 
 def bench_neutral(grid_name: str) -> None:
-    """Strides and agreement of the seeded and the bracketed neutral-angle search."""
+    """Strides and agreement of the seeded search and of each head's own search alone."""
     import time
 
     from tslip import Model, Tolerances
@@ -98,16 +98,16 @@ def bench_neutral(grid_name: str) -> None:
     ours, base = np.concatenate(ours), np.array(base)
     both = np.isfinite(ours) & np.isfinite(base)
     print(f"\nneutral angles over grid={grid_name}: {len(ours):,} heads ({grid.size:,} points)")
-    print(f"  baseline (bracketed search per head): {n_base:,} strides, {t_base:.1f} s CPU")
+    print(f"  each head alone (no seeds)          : {n_base:,} strides, {t_base:.1f} s CPU")
     print(f"  ours (seeded from the batch)        : {n_ours:,} strides, {t_ours:.1f} s CPU "
           f"(target <= 0.7 M on table6_1)")
     print(f"  ratio: {n_base / n_ours:.2f}x fewer strides, {t_base / t_ours:.2f}x less CPU")
-    print(f"  max |alpha_n ours - baseline| where both have one: "
+    print(f"  max |alpha_n ours - alone| where both have one: "
           f"{np.max(np.abs(ours[both] - base[both])):.1e} rad (target 1e-9)")
-    print(f"  no neutral angle: baseline {np.isnan(base).sum():,} heads, ours "
+    print(f"  no neutral angle: alone {np.isnan(base).sum():,} heads, ours "
           f"{np.isnan(ours).sum():,}; ours only: {np.sum(np.isnan(ours) & ~np.isnan(base))}, "
-          f"baseline only: {np.sum(np.isnan(base) & ~np.isnan(ours))} (heads where the "
-          f"bracketed search met a stride without a symmetric stance on its way to the root)")
+          f"alone only: {np.sum(np.isnan(base) & ~np.isnan(ours))} (heads whose strides "
+          f"with a symmetric stance span less than the scan step, which a seed may still find)")
 
 
 def read_store(folder: str, cols: list[str]):
