@@ -23,8 +23,8 @@ def heads(embedded):
     return apex, control_rows(embedded, len(apex), kv=kv.ravel())
 
 
-def bracketed(apex, ctrl, phys, tol):
-    """The bracketed search on each point alone, and its strides."""
+def search_alone(apex, ctrl, phys, tol):
+    """The search of each point alone (no seeds), and its strides."""
     ws, out, count = make_workspace(), np.empty(N_FIELDS), np.zeros(1, dtype=np.int64)
     alpha = [neutral_angle(a, c.copy(), phys, tol.rtol, tol.atol, tol.t_max, out, ws, count)[0]
              for a, c in zip(apex, ctrl)]
@@ -46,7 +46,7 @@ def test_seeded_search_finds_the_bracketed_roots_in_fewer_strides(embedded, head
     apex, ctrl = heads
     tol = Tolerances()
     alpha, strides = neutral_search(apex, ctrl, embedded.physical(), tol)
-    ref, ref_strides = bracketed(apex, ctrl, embedded.physical(), tol)
+    ref, ref_strides = search_alone(apex, ctrl, embedded.physical(), tol)
     assert np.isnan(ref).sum() > 5 and np.isfinite(ref).sum() > 100  # both kinds of points
     agree(alpha, ref)
     assert strides < 0.8 * ref_strides
@@ -67,9 +67,10 @@ def test_a_narrow_window_of_symmetric_strides_has_its_neutral_angle(embedded, z,
     apex = np.array([z, xd, np.deg2rad(theta_deg), np.deg2rad(thetadot_deg)])
     ctrl = control_rows(embedded, 1, kv=np.array([kv]))
     phys, tol = embedded.physical(), Tolerances()
-    alpha, _ = bracketed(apex[None], ctrl, phys, tol)
+    alpha, _ = search_alone(apex[None], ctrl, phys, tol)
     assert abs(alpha[0] - near) < 3e-3
-    # symmetric by solve_ivp too: theta_v at liftoff, from the toe, is -theta_v at touchdown
+    # symmetric by solve_ivp too: its theta_v at liftoff, from the toe, is -theta_v at
+    # touchdown (the flight's closed form, the compiled map's)
     c = ctrl[0].copy()
     c[C_ALPHA] = alpha[0]
     ref = apex_map_scipy(apex, c, phys)
@@ -100,7 +101,7 @@ def test_order_of_the_batch_changes_only_the_last_digits(embedded, heads):
     agree(rev[::-1], alpha)
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(z=st.floats(1.1, 5.0), xd=st.floats(4.0, 8.0), theta=st.floats(-0.17, 0.17),
        thetadot=st.floats(0.0, 0.26), kv=st.floats(8e3, 16e3), dkv=st.floats(250.0, 2e3))
 def test_a_line_of_heads_has_the_same_neutral_angles_in_any_batch(embedded, z, xd, theta,
@@ -113,39 +114,46 @@ def test_a_line_of_heads_has_the_same_neutral_angles_in_any_batch(embedded, z, x
     apex = np.tile([z, xd, theta, thetadot], (6, 1))
     ctrl = control_rows(embedded, 6, kv=kvs)
     phys, tol = embedded.physical(), Tolerances()
-    alone, _ = bracketed(apex, ctrl, phys, tol)
+    alone, _ = search_alone(apex, ctrl, phys, tol)
     for batch in (neutral_search(apex, ctrl, phys, tol)[0],
                   neutral_search(apex[::-1], ctrl[::-1], phys, tol)[0][::-1]):
         found = np.isfinite(alone)
         np.testing.assert_allclose(batch[found], alone[found], rtol=0, atol=1e-9)
         for i in np.flatnonzero(np.isfinite(batch) & ~found):
+            # 2e-9: in a window this narrow the slope reaches 1e2 per rad, and the secant stops
+            # on its error estimate in alpha (XTOL), not on |asymmetry|
             assert abs(asymmetry(embedded, apex[i], batch[i], kvs[i])) < 2e-9
 
 
 def _table_heads(model, xd, z_max):
     """Heads of Table 6.1 (one per alpha_rel block) at one speed and z <= z_max, in grid order,
-    with their flat head index."""
+    with their flat head index: one grid range per z, the (theta, thetadot, kv, alpha_rel)
+    plane at that speed."""
     from tslip import config as C
     from tslip.sweep import settings_from
 
     grid = settings_from(C.compose("sweep", ["grid=table6_1"])).grid
-    cols = grid.points(0, grid.size)
-    heads = np.arange(0, grid.size, grid.block)
-    heads = heads[(cols["xd"][heads] == xd) & (cols["z"][heads] <= z_max + 1e-9)]
-    apex = np.column_stack([cols[k][heads] for k in ("z", "xd", "theta", "thetadot")])
-    return apex, control_rows(model, len(heads), kv=cols["kv"][heads]), heads // grid.block
+    z_axis, xd_axis = grid.axes[0].si(), grid.axes[1].si()
+    plane = grid.size // (len(z_axis) * len(xd_axis))
+    j = int(np.flatnonzero(xd_axis == xd)[0])
+    cols = [grid.points(start, start + plane)
+            for start in ((i * len(xd_axis) + j) * plane
+                          for i in np.flatnonzero(z_axis <= z_max + 1e-9))]
+    cols = {k: np.concatenate([c[k] for c in cols])[::grid.block] for k in cols[0]}
+    apex = np.column_stack([cols[k] for k in ("z", "xd", "theta", "thetadot")])
+    return apex, control_rows(model, len(apex), kv=cols["kv"]), cols["idx"] // grid.block
 
 
 def test_the_chunking_of_the_sweep_does_not_change_which_points_have_a_neutral_angle(embedded):
     """The xd_a = 8 m/s plane of Table 6.1 below z = 2 m (10,500 heads), where the symmetric
     strides span 1-170 mrad of alpha: batches of 800 and 80 heads (chunk_size 20,000 and 2,000)
-    and every head alone find the same neutral angles. A head may differ only where its window
-    is narrower than the scan's 5 mrad (measured: 1 head; before the scan, 114 and 13 heads,
-    and 842 heads alone had no angle). A head without one has no root in [ALPHA_MIN,
-    ALPHA_MAX] by a scan every 2.5 mrad, but in a window that narrow."""
+    and every head alone find the same neutral angles, but at a head or two whose window is
+    narrower than the scan's 5 mrad (measured: 1 head; before the scan, 114 and 13 heads, and
+    842 heads alone had no angle). A head without one has no root in [ALPHA_MIN, ALPHA_MAX]
+    by a scan every 2.5 mrad, but in a window of at most two of its nodes (< 7.5 mrad)."""
     apex, ctrl, head = _table_heads(embedded, 8.0, 2.0)
     phys, tol = embedded.physical(), Tolerances()
-    alone, _ = bracketed(apex, ctrl, phys, tol)
+    alone, _ = search_alone(apex, ctrl, phys, tol)
     for per in (800, 80):
         alpha = np.empty(len(head))
         for c in np.unique(head // per):
@@ -158,8 +166,8 @@ def test_the_chunking_of_the_sweep_does_not_change_which_points_have_a_neutral_a
     assert 0 < len(none) < 100
     ws, out, count = make_workspace(), np.empty(N_FIELDS), np.zeros(1, dtype=np.int64)
     for i in none:
-        f = np.array([_asymmetry(a, apex[i], ctrl[i].copy(), phys, tol.rtol, tol.atol, tol.t_max,
-                                 out, ws, count)
-                      for a in np.arange(ALPHA_MIN, ALPHA_MAX, 2.5e-3)])
+        f = np.array([np.nan] + [_asymmetry(a, apex[i], ctrl[i].copy(), phys, tol.rtol,
+                                             tol.atol, tol.t_max, out, ws, count)
+                                 for a in np.arange(ALPHA_MIN, ALPHA_MAX, 2.5e-3)] + [np.nan])
         for j in np.flatnonzero(np.sign(f[1:]) * np.sign(f[:-1]) < 0):  # not where one is NaN
             assert np.isnan(f[j - 1]) and np.isnan(f[j + 2])  # a window of two scan nodes

@@ -14,9 +14,10 @@ angle starts from their extrapolated root and slope and takes two or three secan
 of the seed or meets a stride without a symmetric stance, takes the search of the point alone
 (``neutral_angle``: a bracket from the SLIP estimate, else a scan of its strides), which also
 decides that a point has no neutral angle. Both stop at the same tolerances, so the angle
-does not depend on the route beyond them, and which points have one depends on the route
-(the chunking, the order of the batch) only where the strides with a symmetric stance span
-less than the scan's SCAN_STEP of alpha: 9 of the 210,000 heads of Table 6.1.
+does not depend on the route beyond them. Which points have one can depend on the route (the
+chunking, the order of the batch) where a seed reaches a root that the point's own search
+does not: measured over the 210,000 heads of Table 6.1, 9 heads, each with its strides with
+a symmetric stance spanning less than the scan's SCAN_STEP of alpha.
 """
 
 from __future__ import annotations
@@ -59,7 +60,7 @@ XTOL = 1e-11
 FTOL = 1e-11
 ALPHA_MIN = np.deg2rad(60.0)
 ALPHA_MAX = np.deg2rad(170.0)
-#: The seeded secant gives up (and the bracketed search takes over) when it moves further than
+#: The seeded secant gives up (and the point's own search takes over) when it moves further than
 #: this from its seed (rad), or after SEEDED_ITERATIONS strides.
 SEEDED_RADIUS = 0.02
 SEEDED_ITERATIONS = 6
@@ -85,9 +86,11 @@ def _bracket(a0, f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
     """The root reached from a stride with a symmetric stance at ``a0`` (asymmetry ``f0``), and
     the slope there (from the last two strides); NaN if none.
 
-    The bracket grows in steps of STEP rad downhill in |asymmetry| (turning once if the first
-    step goes uphill), halving a step that lands on a stride without a symmetric stance or
-    uphill (MAX_HALVINGS); then the Illinois method refines it (XTOL, FTOL).
+    The bracket grows in steps of STEP rad downhill in |asymmetry| (the other way if the first
+    step goes uphill), halving a step that lands on a stride without a symmetric stance or,
+    after that, uphill (MAX_HALVINGS; the step does not grow again); then the Illinois method
+    refines it (XTOL, FTOL). Where the old bracketed search found a root, this takes the same
+    strides (the halvings and turns it adds are all where that one gave up).
     """
     if f0 == 0.0:
         return a0, np.nan
@@ -96,9 +99,9 @@ def _bracket(a0, f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
     a1, f1 = a0, f0
     step = STEP
     halvings = 0
-    moved = False
+    may_turn = True  # until the first move or turn
     found = False
-    for _ in range(MAX_STEPS + MAX_HALVINGS + 1):
+    for _ in range(MAX_STEPS + MAX_HALVINGS + 1):  # moves, halvings and the one turn
         a1 = a0 + direction * step
         if a1 < ALPHA_MIN or a1 > ALPHA_MAX:
             return np.nan, np.nan
@@ -108,9 +111,9 @@ def _bracket(a0, f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
             found = True
             break
         if not symmetric or abs(f1) > abs(f0):
-            if symmetric and not moved:  # wrong way from the start: turn, once
+            if symmetric and may_turn:  # uphill from the start: the other way, once
                 direction = -direction
-                moved = True
+                may_turn = False
                 continue
             # past the strides with a symmetric stance, or where the asymmetry turns: a shorter
             # step (until MAX_HALVINGS)
@@ -120,7 +123,7 @@ def _bracket(a0, f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
             step *= 0.5
             continue
         a0, f0 = a1, f1
-        moved = True
+        may_turn = False
     if not found:
         return np.nan, np.nan
     lo, hi, flo, fhi = a0, a1, f0, f1
@@ -200,7 +203,7 @@ def _seeded(a0, slope, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
 
     The first step is a Newton step with the predicted slope. A secant iterate
     a_(k+1) is returned once its estimated error C |a_(k+1) - a_k| |a_(k+1) - a_(k-1)| is
-    below XTOL, or, as in ``neutral_angle``, once |asymmetry| < FTOL or alpha moves less than
+    below XTOL, or, as in ``_bracket``, once |asymmetry| < FTOL or alpha moves less than
     XTOL. NaN (give up) when a stride has no symmetric stance, the iterate leaves
     SEEDED_RADIUS around the seed, or SEEDED_ITERATIONS strides do not converge.
     """
