@@ -117,6 +117,9 @@ def test_streamed_statistics_equal_direct_ones(tmp_path, chunk):
                     std = x.std(ddof=1) if len(x) > 1 else math.nan
                     assert r["std"] == pytest.approx(std, rel=1e-12, nan_ok=True)
                     assert r["max"] == x.max()
+    # the one point without a neutral angle, by (z_a, xd_a, kv), whatever the chunks
+    g = s.no_neutral
+    assert g.rows == [(4.1, 2.0, 20000.0)] and g.count[g.present].tolist() == [1]
     # the by-(omega0, alpha_rel) plane pooled over omega0 equals a pandas group-by
     valid0 = frame.loc[VALID["thesis"]].query("thetadot_a == 0")
     pooled = s.plane.collapse("alpha_rel")
@@ -227,6 +230,10 @@ def test_sweep_then_report_end_to_end(tmp_path):
                 assert r["max"] == pytest.approx(col.max(), rel=1e-12)
     summary = json.loads((rep / "summary.json").read_text())
     assert summary["counts"]["valid"] == len(valid)
+    none = frame[frame.status == "no_neutral_angle"]
+    assert summary["no_neutral_angle"] == {
+        "points": len(none), "by_xd": {f"{v:g}": int(c) for v, c in
+                                       none.xd_a.value_counts().sort_index().items()}}
     from tslip.store import git_revision
 
     prov = summary["provenance"]  # the report records what rendered it

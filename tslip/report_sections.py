@@ -906,7 +906,37 @@ def statuses(ctx) -> list:
     frame = status_frame(ctx.stats)
     rows = [[r.status, count(r.count), f"{r.percent:.2f}"] for r in frame.itertuples()]
     return [Text("The store's own `status` column (`status.csv` also has each reading's):"),
-            Table(["status", "count", "%"], rows)]
+            Table(["status", "count", "%"], rows), *no_neutral_angle(ctx)]
+
+
+def no_neutral_angle(ctx) -> list:
+    """Where the points without a neutral angle lie (apex speed, k_v), from the statistics."""
+    g = ctx.stats.no_neutral
+    total = int(g.count.sum()) if g is not None else 0
+    ctx.summary["no_neutral_angle"] = {"points": total, "by_xd": {}}
+    if not total:
+        return []
+    z, xd, kv = (g.key_values(k) for k in ("z_a", "xd_a", "kv"))
+    n = g.count[g.present]
+    parts, by_xd = [], ctx.summary["no_neutral_angle"]["by_xd"]
+
+    def span(v, scale, unit):
+        lo, hi = v.min() * scale, v.max() * scale
+        return f"{lo:g} {unit}" if lo == hi else f"{lo:g}–{hi:g} {unit}"
+
+    for v in np.unique(xd):
+        at = xd == v
+        by_xd[f"{v:g}"] = int(n[at].sum())
+        parts.append(f"ẋ_a = {v:g} m/s: {count(by_xd[f'{v:g}'])} (z_a {span(z[at], 1, 'm')}, "
+                     f"k_v {span(kv[at], 1e-3, 'kN/m')})")
+    return [Text(
+        f"`no_neutral_angle`: for {count(total)} points no touchdown angle gives a symmetric "
+        f"numerical stance (θ_v,lo = −θ_v,td, the `symmetric` α_n of NOTES §3), so they have "
+        f"no α = α_n + α_rel. By apex speed: {'; '.join(parts)}. At high speed and low k_v "
+        "the strides with a symmetric stance span a window of α only a few mrad to about "
+        "0.17 rad wide, far below the SLIP estimate of α_n; the search of each point scans "
+        "its strides for it (README, conventions), and a window narrower than the scan's step "
+        "can escape it.")]
 
 
 # ---------------------------------------------------------------- the control study (issue 11)

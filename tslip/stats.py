@@ -415,6 +415,7 @@ class SweepStats:
     hist: Histogram | None = None               # main reading, theta-dot = 0
     compression: Histogram | None = None        # main reading: num_compression_v
     where: Grouped | None = None                # counts by (z, xd, kv, valid bits)
+    no_neutral: Grouped | None = None           # no_neutral_angle: counts by (z, xd, kv)
     passing_apex: dict = field(default_factory=dict)  # kv -> highest z_a within the rule
     rows: int = 0
     skipped: list = field(default_factory=list)  # (chunk file, why) a partial read skipped
@@ -538,6 +539,7 @@ def _empty(readings, main, touchdown_pitch, alt_pitch, tables_for) -> SweepStats
     s.hist = Histogram(tuple(PE_COLUMNS))
     s.compression = Histogram(("c",), np.linspace(0.0, 1.0, 1001))
     s.where = Grouped((), ("z_a", "xd_a", "kv", "valid"))  # valid: bit k = reading k
+    s.no_neutral = Grouped((), ("z_a", "xd_a", "kv"))
     return s
 
 
@@ -558,6 +560,8 @@ def _fold(s: SweepStats, table, grid, model, tables_for) -> None:
         s.by_reading[r] += np.bincount(codes[r], minlength=len(SWEEP_STATUS))
         bits |= valid[r].astype(np.int64) << k
     s.where.add((axes["z_a"], axes["xd_a"], axes["kv"], (_BITS[len(readings)], bits)))
+    none = codes[main] == CODE["no_neutral_angle"]  # the same under every reading
+    s.no_neutral.add(tuple(subset(axes[k], none) for k in ("z_a", "xd_a", "kv")))
     tbits = np.zeros(table.num_rows, dtype=np.int64)
     for k, r in enumerate(tables_for):
         tbits |= valid[r].astype(np.int64) << k
@@ -595,6 +599,7 @@ def _merge(a: SweepStats, b: SweepStats) -> SweepStats:
         a.alt_table.merge(b.alt_table)
     a.plane.merge(b.plane)
     a.where.merge(b.where)
+    a.no_neutral.merge(b.no_neutral)
     a.hist.counts += b.hist.counts
     a.compression.counts += b.compression.counts
     for k, v in b.passing_apex.items():
