@@ -933,10 +933,9 @@ def no_neutral_angle(ctx) -> list:
         f"`no_neutral_angle`: for {count(total)} points no touchdown angle gives a symmetric "
         f"numerical stance (θ_v,lo = −θ_v,td, the `symmetric` α_n of NOTES §3), so they have "
         f"no α = α_n + α_rel. By apex speed: {'; '.join(parts)}. At high speed and low k_v "
-        "the strides with a symmetric stance span a window of α only a few mrad to about "
-        "0.17 rad wide, far below the SLIP estimate of α_n; the search of each point scans "
-        "its strides for it (README, conventions), and a window narrower than the scan's step "
-        "can escape it.")]
+        "the strides with a symmetric stance span only a narrow window of α, far below the "
+        "SLIP estimate of α_n; the search of each point scans its strides for it (README, "
+        "conventions), and a window narrower than the scan's step can escape it.")]
 
 
 # ---------------------------------------------------------------- the control study (issue 11)
