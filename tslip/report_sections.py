@@ -924,18 +924,19 @@ def no_neutral_angle(ctx) -> list:
         lo, hi = v.min() * scale, v.max() * scale
         return f"{lo:g} {unit}" if lo == hi else f"{lo:g}–{hi:g} {unit}"
 
-    for v in np.unique(xd):
-        at = xd == v
-        by_xd[f"{v:g}"] = int(n[at].sum())
-        parts.append(f"ẋ_a = {v:g} m/s: {count(by_xd[f'{v:g}'])} (z_a {span(z[at], 1, 'm')}, "
+    label = np.array([f"{v:g}" for v in xd])  # speeds that print alike count as one
+    for key in dict.fromkeys(label[np.argsort(xd, kind="stable")]):
+        at = label == key
+        by_xd[key] = int(n[at].sum())
+        parts.append(f"ẋ_a = {key} m/s: {count(by_xd[key])} (z_a {span(z[at], 1, 'm')}, "
                      f"k_v {span(kv[at], 1e-3, 'kN/m')})")
     return [Text(
         f"`no_neutral_angle`: for {count(total)} points no touchdown angle gives a symmetric "
         f"numerical stance (θ_v,lo = −θ_v,td, the `symmetric` α_n of NOTES §3), so they have "
-        f"no α = α_n + α_rel. By apex speed: {'; '.join(parts)}. At high speed and low k_v "
-        "the strides with a symmetric stance span only a narrow window of α, far below the "
-        "SLIP estimate of α_n; the search of each point scans its strides for it (README, "
-        "conventions), and a window narrower than the scan's step can escape it.")]
+        f"no α = α_n + α_rel. By apex speed: {'; '.join(parts)} (each range is of that "
+        "speed's points). The search of each point scans its strides for a window of α whose "
+        "stance is symmetric (README, conventions); a window narrower than the scan's step, "
+        "as where such windows close at high speed and low k_v, can escape it.")]
 
 
 # ---------------------------------------------------------------- the control study (issue 11)
