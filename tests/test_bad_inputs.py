@@ -339,6 +339,7 @@ for words, needle in [
     ("runs=abc", "runs"), ("out=in.csv", "out"), ("out=in.csv/x", "out"),
     ("fig6_6_run=3", "fig6_6_run"), ("figures=abc", "figures"), ("figures=[9.9]", "figures"),
     ("figures=[6.3,6.3]", "figures"), ("figures=[6]", "figures"),
+    ("reading=nosuch", "reading"),
 ]:
     add(Case(f"report-{words}", ["report", "run=r", *words.split(" ")], needle,
              {"in.csv": GOOD, **RUN_FILES["incomplete"]}))

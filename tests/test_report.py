@@ -237,7 +237,7 @@ def test_sweep_then_report_end_to_end(tmp_path):
     from tslip.store import git_revision
 
     prov = summary["provenance"]  # the report records what rendered it
-    assert prov["git_revision"] == git_revision() and prov["config"]["validity"] == "thesis"
+    assert prov["git_revision"] == git_revision() and prov["config"]["reading"] == "thesis"
     vbr = summary["valid_by_reading"]
     assert set(vbr) == {"thesis", "physical", "no_compression", "physical_leg"}
     assert vbr["thesis"] == len(valid)
@@ -392,3 +392,17 @@ def test_build_reads_figures_as_the_setting_does(tmp_path):
         with pytest.raises(ConfigError, match="figures"):
             report.build(tmp_path / "run", tmp_path / "rep", figures=bad)
     assert not (tmp_path / "rep").exists()
+
+
+@pytest.mark.parametrize("reading", ["thesis", "physical"])
+def test_the_reading_setting_puts_table_6_2_under_that_reading(tmp_path, reading):
+    """`tslip report reading=physical` (the command line, as the README writes it): the first
+    table's counts are the points valid under that reading, per theta-dot block."""
+    write_store(tmp_path / "run", hand_made(), 6)
+    res = tslip("report", f"run={tmp_path / 'run'}", f"reading={reading}", "figures=[]")
+    assert res.returncode == 0, res.stderr
+    table = pd.read_csv(tmp_path / "run" / "report" / "table6_2.csv")
+    frame = hand_made().loc[VALID[reading]]
+    for block, rows in (("thetadot_zero", frame[frame.thetadot_a == 0]),
+                        ("thetadot_nonzero", frame[frame.thetadot_a != 0])):
+        assert (table[table.block == block].n == len(rows)).all()

@@ -259,7 +259,7 @@ def plan(cfg):
 
     def go(progress=None):
         ctx = build(run, out, None if v["fig6_6_run"] is None else Path(v["fig6_6_run"]),
-                    v["runs"], v["partial"], v["validity"], v["thresholds"],
+                    v["runs"], v["partial"], v["reading"], v["thresholds"],
                     n_jobs=min(v["n_jobs"], _cpus()), resolved=raw, figures=v["figures"])
         return {"report": ctx}
 

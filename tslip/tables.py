@@ -355,7 +355,9 @@ REPORT_SETTINGS = register("report", {
     "out": Spec("out", optional=True, help="default: <run>/report"),
     "fig6_6_run": _RUN,
     "runs": group({k: _RUN for k in REPORT_RUNS}),
-    "validity": choice("thesis", "physical", help="the reading of Table 6.2's first table"),
+    # not "validity": that name is the sweep's config group, which Hydra would look up
+    "reading": choice("thesis", "physical", help="the validity reading of Table 6.2's first "
+                      "table"),
     "thresholds": axis(Interval(0.0, 1.0, closed_low=False), max_count=10,
                        help="thresholds M of eq. 3.8 to filter the embedded fixed points by"),
     "partial": flag(help="report what an incomplete store holds, with a banner"),
