@@ -53,3 +53,19 @@ def test_cross_constraint_and_unknown_keys():
 def test_overrides_reach_the_model():
     m = C.model_from(C.compose("stride", ["model=cpp", "model.k=15000", "model.damping=20"]))
     assert (m.name, m.k, m.damping) == ("cpp", 15000.0, 20.0)
+
+
+@pytest.mark.parametrize("name", C.config_names())
+def test_every_plain_setting_can_be_set_on_the_command_line(name):
+    """key=value works for every top-level scalar setting of every command: a setting named
+    like a config group (conf/<group>/) would be taken for that group and refused by Hydra
+    (as `tslip report validity=physical` was)."""
+    from omegaconf import OmegaConf
+
+    cfg = OmegaConf.to_container(C.compose(name), resolve=True)
+    groups = {p.name for p in C.config_dir().iterdir() if p.is_dir() and not p.name.startswith("_")}
+    scalars = {k: v for k, v in cfg.items() if not isinstance(v, (dict, list))}
+    assert not set(scalars) & groups
+    for key, value in scalars.items():
+        text = "null" if value is None else str(value).lower() if isinstance(value, bool) else value
+        assert C.compose(name, [f"{key}={text}"])[key] == value, key
