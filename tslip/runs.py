@@ -302,7 +302,7 @@ class RunFolder:
             """The chunk's table, or None for a chunk ``partial`` skips."""
             if "sha256" not in entry:
                 if partial:
-                    return skip(entry, "not written")
+                    return skip(entry, "not recorded")  # a kill may leave its file unrecorded
                 raise ConfigError(self.incomplete_message(manifest))
             path = self.path / entry["file"]
             try:
