@@ -72,7 +72,15 @@ def test_results_do_not_depend_on_worker_count(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     assert tslip(*args, f"out={a}", "n_jobs=1").returncode == 0
     assert tslip(*args, f"out={b}", "n_jobs=2").returncode == 0
-    pd.testing.assert_frame_equal(load(a), load(b))
+    frame = load(a)
+    pd.testing.assert_frame_equal(frame, load(b))
+    # a point without a neutral angle has no alpha, so no stride: NaN states, not_run
+    none = frame[frame.status == "no_neutral_angle"]
+    assert len(none) > 100 and none.alpha.isna().all() and none.alpha_n.isna().all()
+    assert (none.num_status == "not_run").all() and (none.num_outcome == "not_run").all()
+    assert none.filter(like="num_").select_dtypes("number").isna().all().all()
+    assert not none.num_pull_at_touchdown.any()
+    assert "not_run" not in set(frame[frame.alpha.notna()].num_status)
 
 
 def test_resume_after_kill_9_equals_an_uninterrupted_run(tmp_path):

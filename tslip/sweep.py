@@ -36,7 +36,7 @@ from .runs import (
 )
 from .settings import check_table
 from .store import provenance
-from .stride import FIELD, STATUS, apex_map_batch, control_rows
+from .stride import FIELD, N_FIELDS, STATUS, apex_map_batch, control_rows
 
 KIND = "sweep"
 NUM_STATES = ("lo_x", "lo_z", "lo_xd", "lo_zd", "lo_theta", "lo_thetadot", "apex_x", "apex_z",
@@ -131,6 +131,11 @@ def approximate_columns(inputs: dict, num: dict, model: Model,
     return cols
 
 
+#: ``num_status`` / ``num_outcome`` of a point that has no stride (no alpha_n, so no alpha):
+#: after the stride statuses of ``tslip.stride.STATUS``.
+NOT_RUN = len(STATUS)
+
+
 def chunk_table(science: Science, start: int, stop: int):
     """All columns of the grid points [start, stop) (inputs, alpha_n, status, states, PEs) as
     the pyarrow Table the store writes: built from the arrays directly, without a pandas
@@ -153,10 +158,18 @@ def chunk_table(science: Science, start: int, stop: int):
     else:
         alpha_n = np.full(n, math.radians(science.neutral["fixed_deg"]))
     alpha = alpha_n + cols["alpha_rel"]
-    ctrl[:, C_ALPHA] = np.where(np.isfinite(alpha), alpha, 0.5 * np.pi)
+    ctrl[:, C_ALPHA] = alpha
 
-    num, num_st = apex_map_batch(apex, ctrl, phys, tol)
-    status_names = np.asarray(STATUS, dtype=object)
+    # a point without alpha_n has no stride: NaN states, outcome NOT_RUN
+    run = np.isfinite(alpha)
+    if run.all():
+        num, num_st = apex_map_batch(apex, ctrl, phys, tol)
+    else:
+        num = np.full((n, N_FIELDS), np.nan)
+        num[:, FIELD["outcome"]] = NOT_RUN
+        num_st = np.full(n, NOT_RUN)
+        num[run], num_st[run] = apex_map_batch(apex[run], ctrl[run], phys, tol)
+    status_names = np.asarray(STATUS + ("not_run",), dtype=object)
     frame = {
         "idx": cols["idx"], "z_a": cols["z"], "xd_a": cols["xd"], "theta_a": cols["theta"],
         "thetadot_a": cols["thetadot"], "theta_a_deg": np.rad2deg(cols["theta"]),
