@@ -46,9 +46,9 @@ MAX_STEPS = 20
 #: gives up. At xd_a = 8 m/s the strides with a symmetric stance may span only a few mrad of
 #: alpha, with the root near the lower end: a full step past the root lands outside.
 MAX_HALVINGS = 5
-#: Where the seed's stride has no symmetric stance, the strides this many STEPs away in turn.
-SEED_OFFSETS = (0.0, 1.0, -1.0, 2.0, -2.0)
-#: The fallback scan (``_scan``): nodes SCAN_STEP apart, SCAN_NODES either side of
+#: The seed, then (where its stride has no symmetric stance) the strides this many STEPs away.
+SEED_OFFSETS = np.array([0.0, 1.0, -1.0, 2.0, -2.0])
+#: The fallback scan (``_scan_nodes``): nodes SCAN_STEP apart, SCAN_NODES either side of
 #: a_slip + SCAN_CENTRE (rad), and at most SCAN_TRIES bracketed searches from them.
 SCAN_STEP = 0.005
 SCAN_CENTRE = -0.22
@@ -153,48 +153,54 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
 
     The seed is the SLIP estimate theta_v,td ~ xd pi / (2 w0 r0). From it (or, if its stride
     has no symmetric stance, from the first of SEED_OFFSETS that has one) ``_bracket`` looks
-    for the root. If that fails, the point's strides are scanned (``_scan``).
+    for the root. If that fails, the point's strides are scanned (``_scan_nodes``).
     """
     w0 = natural_frequency(ctrl[C_KV], phys[P_M])
     a_slip = 0.5 * np.pi + apex[1] * np.pi / (2.0 * w0 * phys[P_R0])
     a_slip = min(max(a_slip, ALPHA_MIN), ALPHA_MAX)
-    for k in range(len(SEED_OFFSETS)):
-        a0 = a_slip + SEED_OFFSETS[k] * STEP
-        f0 = _asymmetry(a0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
-        if not np.isnan(f0):
-            a, s = _bracket(a0, f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
-            if np.isfinite(a):
-                return a, s
-            break
-    return _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
+    a, s = _bracket_first(a_slip + SEED_OFFSETS * STEP, 1, apex, ctrl, phys, rtol, atol, t_max,
+                          out, ws, count)
+    if np.isfinite(a):
+        return a, s
+    return _bracket_first(_scan_nodes(a_slip), SCAN_TRIES, apex, ctrl, phys, rtol, atol, t_max,
+                          out, ws, count)
 
 
 @jit
-def _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
-    """The fallback of ``neutral_angle``: strides every SCAN_STEP rad outward from
-    a_slip + SCAN_CENTRE, alternately above and below, SCAN_NODES either side; ``_bracket``
-    from each with a symmetric stance, until one finds a root or SCAN_TRIES have failed.
-
-    At high speed and low k_v the strides with a symmetric stance form a window only 1-170 mrad
-    wide, with its root 0.13-0.30 rad below the SLIP estimate (Table 6.1, xd_a >= 4 m/s), which
-    the steps from the seed miss. A window narrower than SCAN_STEP may escape the scan.
-    """
-    tries = 0
-    for k in range(2 * SCAN_NODES + 1):
-        side = 1.0 if k % 2 == 1 else -1.0
-        a0 = a_slip + SCAN_CENTRE + side * ((k + 1) // 2) * SCAN_STEP
-        if a0 < ALPHA_MIN or a0 > ALPHA_MAX:
-            continue
+def _bracket_first(starts, tries, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
+    """``_bracket`` from each alpha of ``starts`` in turn whose stride has a symmetric stance,
+    until one finds a root, (alpha, slope), or ``tries`` of them have failed, NaN."""
+    for a0 in starts:
         f0 = _asymmetry(a0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
         if np.isnan(f0):
             continue
         a, s = _bracket(a0, f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
         if np.isfinite(a):
             return a, s
-        tries += 1
-        if tries == SCAN_TRIES:
+        tries -= 1
+        if tries == 0:
             break
     return np.nan, np.nan
+
+
+@jit
+def _scan_nodes(a_slip):
+    """The fallback's starts: every SCAN_STEP rad outward from a_slip + SCAN_CENTRE,
+    alternately above and below, SCAN_NODES either side, within [ALPHA_MIN, ALPHA_MAX].
+
+    At high speed and low k_v the strides with a symmetric stance form a window only 1-170 mrad
+    wide, with its root 0.13-0.30 rad below the SLIP estimate (Table 6.1, xd_a >= 4 m/s), which
+    the steps from the seed miss. A window narrower than SCAN_STEP may escape the scan.
+    """
+    nodes = np.empty(2 * SCAN_NODES + 1)
+    m = 0
+    for k in range(2 * SCAN_NODES + 1):
+        side = 1.0 if k % 2 == 1 else -1.0
+        a0 = a_slip + SCAN_CENTRE + side * ((k + 1) // 2) * SCAN_STEP
+        if ALPHA_MIN <= a0 <= ALPHA_MAX:
+            nodes[m] = a0
+            m += 1
+    return nodes[:m]
 
 
 @jit

@@ -131,9 +131,10 @@ def approximate_columns(inputs: dict, num: dict, model: Model,
     return cols
 
 
-#: ``num_status`` / ``num_outcome`` of a point that has no stride (no alpha_n, so no alpha):
-#: after the stride statuses of ``tslip.stride.STATUS``.
-NOT_RUN = len(STATUS)
+#: The names of ``num_status`` / ``num_outcome``: the stride's ``STATUS``, then ``not_run`` for
+#: a point that has no stride (no alpha_n, so no alpha).
+NUM_STATUS = (*STATUS, "not_run")
+NOT_RUN = NUM_STATUS.index("not_run")
 
 
 def chunk_table(science: Science, start: int, stop: int):
@@ -162,14 +163,14 @@ def chunk_table(science: Science, start: int, stop: int):
 
     # a point without alpha_n has no stride: NaN states, outcome NOT_RUN
     run = np.isfinite(alpha)
-    if run.all():
+    if run.all():  # most chunks: no copies in and out of the kernel's arrays
         num, num_st = apex_map_batch(apex, ctrl, phys, tol)
     else:
         num = np.full((n, N_FIELDS), np.nan)
         num[:, FIELD["outcome"]] = NOT_RUN
         num_st = np.full(n, NOT_RUN)
         num[run], num_st[run] = apex_map_batch(apex[run], ctrl[run], phys, tol)
-    status_names = np.asarray(STATUS + ("not_run",), dtype=object)
+    status_names = np.asarray(NUM_STATUS, dtype=object)
     frame = {
         "idx": cols["idx"], "z_a": cols["z"], "xd_a": cols["xd"], "theta_a": cols["theta"],
         "thetadot_a": cols["thetadot"], "theta_a_deg": np.rad2deg(cols["theta"]),
