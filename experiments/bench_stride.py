@@ -3,14 +3,15 @@
     python experiments/bench_stride.py [--points 500] [--repeats 7] [--baseline REV]
 
 For each model it draws random points across the Table 6.1 ranges (alpha within +-0.4 rad of
-113 deg) and keeps those that reach the next apex. It times ``apex_map_batch`` on them for this
-checkout and for the baseline revision (``git archive`` of REV, default the merge base with
-main), alternately in fresh processes (A B A B ...), each the median of ``--repeats`` batch
-runs in CPU time (so that other load on a shared machine counts less). Both are checked against
-solve_ivp (DOP853, rtol 1e-12, atol 1e-14), and solve_ivp is timed with the right-hand side as
-plain Python (what a Python user writes; numba disabled in a subprocess) and with our compiled
-right-hand side. The compile time and the cache-load time are measured in two fresh processes
-sharing a new numba cache directory.
+113 deg) and keeps those that reach the next apex; the embedded points once more with the
+sweep's pitch (no PD torque, thetadot_a = 0 or 15 deg/s, ``CASES``). It times
+``apex_map_batch`` on them for this checkout and for the baseline revision (``git archive``
+of REV, default the merge base with main), alternately in fresh processes (A B A B ...),
+each the median of ``--repeats`` batch runs in CPU time (so that other load on a shared
+machine counts less). Both are checked against solve_ivp (DOP853, rtol 1e-12, atol 1e-14),
+and solve_ivp is timed with the right-hand side as plain Python (what a Python user writes;
+numba disabled in a subprocess) and with our compiled right-hand side. The compile time and
+the cache-load time are measured in two fresh processes sharing a new numba cache directory.
 """
 
 from __future__ import annotations
@@ -75,6 +76,24 @@ for a, c in zip(apex, ctrl):
     ts.append(time.thread_time() - t0)
 print(np.median(ts))
 """
+
+
+#: (model code, name, with the pitch of the Table 6.1 sweep): the random points of
+#: ``tslip.reference.random_points``, and the embedded ones as the sweep runs them.
+CASES = ((0, "cpp", False), (1, "embedded", False),
+         (1, "embedded, sweep pitch: kp = kd = 0, half at thetadot_a = 0", True))
+
+
+def table6_1_pitch(apex, ctrl):
+    """The points with the pitch of the Table 6.1 sweep: no PD torque, and thetadot_a on its
+    axis {0, 15} deg/s, half each (a stance at thetadot = 0 keeps its pitch, which the kernel
+    uses: dynamics.fix_pitch)."""
+    from tslip.dynamics import C_KD, C_KP
+
+    apex, ctrl = apex.copy(), ctrl.copy()
+    ctrl[:, [C_KP, C_KD]] = 0.0
+    apex[:, 3] = np.where(np.arange(len(apex)) % 2 == 0, 0.0, np.deg2rad(15.0))
+    return apex, ctrl
 
 
 def baseline_rev() -> str:
@@ -168,8 +187,10 @@ def main() -> None:
         tmp = Path(tmp)
         base_env = tree_env(export_tree(rev, tmp / "baseline"))
         ours_env = tree_env(None)
-        for code, name in ((0, "cpp"), (1, "embedded")):
+        for code, name, sweep_pitch in CASES:
             apex, ctrl = random_points(args.points, code, seed=2026 + code)
+            if sweep_pitch:
+                apex, ctrl = table6_1_pitch(apex, ctrl)
             out, status = apex_map_batch(apex, ctrl, phys)
             keep = status == 0
             apex, ctrl = apex[keep], ctrl[keep]

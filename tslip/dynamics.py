@@ -24,6 +24,7 @@ from .geometry import (
     inline,
     jit,
     leg_jacobians,
+    leg_jacobians_sc,
 )
 
 #: Columns of a controls row, the inputs of one stride, shared by every kernel and caller.
@@ -39,7 +40,11 @@ MODEL_EMBEDDED = 1
 # stance controls, then r0v (set at touchdown).
 P_M, P_J, P_G, P_D, P_R0, P_K = range(6)
 P_DAMP, P_KP, P_KD, P_THREF, P_KV, P_KV_D, P_R0V, P_MODEL = range(6, 14)
-N_PARAMS = 14
+#: A stance whose pitch cannot move (no PD torque and thetadot = 0 at touchdown: thetaddot is
+#: exactly 0, so every stage's theta equals theta_td bit for bit) keeps sin and cos of its
+#: pitch here (``fix_pitch``); P_PITCH_FIXED = 0 otherwise.
+P_PITCH_FIXED, P_SIN_TH, P_COS_TH = range(14, 17)
+N_PARAMS = 17
 
 
 @inline
@@ -56,6 +61,17 @@ def load_params(p, phys, ctrl):
     p[P_KD] = ctrl[C_KD]
     p[P_THREF] = ctrl[C_THETA_REF]
     p[P_R0V] = 0.0
+    p[P_PITCH_FIXED] = 0.0
+
+
+@inline
+def fix_pitch(p, theta, thetadot):
+    """Mark the stance from pitch ``theta``, ``thetadot`` as one of fixed pitch (P_PITCH_FIXED)
+    if it is one: the torque of eq. 3.2 is then 0 and so is thetaddot."""
+    if p[P_KP] == 0.0 and p[P_KD] == 0.0 and thetadot == 0.0:
+        p[P_PITCH_FIXED] = 1.0
+        p[P_SIN_TH] = np.sin(theta)
+        p[P_COS_TH] = np.cos(theta)
 
 
 def param_vector(phys, ctrl, r0v=0.0):
@@ -77,7 +93,10 @@ def stance_terms(x, z, th, xd, zd, thd, p):
     enters through the scaled COM force direction G = psi_theta (D r + c D alpha), which needs
     one division less than c itself: the COM force is F_r (D r + c D alpha) = (F_r / psi_theta) G.
     """
-    r, rx, rz, rth, ax, az, psith = leg_jacobians(x, z, th, p[P_D])
+    if p[P_PITCH_FIXED] != 0.0:  # theta == theta_td: its sin and cos from touchdown
+        r, rx, rz, rth, ax, az, psith = leg_jacobians_sc(x, z, p[P_SIN_TH], p[P_COS_TH], p[P_D])
+    else:
+        r, rx, rz, rth, ax, az, psith = leg_jacobians(x, z, th, p[P_D])
     tau_pd = p[P_KP] * (p[P_THREF] - th) - p[P_KD] * thd  # eq. 3.2
     gx = psith * rx - rth * ax  # psi_theta x (COM force per unit F_r)
     gz = psith * rz - rth * az

@@ -69,8 +69,12 @@ def leg_jacobians(x, z, theta, d_hip):
 
     Returns (r, r_x, r_z, r_theta, psi_x, psi_z, psi_theta); (psi_x, psi_z) = D_(x,z) alpha.
     """
-    s = np.sin(theta)
-    c = np.cos(theta)
+    return leg_jacobians_sc(x, z, np.sin(theta), np.cos(theta), d_hip)
+
+
+@inline
+def leg_jacobians_sc(x, z, s, c, d_hip):
+    """``leg_jacobians`` from s = sin(theta) and c = cos(theta)."""
     xh = x - d_hip * s
     zh = z - d_hip * c
     ir2 = 1.0 / (xh * xh + zh * zh)

@@ -294,6 +294,7 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     _store_state(out, _TD, y, x_toe)
     _store_virtual(out, _TDV, y)
     p[dyn.P_R0V] = out[_TDV]  # r0v := r_v at touchdown (NOTES §3)
+    dyn.fix_pitch(p, th_td, thd_a)
     fr_td = dyn.stance_accelerations(y, p, ws[0], _SCRATCH)
     out[_F_FRTD] = fr_td
     pulled = fr_td < -PULL_TOLERANCE * p[dyn.P_M] * g  # not round-off of F_r(td) = 0
