@@ -24,7 +24,14 @@ from .grid import Grid
 from .methods import METHODS
 from .model import Model, Tolerances
 from .neutral import neutral_angles
-from .prediction import QUANTITIES, SWEEP_STATUS, Validity, prediction_errors, sweep_status
+from .prediction import (
+    QUANTITIES,
+    SWEEP_STATUS,
+    Labels,
+    Validity,
+    prediction_errors,
+    status_codes,
+)
 from .runs import (
     Backend,
     Chunk,
@@ -106,8 +113,8 @@ def approximate_columns(inputs: dict, num: dict, model: Model,
     """The approximate states and PEs of each method for points with numerical states.
 
     ``inputs`` holds z_a, xd_a, theta_a, thetadot_a, alpha, kv and optionally kv_d (arrays,
-    SI; no kv_d: the thesis' single stiffness); ``num`` the
-    numerical states of ``NUM_STATES``. Returns {"approx_status", "approx_t_stance",
+    SI; no kv_d: the thesis' single stiffness); ``num`` the numerical states of
+    ``NUM_STATES``. Returns {"approx_status" (``Labels``), "approx_t_stance",
     "<method>_<state>", "pe_<q>_<method>"}. The sweep and the report (for the other
     touchdown reading) share it.
     """
@@ -117,8 +124,7 @@ def approximate_columns(inputs: dict, num: dict, model: Model,
     app, app_st = approximate_batch(apex, alpha, inputs["kv"], model.physical(),
                                     kv_d=inputs.get("kv_d"), touchdown_pitch=touchdown_pitch)
     t_s = app[:, field_index("t_stance")]
-    cols = {"approx_status": np.asarray(APPROX_STATUS, dtype=object)[app_st],
-            "approx_t_stance": t_s}
+    cols = {"approx_status": Labels(app_st, APPROX_STATUS), "approx_t_stance": t_s}
     for method in METHODS:
         appd = {k: app[:, field_index(k, method)] for k in APPROX_STATES}
         appd["t_stance"] = t_s
@@ -170,7 +176,6 @@ def chunk_table(science: Science, start: int, stop: int):
         num[:, FIELD["outcome"]] = NOT_RUN
         num_st = np.full(n, NOT_RUN)
         num[run], num_st[run] = apex_map_batch(apex[run], ctrl[run], phys, tol)
-    status_names = np.asarray(NUM_STATUS, dtype=object)
     frame = {
         "idx": cols["idx"], "z_a": cols["z"], "xd_a": cols["xd"], "theta_a": cols["theta"],
         "thetadot_a": cols["thetadot"], "theta_a_deg": np.rad2deg(cols["theta"]),
@@ -180,16 +185,16 @@ def chunk_table(science: Science, start: int, stop: int):
     }
     numd = {k: num[:, FIELD[k]] for k in NUM_STATES}
     approx = approximate_columns(frame, numd, model, science.approximation["touchdown_pitch"])
-    frame["num_status"] = status_names[num_st]
-    frame["num_outcome"] = status_names[num[:, FIELD["outcome"]].astype(np.int64)]
+    frame["num_status"] = Labels(num_st, NUM_STATUS)
+    frame["num_outcome"] = Labels(num[:, FIELD["outcome"]].astype(np.int64), NUM_STATUS)
     frame["num_pull_at_touchdown"] = num_st == STATUS.index("pull_at_touchdown")
     for k, v in numd.items():
         frame[f"num_{k}"] = v
     frame.update(approx)
-    frame["status"] = sweep_status(frame, Validity(**science.validity))
-    text = pa.large_string()  # the status columns
-    arrays = [pa.array(v, type=text) if v.dtype == object else pa.array(v)
-              for v in frame.values()]
+    frame["status"] = Labels(status_codes(frame, Validity(**science.validity)), SWEEP_STATUS)
+    text = pa.large_string()  # the status columns: their names, taken by code
+    arrays = [pa.array(v.names, type=text).take(v.codes) if isinstance(v, Labels)
+              else pa.array(v) for v in frame.values()]
     # no column holds nulls (a failed stride's states are NaN): the fields say so, which
     # spares the Parquet writer and every reader the definition levels (~9 % of a write)
     schema = pa.schema([pa.field(k, a.type, nullable=False) for k, a in zip(frame, arrays)])
