@@ -131,23 +131,29 @@ def test_threads_give_the_same_bits(embedded):
 def test_fixed_pitch_stance(embedded, cpp, code):
     # Without PD torque and with thetadot = 0 the pitch cannot move (thetaddot = 0 exactly), so
     # the kernel takes sin and cos of theta_td once (dynamics.fix_pitch). In a batch that
-    # alternates such rows with spinning ones, both agree with solve_ivp (a stale sin / cos
-    # would put a spinning row's hip in the wrong place), and a fixed-pitch row equals the
+    # mixes such rows with spinning ones and with ones whose PD torque moves the pitch from
+    # thetadot = 0, each kind agrees with solve_ivp (a stale sin / cos, or one cached for a
+    # pitch that moves, puts the hip in the wrong place), and a fixed-pitch row equals the
     # same row with a spin too small to move theta, which takes sin and cos at every stage.
     from tslip.dynamics import C_KD, C_KP
 
     model = cpp if code == 0 else embedded
-    apex, ctrl = random_points(60, code, seed=5)
-    ctrl[:, [C_KP, C_KD]] = 0.0
-    apex[::2, 3] = 0.0
+    apex, ctrl = random_points(120, code, seed=5)
+    kind = np.arange(len(apex)) % 3  # 0: fixed pitch, 1: spinning, 2: PD from thetadot = 0
+    ctrl[kind < 2, C_KP] = 0.0
+    ctrl[kind < 2, C_KD] = 0.0
+    ctrl[kind == 2, C_KP] = np.maximum(ctrl[kind == 2, C_KP], 500.0)
+    apex[kind != 1, 3] = 0.0
+    apex[kind == 2, 2] = np.where(apex[kind == 2, 2] == 0.0, 0.1, apex[kind == 2, 2])
     out, status = apex_map_batch(apex, ctrl, model.physical())
     ok = np.where(status == 0)[0]
-    for parity in (0, 1):
-        rows = ok[ok % 2 == parity][:10]
+    for k in range(3):
+        rows = ok[kind[ok] == k][:10]
         assert rows.size >= 8
         assert worst_against_solve_ivp(apex, ctrl, out, rows, model) < 1e-8
-    tiny = apex[::2].copy()
+    fixed = kind == 0
+    tiny = apex[fixed].copy()
     tiny[:, 3] = 1e-200
-    spun, spun_status = apex_map_batch(tiny, ctrl[::2], model.physical())
-    np.testing.assert_array_equal(spun_status, status[::2])
-    np.testing.assert_allclose(spun, out[::2], rtol=1e-15, atol=1e-150, equal_nan=True)
+    spun, spun_status = apex_map_batch(tiny, ctrl[fixed], model.physical())
+    np.testing.assert_array_equal(spun_status, status[fixed])
+    np.testing.assert_allclose(spun, out[fixed], rtol=1e-15, atol=1e-150, equal_nan=True)
