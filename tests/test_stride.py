@@ -128,26 +128,31 @@ def test_threads_give_the_same_bits(embedded):
 
 
 @pytest.mark.parametrize("code", [0, 1])
-def test_fixed_pitch_stance(embedded, cpp, code):
-    # Without PD torque and with thetadot = 0 the pitch cannot move (thetaddot = 0 exactly), so
-    # the kernel takes sin and cos of theta_td once (dynamics.fix_pitch). In a batch that
-    # mixes such rows with spinning ones and with ones whose PD torque moves the pitch from
-    # thetadot = 0, each kind agrees with solve_ivp (a stale sin / cos, or one cached for a
-    # pitch that moves, puts the hip in the wrong place), and a fixed-pitch row equals the
-    # same row with a spin too small to move theta, which takes sin and cos at every stage.
+def test_stance_without_pd_torque(embedded, cpp, code):
+    # Without PD torque thetaddot = 0 exactly (dynamics.start_pitch): with thetadot = 0 the
+    # pitch cannot move and the kernel takes sin and cos of theta_td once; with a spin, once
+    # per step, rotated by a series within the step (beyond SERIES_MAX: sin and cos). In a
+    # batch that mixes such rows (slow and fast spins) with ones whose PD torque moves the
+    # pitch from thetadot = 0, each kind agrees with solve_ivp (a stale sin / cos, or one kept
+    # for a pitch that moves, puts the hip in the wrong place), and a fixed-pitch row equals
+    # the same row with a spin too small to move theta.
     from tslip.dynamics import C_KD, C_KP
 
     model = cpp if code == 0 else embedded
-    apex, ctrl = random_points(120, code, seed=5)
-    kind = np.arange(len(apex)) % 3  # 0: fixed pitch, 1: spinning, 2: PD from thetadot = 0
-    ctrl[kind < 2, C_KP] = 0.0
-    ctrl[kind < 2, C_KD] = 0.0
+    apex, ctrl = random_points(160, code, seed=5)
+    # 0: fixed pitch, 1: spinning (up to 15 deg/s), 2: PD from thetadot = 0, 3: 3-5 rad/s
+    kind = np.arange(len(apex)) % 4
+    free = kind != 2
+    ctrl[free, C_KP] = 0.0
+    ctrl[free, C_KD] = 0.0
     ctrl[kind == 2, C_KP] = np.maximum(ctrl[kind == 2, C_KP], 500.0)
-    apex[kind != 1, 3] = 0.0
+    apex[(kind == 0) | (kind == 2), 3] = 0.0
+    apex[kind == 3, 3] = np.linspace(-5.0, 5.0, np.sum(kind == 3))
+    apex[kind == 3, 3] += np.sign(apex[kind == 3, 3]) * 3.0 - apex[kind == 3, 3] * 0.6
     apex[kind == 2, 2] = np.where(apex[kind == 2, 2] == 0.0, 0.1, apex[kind == 2, 2])
     out, status = apex_map_batch(apex, ctrl, model.physical())
     ok = np.where(status == 0)[0]
-    for k in range(3):
+    for k in range(4):
         rows = ok[kind[ok] == k][:10]
         assert rows.size >= 8
         assert worst_against_solve_ivp(apex, ctrl, out, rows, model) < 1e-8

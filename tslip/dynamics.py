@@ -40,11 +40,17 @@ MODEL_EMBEDDED = 1
 # stance controls, then r0v (set at touchdown).
 P_M, P_J, P_G, P_D, P_R0, P_K = range(6)
 P_DAMP, P_KP, P_KD, P_THREF, P_KV, P_KV_D, P_R0V, P_MODEL = range(6, 14)
-#: A stance whose pitch cannot move (no PD torque and thetadot = 0 at touchdown: thetaddot is
-#: exactly 0, so every stage's theta equals theta_td bit for bit) keeps sin and cos of its
-#: pitch here (``fix_pitch``); P_PITCH_FIXED = 0 otherwise.
-P_PITCH_FIXED, P_SIN_TH, P_COS_TH = range(14, 17)
-N_PARAMS = 17
+#: How the stance's right-hand side (``stance_terms``) takes sin and cos of the pitch, set
+#: at touchdown (``start_pitch``): P_PITCH is PITCH_FREE (at every stage), PITCH_FIXED (no PD
+#: torque and thetadot = 0: thetaddot is exactly 0, so every stage's theta is theta_td bit for
+#: bit; sin and cos of theta_td) or PITCH_LINEAR (no PD torque: thetaddot = 0, theta linear in
+#: time; sin and cos at the step's start theta_0, P_TH0, rotated by the stage's theta - theta_0).
+P_PITCH, P_SIN_TH, P_COS_TH, P_TH0 = range(14, 18)
+N_PARAMS = 18
+PITCH_FREE, PITCH_FIXED, PITCH_LINEAR = 0.0, 1.0, 2.0
+#: |theta - theta_0| up to which PITCH_LINEAR rotates by series (truncation below 1e-18 here;
+#: a step moves theta by h thetadot, about 0.01 rad at 15 deg/s); beyond, sin and cos.
+SERIES_MAX = 0.02
 
 
 @inline
@@ -61,17 +67,30 @@ def load_params(p, phys, ctrl):
     p[P_KD] = ctrl[C_KD]
     p[P_THREF] = ctrl[C_THETA_REF]
     p[P_R0V] = 0.0
-    p[P_PITCH_FIXED] = 0.0
+    p[P_PITCH] = PITCH_FREE
 
 
 @inline
-def fix_pitch(p, theta, thetadot):
-    """Mark the stance from pitch ``theta``, ``thetadot`` as one of fixed pitch (P_PITCH_FIXED)
-    if it is one: the torque of eq. 3.2 is then 0 and so is thetaddot."""
-    if p[P_KP] == 0.0 and p[P_KD] == 0.0 and thetadot == 0.0:
-        p[P_PITCH_FIXED] = 1.0
-        p[P_SIN_TH] = np.sin(theta)
-        p[P_COS_TH] = np.cos(theta)
+def start_pitch(p, theta, thetadot):
+    """P_PITCH of the stance from touchdown pitch ``theta``, ``thetadot``: without the PD
+    torque of eq. 3.2, thetaddot = 0 (eq. 2.2 with Q_theta = tau_pd dpsi/dtheta = 0)."""
+    if p[P_KP] == 0.0 and p[P_KD] == 0.0:
+        p[P_PITCH] = PITCH_FIXED if thetadot == 0.0 else PITCH_LINEAR
+        _keep_pitch(p, theta)
+
+
+@inline
+def step_pitch(p, theta):
+    """PITCH_LINEAR: the pitch ``theta`` at the start of a step, with its sin and cos."""
+    if p[P_PITCH] == PITCH_LINEAR:
+        _keep_pitch(p, theta)
+
+
+@inline
+def _keep_pitch(p, theta):
+    p[P_SIN_TH] = np.sin(theta)
+    p[P_COS_TH] = np.cos(theta)
+    p[P_TH0] = theta
 
 
 def param_vector(phys, ctrl, r0v=0.0):
@@ -93,8 +112,18 @@ def stance_terms(x, z, th, xd, zd, thd, p):
     enters through the scaled COM force direction G = psi_theta (D r + c D alpha), which needs
     one division less than c itself: the COM force is F_r (D r + c D alpha) = (F_r / psi_theta) G.
     """
-    if p[P_PITCH_FIXED] != 0.0:  # theta == theta_td: its sin and cos from touchdown
+    mode = p[P_PITCH]
+    if mode == PITCH_FIXED:  # theta == theta_td
         r, rx, rz, rth, ax, az, psith = leg_jacobians_sc(x, z, p[P_SIN_TH], p[P_COS_TH], p[P_D])
+    elif mode == PITCH_LINEAR and abs(th - p[P_TH0]) <= SERIES_MAX:
+        d = th - p[P_TH0]  # sin and cos of theta_0 + d, by the series of d
+        d2 = d * d
+        sd = d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0))))
+        cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0)))
+        s0 = p[P_SIN_TH]
+        c0 = p[P_COS_TH]
+        r, rx, rz, rth, ax, az, psith = leg_jacobians_sc(x, z, s0 * cd + c0 * sd,
+                                                         c0 * cd - s0 * sd, p[P_D])
     else:
         r, rx, rz, rth, ax, az, psith = leg_jacobians(x, z, th, p[P_D])
     tau_pd = p[P_KP] * (p[P_THREF] - th) - p[P_KD] * thd  # eq. 3.2

@@ -216,6 +216,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
                     switch = False
                     t = out[_F_TB]
                     y[:] = y_new
+                    dyn.step_pitch(p, y[2])
                     dyn.stance_rhs(t, y, p, K, 0)
                     f[:] = K[0, :6]
                     nfev += 1
@@ -243,6 +244,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
         for i in range(6):
             y[i] = y_new[i]
             f[i] = K[N_STAGES, i]
+        dyn.step_pitch(p, y[2])
         g_old[:] = g_new
         h *= fac
     else:
@@ -294,7 +296,7 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     _store_state(out, _TD, y, x_toe)
     _store_virtual(out, _TDV, y)
     p[dyn.P_R0V] = out[_TDV]  # r0v := r_v at touchdown (NOTES §3)
-    dyn.fix_pitch(p, th_td, thd_a)
+    dyn.start_pitch(p, th_td, thd_a)
     fr_td = dyn.stance_accelerations(y, p, ws[0], _SCRATCH)
     out[_F_FRTD] = fr_td
     pulled = fr_td < -PULL_TOLERANCE * p[dyn.P_M] * g  # not round-off of F_r(td) = 0
