@@ -86,8 +86,8 @@ CASES = ((0, "cpp", False), (1, "embedded", False),
 
 def table6_1_pitch(apex, ctrl):
     """The points with the pitch of the Table 6.1 sweep: no PD torque, and thetadot_a on its
-    axis {0, 15} deg/s, half each (a stance at thetadot = 0 keeps its pitch, which the kernel
-    uses: dynamics.fix_pitch)."""
+    axis {0, 15} deg/s, half each (without PD torque the kernel takes sin and cos of the pitch
+    once per stance at thetadot = 0 and once per step otherwise: dynamics.start_pitch)."""
     from tslip.dynamics import C_KD, C_KP
 
     apex, ctrl = apex.copy(), ctrl.copy()

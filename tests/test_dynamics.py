@@ -135,5 +135,5 @@ def test_linear_pitch_series_equals_sin_cos(embedded, cpp, theta0, d, code):
     linear[[dyn.P_SIN_TH, dyn.P_COS_TH, dyn.P_TH0]] = np.sin(theta0), np.cos(theta0), theta0
     a, b = _accel(y, free), _accel(y, linear)
     np.testing.assert_allclose(b, a, rtol=4e-15, atol=4e-15 * np.max(np.abs(a)))
-    if abs(d) > dyn.SERIES_MAX:
+    if abs(y[2] - theta0) > dyn.SERIES_MAX:  # as the kernel compares it
         np.testing.assert_array_equal(b, a)

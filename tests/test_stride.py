@@ -136,7 +136,7 @@ def test_stance_without_pd_torque(embedded, cpp, code):
     # pitch from thetadot = 0, each kind agrees with solve_ivp (a stale sin / cos, or one kept
     # for a pitch that moves, puts the hip in the wrong place), and a fixed-pitch row equals
     # the same row with a spin too small to move theta.
-    from tslip.dynamics import C_KD, C_KP
+    from tslip.dynamics import C_KD, C_KP, C_KV, C_KV_D
 
     model = cpp if code == 0 else embedded
     apex, ctrl = random_points(160, code, seed=5)
@@ -150,6 +150,9 @@ def test_stance_without_pd_torque(embedded, cpp, code):
     apex[kind == 3, 3] = np.linspace(-5.0, 5.0, np.sum(kind == 3))
     apex[kind == 3, 3] += np.sign(apex[kind == 3, 3]) * 3.0 - apex[kind == 3, 3] * 0.6
     apex[kind == 2, 2] = np.where(apex[kind == 2, 2] == 0.0, 0.1, apex[kind == 2, 2])
+    if code == 1:  # every other spinning row switches stiffness at the bottom (a restart)
+        switch = (kind == 1) & (np.arange(len(apex)) % 8 == 1)
+        ctrl[switch, C_KV_D] = 1.3 * ctrl[switch, C_KV]
     out, status = apex_map_batch(apex, ctrl, model.physical())
     ok = np.where(status == 0)[0]
     for k in range(4):
