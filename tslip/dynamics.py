@@ -25,6 +25,7 @@ from .geometry import (
     jit,
     leg_jacobians,
     leg_jacobians_sc,
+    rotated_sin_cos,
 )
 
 #: Columns of a controls row, the inputs of one stride, shared by every kernel and caller.
@@ -48,8 +49,9 @@ P_DAMP, P_KP, P_KD, P_THREF, P_KV, P_KV_D, P_R0V, P_MODEL = range(6, 14)
 P_PITCH, P_SIN_TH, P_COS_TH, P_TH0 = range(14, 18)
 N_PARAMS = 18
 PITCH_FREE, PITCH_FIXED, PITCH_LINEAR = 0.0, 1.0, 2.0
-#: |theta - theta_0| up to which PITCH_LINEAR rotates by series (truncation below 1e-18 here;
-#: a step moves theta by h thetadot, about 0.01 rad at 15 deg/s); beyond, sin and cos.
+#: |theta - theta_0| up to which PITCH_LINEAR rotates by series (``rotated_sin_cos``, whose
+#: truncation is below 1e-18 here; a step moves theta by h thetadot, about 0.01 rad at
+#: 15 deg/s); beyond, sin and cos.
 SERIES_MAX = 0.02
 
 
@@ -116,14 +118,8 @@ def stance_terms(x, z, th, xd, zd, thd, p):
     if mode == PITCH_FIXED:  # theta == theta_td
         r, rx, rz, rth, ax, az, psith = leg_jacobians_sc(x, z, p[P_SIN_TH], p[P_COS_TH], p[P_D])
     elif mode == PITCH_LINEAR and abs(th - p[P_TH0]) <= SERIES_MAX:
-        d = th - p[P_TH0]  # sin and cos of theta_0 + d, by the series of d
-        d2 = d * d
-        sd = d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0))))
-        cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0)))
-        s0 = p[P_SIN_TH]
-        c0 = p[P_COS_TH]
-        r, rx, rz, rth, ax, az, psith = leg_jacobians_sc(x, z, s0 * cd + c0 * sd,
-                                                         c0 * cd - s0 * sd, p[P_D])
+        s, c = rotated_sin_cos(p[P_SIN_TH], p[P_COS_TH], th - p[P_TH0])
+        r, rx, rz, rth, ax, az, psith = leg_jacobians_sc(x, z, s, c, p[P_D])
     else:
         r, rx, rz, rth, ax, az, psith = leg_jacobians(x, z, th, p[P_D])
     tau_pd = p[P_KP] * (p[P_THREF] - th) - p[P_KD] * thd  # eq. 3.2

@@ -83,6 +83,16 @@ def leg_jacobians_sc(x, z, s, c, d_hip):
             -zh * ir2, xh * ir2, 1.0 + d_hip * (xh * s + zh * c) * ir2)
 
 
+@inline
+def rotated_sin_cos(s0, c0, d):
+    """sin and cos of theta_0 + d from s0 = sin(theta_0), c0 = cos(theta_0), by the Taylor
+    series of d to d^7 (sin) and d^6 (cos): truncation below 1e-18 for |d| <= 0.02."""
+    d2 = d * d
+    sd = d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0))))
+    cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0)))
+    return s0 * cd + c0 * sd, c0 * cd - s0 * sd
+
+
 @jit
 def grad_r(x, z, theta, d_hip):
     """Jacobian D_q r over q = (x, z, theta) (eq. A.7)."""
