@@ -3,7 +3,8 @@
     python experiments/bench_sweep.py [--repeats 3] [--baseline REV] [--full] [--ref STORE]
 
 1. Neutral angles over the heads of a grid (default the full Table 6.1 grid, in its chunks):
-   strides of the seeded search (this checkout) and of each head's own search alone (no
+   strides of the seeded search (this checkout and the baseline, CPU medians of
+   ``--neutral-rounds`` processes each, alternating) and of each head's own search alone (no
    seeds, the original algorithm's route), and the agreement of the angles.
 2. The sweep of a 312,500-point subgrid of Table 6.1 (every 4th z, every 5th theta; all of
    xd, thetadot, alpha_rel and k_v) with n_jobs 1 and 2, for the baseline revision
@@ -23,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import subprocess
 import sys
 import tempfile
 from pathlib import Path
@@ -62,8 +64,9 @@ def store_bytes(out: str) -> int:
     return sum(p.stat().st_size for p in Path(out, "data").glob("*.parquet"))
 
 
-def bench_neutral(grid_name: str) -> None:
-    """Strides and agreement of the seeded search and of each head's own search alone."""
+def neutral_heads(grid_name: str, alone: bool) -> dict:
+    """The seeded search over the heads of a grid in its chunks (and with ``alone`` each head's
+    own search): angles, strides and CPU seconds, for the tslip on the path."""
     import time
 
     from tslip import Model, Tolerances
@@ -75,10 +78,9 @@ def bench_neutral(grid_name: str) -> None:
     settings = settings_from(compose("sweep", [f"grid={grid_name}"]))
     grid, tol, model = settings.grid, Tolerances(), Model()
     phys = model.physical()
-    ours, base = [], []
-    n_ours = n_base = 0
-    t_ours = t_base = 0.0
+    res = {"seeded": [], "alone": [], "n_seeded": 0, "t_seeded": 0.0, "t_alone": 0.0}
     ws, out, count = make_workspace(), np.empty(N_FIELDS), np.zeros(1, dtype=np.int64)
+    neutral_search(np.array([[1.5, 4.0, 0.0, 0.0]]), control_rows(model, 1), phys, tol)  # JIT
     for start, stop in grid.chunks(settings.science.chunk_size):
         cols = grid.points(start, stop)
         heads = np.arange(0, stop - start, grid.block)
@@ -86,27 +88,59 @@ def bench_neutral(grid_name: str) -> None:
         ctrl = control_rows(model, len(heads), kv=cols["kv"][heads])
         t0 = time.thread_time()
         a, n = neutral_search(apex, ctrl, phys, tol)
-        t_ours += time.thread_time() - t0
-        ours.append(a)
-        n_ours += n
-        t0 = time.thread_time()
-        for i in range(len(heads)):
-            base.append(neutral_angle(apex[i], ctrl[i].copy(), phys, tol.rtol, tol.atol,
-                                      tol.t_max, out, ws, count)[0])
-        t_base += time.thread_time() - t0
-    n_base = int(count[0])
-    ours, base = np.concatenate(ours), np.array(base)
-    both = np.isfinite(ours) & np.isfinite(base)
-    print(f"\nneutral angles over grid={grid_name}: {len(ours):,} heads ({grid.size:,} points)")
-    print(f"  each head alone (no seeds)          : {n_base:,} strides, {t_base:.1f} s CPU")
-    print(f"  ours (seeded from the batch)        : {n_ours:,} strides, {t_ours:.1f} s CPU "
-          f"(target <= 0.7 M on table6_1)")
-    print(f"  ratio: {n_base / n_ours:.2f}x fewer strides, {t_base / t_ours:.2f}x less CPU")
+        res["t_seeded"] += time.thread_time() - t0
+        res["seeded"].append(a)
+        res["n_seeded"] += n
+        if alone:
+            t0 = time.thread_time()
+            for i in range(len(heads)):
+                res["alone"].append(neutral_angle(apex[i], ctrl[i].copy(), phys, tol.rtol,
+                                                  tol.atol, tol.t_max, out, ws, count)[0])
+            res["t_alone"] += time.thread_time() - t0
+    res["n_alone"] = int(count[0])
+    res["seeded"], res["alone"] = np.concatenate(res["seeded"]), np.array(res["alone"])
+    return res
+
+
+def bench_neutral(grid_name: str, rev: str, rounds: int) -> None:
+    """Strides and agreement of the seeded search, of each head's own search alone, and of the
+    baseline's seeded search (in its own process, ``rounds`` times, alternating with ours)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        env = tree_env(export_tree(rev, Path(tmp) / "baseline"))
+        t_base, t_ours = [], []
+        for _ in range(rounds):
+            for who, e in (("baseline", env), ("ours", tree_env(None))):
+                f = Path(tmp) / f"{who}.npz"
+                subprocess.run([sys.executable, __file__, "--neutral-npz", str(f),
+                                "--neutral-grid", grid_name], env=e, check=True)
+                z = np.load(f)
+                (t_base if who == "baseline" else t_ours).append(float(z["t_seeded"]))
+                if who == "baseline":
+                    base_alpha, n_base = z["seeded"], int(z["n_seeded"])
+    res = neutral_heads(grid_name, alone=True)
+    ours, alone = res["seeded"], res["alone"]
+    n_ours, n_alone = res["n_seeded"], res["n_alone"]
+    both = np.isfinite(ours) & np.isfinite(alone)
+    print(f"\nneutral angles over grid={grid_name}: {len(ours):,} heads")
+    print(f"  each head alone (no seeds)          : {n_alone:,} strides, {res['t_alone']:.1f} s "
+          "CPU")
+    print(f"  ours (seeded from the batch)        : {n_ours:,} strides, "
+          f"{np.median(t_ours):.1f} s CPU (median of {rounds}; target <= 0.7 M on table6_1)")
+    print(f"  baseline {rev[:9]} (seeded)         : {n_base:,} strides, "
+          f"{np.median(t_base):.1f} s CPU")
+    print(f"  ratio: {n_alone / n_ours:.2f}x fewer strides than alone, "
+          f"{res['t_alone'] / res['t_seeded']:.2f}x less CPU; against the baseline "
+          f"{n_base / n_ours:.2f}x fewer strides, "
+          f"{np.median(np.divide(t_base, t_ours)):.2f}x less CPU (median of pairs)")
     print(f"  max |alpha_n ours - alone| where both have one: "
-          f"{np.max(np.abs(ours[both] - base[both])):.1e} rad (target 1e-9)")
-    print(f"  no neutral angle: alone {np.isnan(base).sum():,} heads, ours "
-          f"{np.isnan(ours).sum():,}; ours only: {np.sum(np.isnan(ours) & ~np.isnan(base))}, "
-          f"alone only: {np.sum(np.isnan(base) & ~np.isnan(ours))} (heads whose strides "
+          f"{np.max(np.abs(ours[both] - alone[both])):.1e} rad (target 1e-9)")
+    same = np.isfinite(ours) == np.isfinite(base_alpha)
+    kept = np.isfinite(ours) & np.isfinite(base_alpha)
+    print(f"  against the baseline: {np.sum(~same)} heads differ on having an angle, max "
+          f"|alpha_n ours - baseline| {np.max(np.abs(ours[kept] - base_alpha[kept])):.1e} rad")
+    print(f"  no neutral angle: alone {np.isnan(alone).sum():,} heads, ours "
+          f"{np.isnan(ours).sum():,}; ours only: {np.sum(np.isnan(ours) & ~np.isnan(alone))}, "
+          f"alone only: {np.sum(np.isnan(alone) & ~np.isnan(ours))} (heads whose strides "
           f"with a symmetric stance span less than the scan step, which a seed may still find)")
 
 
@@ -154,6 +188,9 @@ def main() -> None:
                     "with main)")
     ap.add_argument("--neutral-grid", default="table6_1", help="grid for the neutral-angle "
                     "count ('' to skip)")
+    ap.add_argument("--neutral-rounds", type=int, default=3, help="processes each (ours, "
+                    "baseline) timing the seeded neutral search")
+    ap.add_argument("--neutral-npz", default=None, help=argparse.SUPPRESS)  # one timing process
     ap.add_argument("--no-subgrid", action="store_true", help="skip the subgrid sweeps")
     ap.add_argument("--full", action="store_true", help="also sweep the full grid")
     ap.add_argument("--ref", default=None, help="a baseline store to compare the full run with")
@@ -161,6 +198,10 @@ def main() -> None:
     ap.add_argument("--chunk-size", type=int, nargs="*", default=[], help="also sweep the "
                     "full grid (n_jobs=2) in chunks of these sizes")
     args = ap.parse_args()
+    if args.neutral_npz:
+        res = neutral_heads(args.neutral_grid, alone=False)
+        np.savez(args.neutral_npz, **{k: v for k, v in res.items() if k != "alone"})
+        return
     if args.compare:
         compare_with_reference(args.compare, args.ref)
         return
@@ -168,7 +209,7 @@ def main() -> None:
     rev = args.baseline or baseline_rev()
     print(f"baseline: revision {rev[:12]}")
     if args.neutral_grid:
-        bench_neutral(args.neutral_grid)
+        bench_neutral(args.neutral_grid, rev, args.neutral_rounds)
     with tempfile.TemporaryDirectory() as tmp:
         envs = {"baseline": tree_env(export_tree(rev, Path(tmp) / "baseline")),
                 "ours": tree_env(None)}

@@ -8,9 +8,17 @@ from hypothesis import strategies as st
 
 from tslip import Tolerances, apex_map
 from tslip.dynamics import C_ALPHA
-from tslip.neutral import ALPHA_MAX, ALPHA_MIN, _asymmetry, neutral_angle, neutral_search
+from tslip.geometry import natural_frequency
+from tslip.neutral import (
+    ALPHA_MAX,
+    ALPHA_MIN,
+    _asymmetry,
+    _scan_nodes,
+    neutral_angle,
+    neutral_search,
+)
 from tslip.reference import apex_map_scipy
-from tslip.stride import N_FIELDS, control_rows, make_workspace
+from tslip.stride import N_FIELDS, control_rows, fell_forward, make_workspace
 
 
 @pytest.fixture(scope="module")
@@ -84,6 +92,37 @@ def test_a_narrow_window_of_symmetric_strides_has_its_neutral_angle(embedded, z,
     for order in (slice(None), slice(None, None, -1)):
         batch, _ = neutral_search(block[order], rows[order], phys, tol)
         assert abs(batch[order][1] - alpha[0]) < 1e-9
+
+
+#: Table 6.1 heads (z, xd, theta, thetadot, kv) without a neutral angle: every stride of the
+#: scan falls, ahead of the toe below some alpha and behind it above (the last head: behind
+#: it at every node).
+NO_WINDOW = [(4.9, 6.0, -2.0, 0.0, 9e3), (3.9, 6.0, 1.0, 15.0, 8e3), (4.4, 8.0, -8.0, 15.0, 10e3),
+             (3.5, 8.0, 1.0, 0.0, 8e3)]
+
+
+@pytest.mark.parametrize("z, xd, theta_deg, thetadot_deg, kv", NO_WINDOW)
+def test_the_scan_bisects_on_the_side_of_the_fall(embedded, z, xd, theta_deg, thetadot_deg, kv):
+    """Where no stride of the scan has a symmetric stance, the point's search says so in a few
+    strides (bisecting the 57 nodes on the side of the fall, not taking each), and its premise
+    holds: the side changes once along the nodes, from ahead of the toe to behind it."""
+    apex = np.array([z, xd, np.deg2rad(theta_deg), np.deg2rad(thetadot_deg)])
+    ctrl = control_rows(embedded, 1, kv=np.array([kv]))
+    phys, tol = embedded.physical(), Tolerances()
+    alpha, strides = search_alone(apex[None], ctrl, phys, tol)
+    assert np.isnan(alpha[0])
+    assert strides <= 12  # the seeds' bracket, then ceil(log2(58)) = 6 nodes
+    a_slip = 0.5 * np.pi + xd * np.pi / (2 * natural_frequency(kv, phys[0]) * phys[4])
+    nodes = _scan_nodes(a_slip)
+    assert len(nodes) == 57 and np.all(np.diff(nodes) > 0)
+    ws, out, count = make_workspace(), np.empty(N_FIELDS), np.zeros(1, dtype=np.int64)
+    ahead = []
+    for a in nodes:
+        assert np.isnan(_asymmetry(a, apex, ctrl[0].copy(), phys, tol.rtol, tol.atol, tol.t_max,
+                                   out, ws, count))
+        ahead.append(fell_forward(out, ws))
+    k = int(np.sum(ahead))
+    assert np.all(ahead[:k]) and not np.any(ahead[k:])  # ahead of the toe below node k only
 
 
 def test_the_stance_is_symmetric_at_the_neutral_angle(embedded, heads):

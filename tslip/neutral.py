@@ -12,12 +12,13 @@ neighbours in the batch (the same inputs but for theta or k_v, solved earlier) h
 angle starts from their extrapolated root and slope and takes two or three secant steps
 (``_seeded``); one without such neighbours, or whose seeded search leaves the neighbourhood
 of the seed or meets a stride without a symmetric stance, takes the search of the point alone
-(``neutral_angle``: a bracket from the SLIP estimate, else a scan of its strides), which also
-decides that a point has no neutral angle. Both stop at the same tolerances, so the angle
-does not depend on the route beyond them. Which points have one can depend on the route (the
-chunking, the order of the batch) where a seed reaches a root that the point's own search
-does not: measured over the 210,000 heads of Table 6.1, 9 heads, each with its strides with
-a symmetric stance spanning less than the scan's SCAN_STEP of alpha.
+(``neutral_angle``: a bracket from the SLIP estimate, else a scan of its strides, bisected on
+the side of the toe where they fall), which also decides that a point has no neutral angle.
+Both stop at the same tolerances, so the angle does not depend on the route beyond them.
+Which points have one can depend on the route (the chunking, the order of the batch) where a
+seed reaches a root that the point's own search does not: measured over the 210,000 heads of
+Table 6.1, 9 heads, each with its strides with a symmetric stance spanning less than the
+scan's SCAN_STEP of alpha.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from .stride import (
     OK,
     PULL_AT_TOUCHDOWN,
     apex_map_point,
+    fell_forward,
     make_workspace,
 )
 
@@ -162,8 +164,7 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
                           out, ws, count)
     if np.isfinite(a):
         return a, s
-    return _bracket_first(_scan_nodes(a_slip), SCAN_TRIES, apex, ctrl, phys, rtol, atol, t_max,
-                          out, ws, count)
+    return _scan(_scan_nodes(a_slip), apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
 
 
 @jit
@@ -185,22 +186,58 @@ def _bracket_first(starts, tries, apex, ctrl, phys, rtol, atol, t_max, out, ws, 
 
 @jit
 def _scan_nodes(a_slip):
-    """The fallback's starts: every SCAN_STEP rad outward from a_slip + SCAN_CENTRE,
-    alternately above and below, SCAN_NODES either side, within [ALPHA_MIN, ALPHA_MAX].
+    """The fallback's nodes, ascending: SCAN_STEP rad apart, SCAN_NODES either side of
+    a_slip + SCAN_CENTRE, within [ALPHA_MIN, ALPHA_MAX].
 
     At high speed and low k_v the strides with a symmetric stance form a window only 1-170 mrad
     wide, with its root 0.13-0.30 rad below the SLIP estimate (Table 6.1, xd_a >= 4 m/s), which
     the steps from the seed miss. A window narrower than SCAN_STEP may escape the scan.
     """
-    nodes = np.empty(2 * SCAN_NODES + 1)
+    nodes = a_slip + SCAN_CENTRE + SCAN_STEP * np.arange(-SCAN_NODES, SCAN_NODES + 1.0)
+    return nodes[(nodes >= ALPHA_MIN) & (nodes <= ALPHA_MAX)]
+
+
+@jit
+def _scan(nodes, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
+    """The root from the scan's ``nodes`` (ascending), (alpha, slope), or NaN.
+
+    Below the window of strides with a symmetric stance the body vaults over the leg and falls
+    ahead of the toe; above it, it falls behind (or the leg pulls). So the scan bisects the
+    nodes on that side, from the middle, until a node's stride has a symmetric stance. From it,
+    and then from the nodes around it (nearest first, SCAN_TRIES in all), ``_bracket`` looks for
+    the root. Two neighbouring nodes that fall on either side leave no node in a window: NaN.
+    Measured over the Table 6.1 heads that reach the scan, the side is monotone in alpha but
+    for a fall ahead of the toe inside 108 windows, and the rows of 340 heads at xd_a = 0, whose
+    strides all have a symmetric stance where they do not fall ahead.
+    """
+    lo, hi = -1, nodes.size  # the nodes at or below lo fall ahead of the toe, from hi behind
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        f0 = _asymmetry(nodes[mid], apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
+        if not np.isnan(f0):
+            a, s = _bracket(nodes[mid], f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
+            if np.isfinite(a):
+                return a, s
+            return _bracket_first(nodes[_outward(mid, nodes.size)], SCAN_TRIES - 1, apex, ctrl,
+                                  phys, rtol, atol, t_max, out, ws, count)
+        if fell_forward(out, ws):
+            lo = mid
+        else:
+            hi = mid
+    return np.nan, np.nan
+
+
+@jit
+def _outward(j, n):
+    """Indices of 0..n-1 but j, nearest to j first, the one above before the one below."""
+    order = np.empty(n - 1, dtype=np.int64)
     m = 0
-    for k in range(2 * SCAN_NODES + 1):
-        side = 1.0 if k % 2 == 1 else -1.0
-        a0 = a_slip + SCAN_CENTRE + side * ((k + 1) // 2) * SCAN_STEP
-        if ALPHA_MIN <= a0 <= ALPHA_MAX:
-            nodes[m] = a0
-            m += 1
-    return nodes[:m]
+    for k in range(1, n):
+        for i in (j + k, j - k):
+            if 0 <= i < n:
+                order[m] = i
+                m += 1
+    return order
 
 
 @jit

@@ -265,6 +265,14 @@ def make_workspace():
 
 
 @jit
+def fell_forward(out, ws):
+    """Whether the stride that last filled ``out`` with workspace ``ws`` fell with its COM
+    ahead of the toe (x > 0 at its last accepted stance step): it vaulted over the leg, as
+    where alpha is below the strides with a symmetric stance; a fall behind the toe is above."""
+    return out[_F_OUTCOME] == FALLS and ws[7][0] > 0.0
+
+
+@jit
 def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     """One stride from apex (z, xdot, theta, thetadot) with controls ``ctrl`` (see CONTROLS).
 
