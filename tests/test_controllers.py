@@ -19,6 +19,7 @@ from tslip.controllers import (
     controller_from,
     deadbeat_residual,
     make,
+    retry_from_centres,
     run,
     schedule,
     solve_rows,
@@ -86,6 +87,34 @@ def test_deadbeat_from_the_thesis_example_start_leaves_the_corner_it_is_led_into
     err = loop.errors()
     assert loop.alive.all()
     assert np.all(err[:, 20] < 1e-6) and np.all(np.argmax(err < 0.01, axis=1) <= 6)
+
+
+def test_a_row_that_did_not_start_from_its_warm_start_is_not_solved_again():
+    """``solve_rows`` marks the rows that started from their own V0; ``retry_from_centres``
+    solves again only those (the others started from the centre, as the retry would, and
+    end where it would end)."""
+    def residual(V, idx):  # minimum at v_0 = 3, outside the box; no value where v_0 > 0.9
+        R = np.column_stack([V[:, 0] - 3.0, V[:, 1], V[:, 2]])
+        R[V[:, 0] > 0.9] = np.nan
+        return R
+
+    lo, hi = -np.ones(3), np.ones(3)
+    V0 = np.array([[1.0, 0.2, 0.0], [-0.5, 0.2, 0.0], [0.0, 0.0, 0.0]])
+    warm = np.empty(3, dtype=bool)
+    V, cost, _ = solve_rows(residual, V0, lo, hi, SolverOptions(), warm)
+    np.testing.assert_array_equal(warm, [False, True, True])
+    assert np.all(cost > 1.0)  # all far from the target: each would be retried before
+    from_centre = solve_rows(residual, np.zeros((3, 3)), lo, hi, SolverOptions())
+    np.testing.assert_array_equal(V[0], from_centre[0][0])  # row 0 began at the centre
+    np.testing.assert_array_equal(cost[0], from_centre[1][0])
+    asked = []
+
+    def again(rows):
+        asked.append(rows.tolist())
+        return solve_rows(residual, np.zeros((rows.size, 3)), lo, hi, SolverOptions())
+
+    retry_from_centres(V, cost, V0, again, warm)
+    assert asked == [[1]]  # not row 0 (not warm), nor row 2 (its V0 is the centre)
 
 
 def test_lqr_and_mpc_converge_and_respect_the_bounds(setup):

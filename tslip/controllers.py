@@ -188,16 +188,17 @@ def _cost(R):
     return np.where(np.isfinite(c), c, np.inf)
 
 
-def solve_rows(residual, V0, lo, hi, opts: SolverOptions):
+def solve_rows(residual, V0, lo, hi, opts: SolverOptions, warm=None):
     """min 0.5 ||residual(v)||^2 over lo <= v <= hi for each row, independently.
 
     ``residual(V, idx)`` maps rows V (p, k) of the problems ``idx`` (p,) to residuals (p, m);
     lo and hi (k,) are the box, shared by the rows. A row whose start has no finite residual
     restarts at v = 0 (the centre). Returns
     (V (n, k), cost (n,), converged (n,)); a row with no finite residual at all keeps v = 0
-    and cost inf.
+    and cost inf. ``warm`` (n,) bool, if given, is set to the rows that started from their
+    own V0 (clipped to the box), as ``retry_from_centres`` reads it.
     """
-    V, known = feasible_start(residual, np.array(V0, dtype=np.float64), lo, hi)
+    V, known = feasible_start(residual, np.array(V0, dtype=np.float64), lo, hi, warm=warm)
     n, k = V.shape
     if opts.kind == "scipy":
         return _solve_scipy(residual, V, lo, hi, opts)
@@ -256,13 +257,15 @@ def solve_rows(residual, V0, lo, hi, opts: SolverOptions):
     return V, cost, converged
 
 
-def retry_from_centres(V, cost, V0, solve_again):
+def retry_from_centres(V, cost, V0, solve_again, warm):
     """Rows whose warm start V0 ended far from their targets (cost above ``RETRY_COST``) may
     sit in a local minimum of the box (a corner the last decision led into): they are solved
     again from the centres (v = 0) by ``solve_again(rows)`` -> (V, cost, converged), and keep
-    the better inputs. A row that started at the centre is not solved twice (the same start
-    gives the same answer). Updates V and cost in place."""
-    retry = np.where(~(cost <= RETRY_COST) & np.any(V0 != 0.0, axis=1))[0]
+    the better inputs. A row that did not start from its V0 (``warm``, from ``solve_rows``:
+    its residual there was not finite, so it started from the centre, or where the centre has
+    none from the lattice that the retry would take too) or whose V0 is the centre is not
+    solved twice (the same start gives the same answer). Updates V and cost in place."""
+    retry = np.where(~(cost <= RETRY_COST) & warm & np.any(V0 != 0.0, axis=1))[0]
     if retry.size:
         V1, cost1, _ = solve_again(retry)
         better = cost1 < cost[retry]
@@ -270,16 +273,20 @@ def retry_from_centres(V, cost, V0, solve_again):
     return V, cost
 
 
-def feasible_start(residual, V0, lo, hi, points: int = 5, block: int = 3):
+def feasible_start(residual, V0, lo, hi, points: int = 5, block: int = 3, warm=None):
     """V0 clipped to the box; a row whose residual is not finite there starts at v = 0, and
     if not there either, at the best point of a lattice of ``points`` per input in the box
     (one lattice of ``block`` inputs, repeated over the strides of a horizon). Returns the
-    starts and the residual rows at them."""
+    starts and the residual rows at them; ``warm`` (n,), if given, is set to the rows that
+    start from V0."""
     n, k = V0.shape
     lo_b, hi_b = np.broadcast_to(lo, (n, k)), np.broadcast_to(hi, (n, k))
     V = np.clip(V0, lo_b, hi_b)
     R = residual(V, np.arange(n))
     bad = np.where(~np.isfinite(_cost(R)))[0]
+    if warm is not None:
+        warm[:] = True
+        warm[bad] = False
     if bad.size:
         V[bad] = np.clip(0.0, lo_b[bad], hi_b[bad])
         R[bad] = residual(V[bad], bad)
@@ -519,10 +526,11 @@ class Deadbeat(Controller):
         V0[~np.isfinite(V0).all(axis=1)] = 0.0
         bias, opts = self.bias[rows], self.solver_opts()
         res = deadbeat_residual(self.F, X, t, c, bias, d.bounds.scale, d.mu)
-        V, cost, _ = solve_rows(res, V0, lo, hi, opts)
+        warm = np.empty(n, dtype=bool)
+        V, cost, _ = solve_rows(res, V0, lo, hi, opts, warm)
         V, _ = retry_from_centres(V, cost, V0, lambda r: solve_rows(
             deadbeat_residual(self.F, X[r], t[r], c[r], bias[r], d.bounds.scale, d.mu),
-            np.zeros((r.size, 3)), lo, hi, opts))
+            np.zeros((r.size, 3)), lo, hi, opts), warm)
         U = c + V * d.bounds.scale
         self.last_u[rows] = U
         self.predicted[rows] = self.F(X, U)[:, :2]
@@ -564,11 +572,12 @@ class MPC(Controller):
         U_prev = np.concatenate([U_prev[:, 1:], U_prev[:, -1:]], axis=1).reshape(n, 3 * N)
         V0 = (U_prev - C) / S
         V0[~np.isfinite(V0).all(axis=1)] = 0.0
-        V, cost, _ = solve_rows(residual, V0, lo, hi, d.opts)
+        warm = np.empty(n, dtype=bool)
+        V, cost, _ = solve_rows(residual, V0, lo, hi, d.opts, warm)
         # a plan far from its targets may sit in a local minimum of the shifted start
         V, _ = retry_from_centres(V, cost, V0, lambda r: solve_rows(
             F.tracking(X[r], C, S, ahead, norm, bias[r], d.mu, held=held),
-            np.zeros((r.size, 3 * N)), lo, hi, d.opts))
+            np.zeros((r.size, 3 * N)), lo, hi, d.opts), warm)
         U_all = C + V * S
         self.plan[rows] = U_all
         U = U_all[:, :3]
