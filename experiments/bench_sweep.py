@@ -198,6 +198,8 @@ def main() -> None:
     ap.add_argument("--chunk-size", type=int, nargs="*", default=[], help="also sweep the "
                     "full grid (n_jobs=2) in chunks of these sizes")
     args = ap.parse_args()
+    if args.neutral_rounds < 1:
+        ap.error("--neutral-rounds must be at least 1")
     if args.neutral_npz:
         res = neutral_heads(args.neutral_grid, alone=False)
         np.savez(args.neutral_npz, **{k: v for k, v in res.items() if k != "alone"})

@@ -96,22 +96,24 @@ def test_a_narrow_window_of_symmetric_strides_has_its_neutral_angle(embedded, z,
 
 #: Table 6.1 heads (z, xd, theta, thetadot, kv) without a neutral angle: every stride of the
 #: scan falls, ahead of the toe below some alpha and behind it above (the last head: behind
-#: it at every node).
-NO_WINDOW = [(4.9, 6.0, -2.0, 0.0, 9e3), (3.9, 6.0, 1.0, 15.0, 8e3), (4.4, 8.0, -8.0, 15.0, 10e3),
-             (3.5, 8.0, 1.0, 0.0, 8e3)]
+#: it at every node, so the bisection cannot tell, and every node is taken).
+NO_WINDOW = [(4.9, 6.0, -2.0, 0.0, 9e3, 12), (3.9, 6.0, 1.0, 15.0, 8e3, 12),
+             (4.4, 8.0, -8.0, 15.0, 10e3, 12), (3.5, 8.0, 1.0, 0.0, 8e3, 70)]
 
 
-@pytest.mark.parametrize("z, xd, theta_deg, thetadot_deg, kv", NO_WINDOW)
-def test_the_scan_bisects_on_the_side_of_the_fall(embedded, z, xd, theta_deg, thetadot_deg, kv):
+@pytest.mark.parametrize("z, xd, theta_deg, thetadot_deg, kv, most", NO_WINDOW)
+def test_the_scan_bisects_on_the_side_of_the_fall(embedded, z, xd, theta_deg, thetadot_deg, kv,
+                                                  most):
     """Where no stride of the scan has a symmetric stance, the point's search says so in a few
-    strides (bisecting the 57 nodes on the side of the fall, not taking each), and its premise
-    holds: the side changes once along the nodes, from ahead of the toe to behind it."""
+    strides (bisecting the 57 nodes on the side of the fall, not taking each) once it meets
+    both sides, and its premise holds: the side changes once along the nodes, from ahead of
+    the toe to behind it."""
     apex = np.array([z, xd, np.deg2rad(theta_deg), np.deg2rad(thetadot_deg)])
     ctrl = control_rows(embedded, 1, kv=np.array([kv]))
     phys, tol = embedded.physical(), Tolerances()
     alpha, strides = search_alone(apex[None], ctrl, phys, tol)
     assert np.isnan(alpha[0])
-    assert strides <= 12  # the seeds' bracket, then ceil(log2(58)) = 6 nodes
+    assert most - 8 < strides <= most  # 12: the seeds' bracket, then ceil(log2(58)) = 6 nodes
     a_slip = 0.5 * np.pi + xd * np.pi / (2 * natural_frequency(kv, phys[0]) * phys[4])
     nodes = _scan_nodes(a_slip)
     assert len(nodes) == 57 and np.all(np.diff(nodes) > 0)
@@ -123,6 +125,28 @@ def test_the_scan_bisects_on_the_side_of_the_fall(embedded, z, xd, theta_deg, th
         ahead.append(fell_forward(out, ws))
     k = int(np.sum(ahead))
     assert np.all(ahead[:k]) and not np.any(ahead[k:])  # ahead of the toe below node k only
+
+
+#: Heads below z = r0 + d_hip (the repository's grids start at 1.1 m) whose strides at the
+#: scan's lower nodes have no touchdown (the toe starts in the ground): (model, z, xd, theta,
+#: thetadot in degrees, kv, the angle a scan of every node finds).
+NO_TOUCHDOWN_BELOW = [("cpp", 1.03, 6.0, 0.0, 15.0, 24e3, 1.96006),
+                      ("embedded", 0.9802, 7.8297, -7.408, 0.378, 36.05e3, 2.07872)]
+
+
+@pytest.mark.parametrize("name, z, xd, theta_deg, thetadot_deg, kv, near", NO_TOUCHDOWN_BELOW)
+def test_a_stride_that_does_not_fall_leaves_the_side_unknown(request, name, z, xd, theta_deg,
+                                                              thetadot_deg, kv, near):
+    """The bisection reads only falls: a node without touchdown says nothing about where the
+    window is, so the scan takes every node (here the window is above 39 or more such
+    nodes), and the angle is a root of the asymmetry."""
+    model = request.getfixturevalue(name)
+    apex = np.array([z, xd, np.deg2rad(theta_deg), np.deg2rad(thetadot_deg)])
+    ctrl = control_rows(model, 1, kv=np.array([kv]))
+    phys, tol = model.physical(), Tolerances()
+    alpha, _ = search_alone(apex[None], ctrl, phys, tol)
+    assert abs(alpha[0] - near) < 1e-4
+    assert abs(asymmetry(model, apex, alpha[0], kv)) < 1e-8
 
 
 def test_the_stance_is_symmetric_at_the_neutral_angle(embedded, heads):

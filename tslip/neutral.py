@@ -29,6 +29,7 @@ from .dynamics import C_ALPHA, C_KV, C_KV_D, P_M, P_R0
 from .geometry import jit, natural_frequency
 from .integrator import illinois_update
 from .stride import (
+    FALLS,
     FIELD,
     LIFTOFF_DOWNWARD,
     N_FIELDS,
@@ -40,6 +41,7 @@ from .stride import (
 )
 
 _TD_THV = FIELD["td_thv"]
+_OUTCOME = FIELD["outcome"]
 _LO_THV = FIELD["lo_thv"]
 STEP = 0.04  # rad, bracket search step
 MAX_STEPS = 20
@@ -164,7 +166,7 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
                           out, ws, count)
     if np.isfinite(a):
         return a, s
-    return _scan(_scan_nodes(a_slip), apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
+    return _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
 
 
 @jit
@@ -198,33 +200,44 @@ def _scan_nodes(a_slip):
 
 
 @jit
-def _scan(nodes, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
-    """The root from the scan's ``nodes`` (ascending), (alpha, slope), or NaN.
+def _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
+    """The root from the scan's nodes (``_scan_nodes``), (alpha, slope), or NaN.
 
-    Below the window of strides with a symmetric stance the body vaults over the leg and falls
-    ahead of the toe; above it, it falls behind (or the leg pulls). So the scan bisects the
-    nodes on that side, from the middle, until a node's stride has a symmetric stance. From it,
-    and then from the nodes around it (nearest first, SCAN_TRIES in all), ``_bracket`` looks for
-    the root. Two neighbouring nodes that fall on either side leave no node in a window: NaN.
-    Measured over the Table 6.1 heads that reach the scan, the side is monotone in alpha but
-    for a fall ahead of the toe inside 108 windows, and the rows of 340 heads at xd_a = 0, whose
-    strides all have a symmetric stance where they do not fall ahead.
+    Where the strides around the window of symmetric stances fall, below it the body vaults
+    over the leg and falls ahead of the toe, above it it falls behind. So the scan bisects the
+    nodes on that side, from the middle, while its strides fall. Two neighbouring nodes, the
+    lower falling ahead and the upper behind, leave no node in a window: NaN. A node with a
+    symmetric stance starts ``_bracket``, then the nodes around it do (nearest first,
+    SCAN_TRIES in all). A stride that fails otherwise (no touchdown, no liftoff), or a
+    bisection that ends at an end of the nodes (every stride it took fell on one side), leaves
+    the side unknown: then every node is taken in turn, outward from a_slip + SCAN_CENTRE
+    (above before below), as the scan did before it bisected. Over the heads of Table 6.1
+    that reach the scan, the two give the same decisions (measured: none differs, for either
+    model); where windows and falls interleave, one the bisection passes over can escape it.
     """
+    nodes = _scan_nodes(a_slip)
     lo, hi = -1, nodes.size  # the nodes at or below lo fall ahead of the toe, from hi behind
     while hi - lo > 1:
         mid = (lo + hi) // 2
         f0 = _asymmetry(nodes[mid], apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
         if not np.isnan(f0):
             a, s = _bracket(nodes[mid], f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
-            if np.isfinite(a):
+            if np.isfinite(a) or SCAN_TRIES == 1:
                 return a, s
             return _bracket_first(nodes[_outward(mid, nodes.size)], SCAN_TRIES - 1, apex, ctrl,
                                   phys, rtol, atol, t_max, out, ws, count)
+        if out[_OUTCOME] != FALLS:
+            break
         if fell_forward(out, ws):
             lo = mid
         else:
             hi = mid
-    return np.nan, np.nan
+    if lo >= 0 and hi < nodes.size and hi - lo == 1:
+        return np.nan, np.nan
+    k = np.rint((nodes - (a_slip + SCAN_CENTRE)) / SCAN_STEP)  # the node's steps from there
+    order = np.argsort(2.0 * np.abs(k) - (k > 0.0))  # 0, +1, -1, +2, -2, ...
+    return _bracket_first(nodes[order], SCAN_TRIES, apex, ctrl, phys, rtol, atol, t_max, out,
+                          ws, count)
 
 
 @jit
