@@ -147,6 +147,10 @@ def test_a_stride_that_does_not_fall_leaves_the_side_unknown(request, name, z, x
     alpha, _ = search_alone(apex[None], ctrl, phys, tol)
     assert abs(alpha[0] - near) < 1e-4
     assert abs(asymmetry(model, apex, alpha[0], kv)) < 1e-8
+    # the premise: the bisection's first node (the middle one) has no touchdown
+    a_slip = 0.5 * np.pi + xd * np.pi / (2 * natural_frequency(kv, phys[0]) * phys[4])
+    status, _ = apex_map(model, apex, _scan_nodes(a_slip)[28], kv=kv)
+    assert status == "no_touchdown"
 
 
 def test_the_stance_is_symmetric_at_the_neutral_angle(embedded, heads):

@@ -13,7 +13,8 @@ angle starts from their extrapolated root and slope and takes two or three secan
 (``_seeded``); one without such neighbours, or whose seeded search leaves the neighbourhood
 of the seed or meets a stride without a symmetric stance, takes the search of the point alone
 (``neutral_angle``: a bracket from the SLIP estimate, else a scan of its strides, bisected on
-the side of the toe where they fall), which also decides that a point has no neutral angle.
+the side of the toe where they fall, or taken node by node where that side is unknown), which
+also decides that a point has no neutral angle.
 Both stop at the same tolerances, so the angle does not depend on the route beyond them.
 Which points have one can depend on the route (the chunking, the order of the batch) where a
 seed reaches a root that the point's own search does not: measured over the 210,000 heads of
@@ -52,7 +53,7 @@ MAX_STEPS = 20
 MAX_HALVINGS = 5
 #: The seed, then (where its stride has no symmetric stance) the strides this many STEPs away.
 SEED_OFFSETS = np.array([0.0, 1.0, -1.0, 2.0, -2.0])
-#: The fallback scan (``_scan_nodes``): nodes SCAN_STEP apart, SCAN_NODES either side of
+#: The fallback scan (``_scan``, ``_scan_nodes``): nodes SCAN_STEP apart, SCAN_NODES either side of
 #: a_slip + SCAN_CENTRE (rad), and at most SCAN_TRIES bracketed searches from them.
 SCAN_STEP = 0.005
 SCAN_CENTRE = -0.22
@@ -157,7 +158,7 @@ def neutral_angle(apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
 
     The seed is the SLIP estimate theta_v,td ~ xd pi / (2 w0 r0). From it (or, if its stride
     has no symmetric stance, from the first of SEED_OFFSETS that has one) ``_bracket`` looks
-    for the root. If that fails, the point's strides are scanned (``_scan_nodes``).
+    for the root. If that fails, the point's strides are scanned (``_scan``).
     """
     w0 = natural_frequency(ctrl[C_KV], phys[P_M])
     a_slip = 0.5 * np.pi + apex[1] * np.pi / (2.0 * w0 * phys[P_R0])
