@@ -208,7 +208,7 @@ def _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
     over the leg and falls ahead of the toe, above it it falls behind. So the scan bisects the
     nodes on that side, from the middle, while its strides fall. Two neighbouring nodes, the
     lower falling ahead and the upper behind, leave no node in a window: NaN. A node with a
-    symmetric stance starts ``_bracket``, then the nodes around it do (nearest first,
+    symmetric stance starts ``_bracket``, then the nodes around it do (``_nearest_first``,
     SCAN_TRIES in all). A stride that fails otherwise (no touchdown, no liftoff), or a
     bisection that ends at an end of the nodes (every stride it took fell on one side), leaves
     the side unknown: then every node is taken in turn, outward from a_slip + SCAN_CENTRE
@@ -225,8 +225,9 @@ def _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
             a, s = _bracket(nodes[mid], f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
             if np.isfinite(a) or SCAN_TRIES == 1:
                 return a, s
-            return _bracket_first(nodes[_outward(mid, nodes.size)], SCAN_TRIES - 1, apex, ctrl,
-                                  phys, rtol, atol, t_max, out, ws, count)
+            around = _nearest_first(np.arange(nodes.size) - float(mid))[1:]  # but mid
+            return _bracket_first(nodes[around], SCAN_TRIES - 1, apex, ctrl, phys, rtol, atol,
+                                  t_max, out, ws, count)
         if out[_OUTCOME] != FALLS:
             break
         if fell_forward(out, ws):
@@ -235,23 +236,16 @@ def _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
             hi = mid
     if lo >= 0 and hi < nodes.size and hi - lo == 1:
         return np.nan, np.nan
-    k = np.rint((nodes - (a_slip + SCAN_CENTRE)) / SCAN_STEP)  # the node's steps from there
-    order = np.argsort(2.0 * np.abs(k) - (k > 0.0))  # 0, +1, -1, +2, -2, ...
-    return _bracket_first(nodes[order], SCAN_TRIES, apex, ctrl, phys, rtol, atol, t_max, out,
-                          ws, count)
+    steps = np.rint((nodes - (a_slip + SCAN_CENTRE)) / SCAN_STEP)
+    return _bracket_first(nodes[_nearest_first(steps)], SCAN_TRIES, apex, ctrl, phys, rtol, atol,
+                          t_max, out, ws, count)
 
 
 @jit
-def _outward(j, n):
-    """Indices of 0..n-1 but j, nearest to j first, the one above before the one below."""
-    order = np.empty(n - 1, dtype=np.int64)
-    m = 0
-    for k in range(1, n):
-        for i in (j + k, j - k):
-            if 0 <= i < n:
-                order[m] = i
-                m += 1
-    return order
+def _nearest_first(steps):
+    """The order of nodes ``steps`` (float) SCAN_STEPs from a point: 0, +1, -1, +2, -2, ...
+    (nearest first, the one above before the one below)."""
+    return np.argsort(2.0 * np.abs(steps) - (steps > 0.0))
 
 
 @jit
