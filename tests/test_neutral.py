@@ -98,7 +98,7 @@ def test_a_narrow_window_of_symmetric_strides_has_its_neutral_angle(embedded, z,
 #: scan falls, ahead of the toe below some alpha and behind it above (the last head: behind
 #: it at every node, so the bisection cannot tell, and every node is taken).
 NO_WINDOW = [(4.9, 6.0, -2.0, 0.0, 9e3, 12), (3.9, 6.0, 1.0, 15.0, 8e3, 12),
-             (4.4, 8.0, -8.0, 15.0, 10e3, 12), (3.5, 8.0, 1.0, 0.0, 8e3, 70)]
+             (4.4, 8.0, -8.0, 15.0, 10e3, 12), (3.5, 8.0, 1.0, 0.0, 8e3, 64)]
 
 
 @pytest.mark.parametrize("z, xd, theta_deg, thetadot_deg, kv, most", NO_WINDOW)
@@ -113,7 +113,9 @@ def test_the_scan_bisects_on_the_side_of_the_fall(embedded, z, xd, theta_deg, th
     phys, tol = embedded.physical(), Tolerances()
     alpha, strides = search_alone(apex[None], ctrl, phys, tol)
     assert np.isnan(alpha[0])
-    assert most - 8 < strides <= most  # 12: the seeds' bracket, then ceil(log2(58)) = 6 nodes
+    # 12: the seeds' bracket, then ceil(log2(58)) = 6 nodes; 64: the seeds', 5 nodes of the
+    # bisection (every one behind the toe), then the 52 others, each once
+    assert most - 8 < strides <= most
     a_slip = 0.5 * np.pi + xd * np.pi / (2 * natural_frequency(kv, phys[0]) * phys[4])
     nodes = _scan_nodes(a_slip)
     assert len(nodes) == 57 and np.all(np.diff(nodes) > 0)

@@ -217,9 +217,11 @@ def _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
     model); where windows and falls interleave, one the bisection passes over can escape it.
     """
     nodes = _scan_nodes(a_slip)
+    taken = np.zeros(nodes.size, dtype=np.bool_)  # nodes whose stride the bisection took
     lo, hi = -1, nodes.size  # the nodes at or below lo fall ahead of the toe, from hi behind
     while hi - lo > 1:
         mid = (lo + hi) // 2
+        taken[mid] = True
         f0 = _asymmetry(nodes[mid], apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
         if not np.isnan(f0):
             a, s = _bracket(nodes[mid], f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
@@ -237,7 +239,9 @@ def _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
     if lo >= 0 and hi < nodes.size and hi - lo == 1:
         return np.nan, np.nan
     steps = np.rint((nodes - (a_slip + SCAN_CENTRE)) / SCAN_STEP)
-    return _bracket_first(nodes[_nearest_first(steps)], SCAN_TRIES, apex, ctrl, phys, rtol, atol,
+    order = _nearest_first(steps)
+    # the nodes taken had no symmetric stance, so taking them again would change nothing
+    return _bracket_first(nodes[order[~taken[order]]], SCAN_TRIES, apex, ctrl, phys, rtol, atol,
                           t_max, out, ws, count)
 
 
