@@ -107,16 +107,16 @@ def bench_neutral(grid_name: str, rev: str, rounds: int) -> None:
     baseline's seeded search (in its own process, ``rounds`` times, alternating with ours)."""
     with tempfile.TemporaryDirectory() as tmp:
         env = tree_env(export_tree(rev, Path(tmp) / "baseline"))
-        t_base, t_ours = [], []
+        cpu = {"baseline": [], "ours": []}
         for _ in range(rounds):
             for who, e in (("baseline", env), ("ours", tree_env(None))):
                 f = Path(tmp) / f"{who}.npz"
                 subprocess.run([sys.executable, __file__, "--neutral-npz", str(f),
                                 "--neutral-grid", grid_name], env=e, check=True)
-                z = np.load(f)
-                (t_base if who == "baseline" else t_ours).append(float(z["t_seeded"]))
-                if who == "baseline":
-                    base_alpha, n_base = z["seeded"], int(z["n_seeded"])
+                cpu[who].append(float(np.load(f)["t_seeded"]))
+        base = np.load(Path(tmp) / "baseline.npz")
+        base_alpha, n_base = base["seeded"], int(base["n_seeded"])
+        t_base, t_ours = cpu["baseline"], cpu["ours"]
     res = neutral_heads(grid_name, alone=True)
     ours, alone = res["seeded"], res["alone"]
     n_ours, n_alone = res["n_seeded"], res["n_alone"]
@@ -198,8 +198,8 @@ def main() -> None:
     ap.add_argument("--chunk-size", type=int, nargs="*", default=[], help="also sweep the "
                     "full grid (n_jobs=2) in chunks of these sizes")
     args = ap.parse_args()
-    if args.neutral_rounds < 1:
-        ap.error("--neutral-rounds must be at least 1")
+    if not 1 <= args.neutral_rounds <= 50:
+        ap.exit(2, f"bench_sweep.py: --neutral-rounds must be 1-50, not {args.neutral_rounds}\n")
     if args.neutral_npz:
         res = neutral_heads(args.neutral_grid, alone=False)
         np.savez(args.neutral_npz, **{k: v for k, v in res.items() if k != "alone"})

@@ -18,7 +18,7 @@ from tslip.neutral import (
     neutral_search,
 )
 from tslip.reference import apex_map_scipy
-from tslip.stride import N_FIELDS, control_rows, fell_forward, make_workspace
+from tslip.stride import N_FIELDS, control_rows, fall_side, make_workspace
 
 
 @pytest.fixture(scope="module")
@@ -124,7 +124,7 @@ def test_the_scan_bisects_on_the_side_of_the_fall(embedded, z, xd, theta_deg, th
     for a in nodes:
         assert np.isnan(_asymmetry(a, apex, ctrl[0].copy(), phys, tol.rtol, tol.atol, tol.t_max,
                                    out, ws, count))
-        ahead.append(fell_forward(out, ws))
+        ahead.append(fall_side(out, ws) > 0)
     k = int(np.sum(ahead))
     assert np.all(ahead[:k]) and not np.any(ahead[k:])  # ahead of the toe below node k only
 

@@ -30,19 +30,17 @@ from .dynamics import C_ALPHA, C_KV, C_KV_D, P_M, P_R0
 from .geometry import jit, natural_frequency
 from .integrator import illinois_update
 from .stride import (
-    FALLS,
     FIELD,
     LIFTOFF_DOWNWARD,
     N_FIELDS,
     OK,
     PULL_AT_TOUCHDOWN,
     apex_map_point,
-    fell_forward,
+    fall_side,
     make_workspace,
 )
 
 _TD_THV = FIELD["td_thv"]
-_OUTCOME = FIELD["outcome"]
 _LO_THV = FIELD["lo_thv"]
 STEP = 0.04  # rad, bracket search step
 MAX_STEPS = 20
@@ -175,6 +173,8 @@ def _bracket_first(starts, tries, apex, ctrl, phys, rtol, atol, t_max, out, ws, 
     """``_bracket`` from each alpha of ``starts`` in turn whose stride has a symmetric stance,
     until one finds a root, (alpha, slope), or ``tries`` of them have failed, NaN."""
     for a0 in starts:
+        if tries <= 0:
+            break
         f0 = _asymmetry(a0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
         if np.isnan(f0):
             continue
@@ -182,8 +182,6 @@ def _bracket_first(starts, tries, apex, ctrl, phys, rtol, atol, t_max, out, ws, 
         if np.isfinite(a):
             return a, s
         tries -= 1
-        if tries == 0:
-            break
     return np.nan, np.nan
 
 
@@ -225,14 +223,15 @@ def _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
         f0 = _asymmetry(nodes[mid], apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
         if not np.isnan(f0):
             a, s = _bracket(nodes[mid], f0, apex, ctrl, phys, rtol, atol, t_max, out, ws, count)
-            if np.isfinite(a) or SCAN_TRIES == 1:
+            if np.isfinite(a):
                 return a, s
             around = _nearest_first(np.arange(nodes.size) - float(mid))[1:]  # but mid
             return _bracket_first(nodes[around], SCAN_TRIES - 1, apex, ctrl, phys, rtol, atol,
                                   t_max, out, ws, count)
-        if out[_OUTCOME] != FALLS:
+        side = fall_side(out, ws)
+        if side == 0:  # not a fall
             break
-        if fell_forward(out, ws):
+        if side > 0:
             lo = mid
         else:
             hi = mid

@@ -265,11 +265,14 @@ def make_workspace():
 
 
 @jit
-def fell_forward(out, ws):
-    """Whether the stride that last filled ``out`` with workspace ``ws`` fell with its COM
-    ahead of the toe (x > 0 at its last accepted stance step): it vaulted over the leg, as
-    where alpha is below the strides with a symmetric stance; a fall behind the toe is above."""
-    return out[_F_OUTCOME] == FALLS and ws[7][0] > 0.0
+def fall_side(out, ws):
+    """Where the stride that last filled ``out`` with workspace ``ws`` fell: +1 with its COM
+    ahead of the toe (x > 0 at its last accepted stance step: it vaulted over the leg, as where
+    alpha is below the strides with a symmetric stance), -1 behind it (alpha above), 0 if its
+    stance did not fall."""
+    if out[_F_OUTCOME] != FALLS:
+        return 0
+    return 1 if ws[7][0] > 0.0 else -1
 
 
 @jit
