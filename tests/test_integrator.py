@@ -22,6 +22,51 @@ def kepler(t, y, p, out, row):
     out[row, 3] = -y[1] / r3
 
 
+@njit(cache=True)
+def forced(t, y, p, out, row):
+    """A forced oscillator: non-autonomous, so that every stage's time node C[s] counts."""
+    out[row, 0] = y[1]
+    out[row, 1] = -p[0] * y[0] + np.cos(3.0 * t)
+
+
+def _tableau_step(rhs, t, y, h, p):
+    """K (16 stages) and y_new of one DOP853 step from scipy's full tableau, stage by stage in
+    numpy: stages 1-11 and 13-15 at y + h A[s, :s] K[:s], stage 12 at y_new = y + h B K[:12]."""
+    K = np.zeros((I.N_STAGES_EXTENDED, y.size))
+    rhs(t, y, p, K, 0)
+    y_new = y + h * (I.B @ K[:I.N_STAGES])
+    for s in range(1, I.N_STAGES_EXTENDED):
+        if s == I.N_STAGES:
+            y_new = y + h * (I.B @ K[:I.N_STAGES])
+            rhs(t + h, y_new, p, K, s)
+        else:
+            rhs(t + I.C[s] * h, y + h * (I.A[s, :s] @ K[:s]), p, K, s)
+    return K, y_new
+
+
+def test_the_compiled_stages_are_the_tableau_s():
+    """rk_step and dense_build (the stages as one loop, the sums unrolled without the zero
+    coefficients) give the stages and the step of the tableau written out in numpy, to
+    round-off (FMA contraction and summation order aside)."""
+    p = np.array([2.5])
+    y0 = np.array([0.7, -0.3])
+    t, h = 0.4, 0.23
+    K_ref, y_ref = _tableau_step(forced, t, y0, h, p)
+    K, F, tmp = I.workspace(2)
+    y_new = np.empty(2)
+    forced(t, y0, p, K, 0)
+    I.rk_step(forced, t, y0, K[0].copy(), h, p, K, y_new, tmp, 2)
+    I.dense_build(forced, t, y0, y_new, h, p, K, F, tmp, 2)
+    np.testing.assert_allclose(y_new, y_ref, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(K, K_ref, rtol=1e-13, atol=1e-14)
+    # the forcing moves every stage: a stage taken at the wrong node (C[s] of another stage)
+    # would miss K_ref by far more than the tolerance
+    K_still = K_ref.copy()
+    for s in range(1, I.N_STAGES_EXTENDED):
+        K_still[s, 1] -= np.cos(3.0 * (t + I.C[s] * h)) - np.cos(3.0 * t)
+    assert np.min(np.abs(K_still[1:, 1] - K_ref[1:, 1])) > 1e-4
+
+
 def test_order_of_convergence_is_eight():
     p = np.array([4.0])
     y0 = np.array([1.0, 0.0])

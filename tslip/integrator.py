@@ -91,11 +91,27 @@ def _literal(n):
     return n.literal_value if isinstance(n, types.IntegerLiteral) else "n"
 
 
-def _stage_lines(s, y="y", out="tmp", t="t + {c!r} * h"):
-    """Source of stage s: out = y + h sum_j A[s, j] K[j], then K[s] = rhs(t + C[s] h, out)."""
-    body = _sum(A[s], range(s)) + [f"{out}[i] = {y}[i] + h * acc"]
-    return (["for i in range(n):"] + ["    " + b for b in body]
-            + [f"fn({t.format(c=float(C[s]))}, {out}, p, K, {s})"])
+def _stage_loop(stages):
+    """Source of the consecutive ``stages`` as one loop: at stage s, tmp = y + h sum_j A[s, j]
+    K[j] (the sum unrolled, in a branch of its own), then K[s] = rhs(t + C[s] h, tmp).
+
+    The right-hand side is called from one place, so numba inlines it into the loop once, not
+    once per stage: the first compile of the stance takes a third of the time it took with
+    the stages written out (about 50 s against 150 s on a 2-core AMD EPYC), and the strides
+    are bit for bit the same and as fast (``experiments/bench_stride.py``).
+    """
+    lines = [f"for s in range({stages[0]}, {stages[-1] + 1}):"]
+    for k, s in enumerate(stages):
+        if k == 0:
+            lines.append(f"    if s == {s}:")
+        elif k < len(stages) - 1:
+            lines.append(f"    elif s == {s}:")
+        else:
+            lines.append(f"    else:  # s == {s}")
+        body = ["for i in range(n):"] + ["    " + b for b in _sum(A[s], range(s))]
+        body += ["    tmp[i] = y[i] + h * acc", f"c = {float(C[s])!r}"]
+        lines += ["        " + b for b in body]
+    return lines + ["    fn(t + c * h, tmp, p, K, s)"]
 
 
 def _compiled(name, args, lines, env):
@@ -112,11 +128,10 @@ def _step_stages(rhs, t, y, f, h, p, K, y_new, tmp, n):
 
 @overload(_step_stages, inline="always", fastmath=FASTMATH)
 def _step_stages_impl(rhs, t, y, f, h, p, K, y_new, tmp, n):
-    # The right-hand side is bound as a constant, so numba inlines it into the stages: a call
-    # through a function argument costs more than the right-hand side itself.
+    # The right-hand side is bound as a constant, so numba inlines it (into the stage loop and
+    # the last stage): a call through a function argument costs more than the right-hand side.
     lines = [f"n = {_literal(n)}", "for i in range(n):", "    K[0, i] = f[i]"]
-    for s in range(1, N_STAGES):
-        lines += _stage_lines(s)
+    lines += _stage_loop(range(1, N_STAGES))
     lines += ["for i in range(n):"] + ["    " + b for b in _sum(B, range(N_STAGES))]
     lines += ["    y_new[i] = y[i] + h * acc", f"fn(t + h, y_new, p, K, {N_STAGES})"]
     return _compiled("impl", ("rhs", "t", "y", "f", "h", "p", "K", "y_new", "tmp", "n"), lines,
@@ -129,9 +144,7 @@ def _dense_stages(rhs, t, y, h, p, K, tmp, n):
 
 @overload(_dense_stages, inline="always", fastmath=FASTMATH)
 def _dense_stages_impl(rhs, t, y, h, p, K, tmp, n):
-    lines = []
-    for s in range(N_STAGES + 1, N_STAGES_EXTENDED):
-        lines += _stage_lines(s)
+    lines = [f"n = {_literal(n)}"] + _stage_loop(range(N_STAGES + 1, N_STAGES_EXTENDED))
     return _compiled("impl", ("rhs", "t", "y", "h", "p", "K", "tmp", "n"), lines,
                      {"fn": rhs.dispatcher})
 

@@ -105,7 +105,24 @@ def _event_value(kind, y, p, K):
         rx, rz, rth = grad_r(y[0], y[1], y[2], p[dyn.P_D])
         return rx * y[3] + rz * y[4] + rth * y[5]
     dyn.stance_accelerations(y, p, K, _SCRATCH)
-    return p[dyn.P_M] * (K[_SCRATCH, 4] + p[dyn.P_G])
+    return _vertical_grf(p, K, _SCRATCH)
+
+
+@inline
+def _vertical_grf(p, K, row):
+    """The vertical ground reaction force m (zddot + g) from the zddot in ``K[row, 4]``."""
+    return p[dyn.P_M] * (K[row, 4] + p[dyn.P_G])
+
+
+@inline
+def _begin(t, y, p, K, f, g):
+    """The start of an integration from (t, y): f = K[0] = rhs(t, y) and the three event
+    values g; the liftoff event's GRF is read off K[0] (no second right-hand side)."""
+    dyn.stance_rhs(t, y, p, K, 0)
+    f[:] = K[0, :6]
+    g[_EV_BOTTOM] = _event_value(_EV_BOTTOM, y, p, K)
+    g[_EV_LEG] = _event_value(_EV_LEG, y, p, K)
+    g[_EV_LIFTOFF] = _vertical_grf(p, K, 0)
 
 
 @jit
@@ -158,11 +175,8 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
     """
     K, F, tmp, y_new, f, g_old, g_new = ws
     rhs = dyn.stance_rhs_events
-    dyn.stance_rhs(0.0, y, p, K, 0)
-    f[:] = K[0, :6]
+    _begin(0.0, y, p, K, f, g_old)
     nfev = 1
-    for k in range(3):
-        g_old[k] = _event_value(k, y, p, K)
     rv_min = np.sqrt(y[0] * y[0] + y[1] * y[1])
     r0 = p[dyn.P_R0]
     r_min = r0
@@ -192,7 +206,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
         rv_new = np.sqrt(y_new[0] * y_new[0] + y_new[1] * y_new[1])
         g_new[0] = (y_new[0] * y_new[3] + y_new[1] * y_new[4]) / rv_new  # rdot_v
         g_new[1] = K[N_STAGES, dyn.AUX_RDOT]
-        g_new[2] = p[dyn.P_M] * (K[N_STAGES, 4] + p[dyn.P_G])  # vertical GRF from zddot
+        g_new[2] = _vertical_grf(p, K, N_STAGES)
         hit_b = (not bottom) and g_old[0] < 0.0 <= g_new[0]
         hit_r = g_old[1] < 0.0 <= g_new[1]
         hit_lo = g_old[2] > 0.0 >= g_new[2]
@@ -217,12 +231,9 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
                     t = out[_F_TB]
                     y[:] = y_new
                     dyn.step_pitch(p, y[2])
-                    dyn.stance_rhs(t, y, p, K, 0)
-                    f[:] = K[0, :6]
+                    _begin(t, y, p, K, f, g_old)
                     nfev += 1
-                    for k in range(3):
-                        g_old[k] = _event_value(k, y, p, K)
-                    g_old[0] = 0.0  # at the bottom event itself
+                    g_old[_EV_BOTTOM] = 0.0  # at the bottom event itself
                     continue
             if hit_r:
                 _locate(_EV_LEG, F, y, p, g_old[1], g_new[1], tmp, K)
