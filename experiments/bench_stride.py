@@ -11,7 +11,8 @@ each the median of ``--repeats`` batch runs in CPU time (so that other load on a
 machine counts less). Both are checked against solve_ivp (DOP853, rtol 1e-12, atol 1e-14),
 and solve_ivp is timed with the right-hand side as plain Python (what a Python user writes;
 numba disabled in a subprocess) and with our compiled right-hand side. The compile time and
-the cache-load time are measured in two fresh processes sharing a new numba cache directory.
+the cache-load time of each tree are measured in two fresh processes sharing a new numba cache
+directory, and their ratio printed.
 """
 
 from __future__ import annotations
@@ -122,16 +123,20 @@ def tree_env(tree: Path | None, cache: Path | None = None) -> dict:
     return env
 
 
-def first_call_times() -> tuple[float, float]:
-    """(compile, cache-load) seconds of import + first stride, in fresh processes."""
-    with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+def first_call_times(env: dict | None = None,
+                     cache: Path | None = None) -> tuple[float, float]:
+    """(compile, cache-load) seconds of import + first stride, in two fresh processes of
+    ``env``'s tree (None: this checkout) sharing the empty numba cache ``cache`` (None: a
+    temp folder)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cache = Path(cache or tmp)
+        if cache.exists() and any(cache.iterdir()):
+            raise ValueError(f"{cache} is not an empty cache folder")
+        env = {**(env or os.environ), "NUMBA_CACHE_DIR": str(cache)}
         run = [sys.executable, "-c", FIRST_CALL]
-        t_compile = float(subprocess.run(run, env=env, capture_output=True, text=True,
-                                         check=True).stdout)
-        t_load = float(subprocess.run(run, env=env, capture_output=True, text=True,
-                                      check=True).stdout)
-    return t_compile, t_load
+        times = [float(subprocess.run(run, env=env, capture_output=True, text=True, check=True,
+                                      cwd=tmp).stdout) for _ in range(2)]
+    return times[0], times[1]
 
 
 def timed_batch(env, fa, fc, fo, repeats) -> tuple[float, dict]:
@@ -176,9 +181,6 @@ def main() -> None:
     from tslip.stride import FIELD
 
     rev = args.baseline or baseline_rev()
-    t_compile, t_load = first_call_times()
-    print(f"first call in a fresh process: compile {t_compile:.2f} s, "
-          f"cache load {t_load:.2f} s (import included)")
     print(f"baseline: revision {rev[:12]}; times are CPU time per stride, medians")
     lo = [f"lo_{s}" for s in ("x", "z", "xd", "zd", "theta", "thetadot")]
     apx = [f"apex_{s}" for s in ("x", "z", "xd", "theta", "thetadot")]
@@ -187,6 +189,15 @@ def main() -> None:
         tmp = Path(tmp)
         base_env = tree_env(export_tree(rev, tmp / "baseline"))
         ours_env = tree_env(None)
+        # the first call compiles each tree's kernels into an empty cache (the baseline's own,
+        # which its timed processes then load), then a second process loads them
+        first = {"ours": first_call_times(), "baseline": first_call_times(
+            base_env, Path(base_env["NUMBA_CACHE_DIR"]))}
+        for name, (t_compile, t_load) in first.items():
+            print(f"first call in a fresh process, {name:8s}: compile {t_compile:6.1f} s, "
+                  f"cache load {t_load:.2f} s (import included)")
+        print(f"  first compile, baseline / ours: "
+              f"{first['baseline'][0] / first['ours'][0]:.2f}x")
         for code, name, sweep_pitch in CASES:
             apex, ctrl = random_points(args.points, code, seed=2026 + code)
             if sweep_pitch:
