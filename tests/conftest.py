@@ -14,6 +14,8 @@ def cpp():
     return Model(name="cpp")
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture
 def rng():
+    """Seeded afresh for each test: its draws do not depend on which tests ran before it in
+    the same worker process (the tests run in parallel, files assigned as workers free up)."""
     return np.random.default_rng(12345)

@@ -29,18 +29,18 @@ def forced(t, y, p, out, row):
     out[row, 1] = -p[0] * y[0] + np.cos(3.0 * t)
 
 
-def _tableau_step(rhs, t, y, h, p):
+def _tableau_step(rhs, t, y, h, p, nodes=I.C):
     """K (16 stages) and y_new of one DOP853 step from scipy's full tableau, stage by stage in
-    numpy: stages 1-11 and 13-15 at y + h A[s, :s] K[:s], stage 12 at y_new = y + h B K[:12]."""
+    numpy: stages 1-11 and 13-15 at y + h A[s, :s] K[:s] and time t + nodes[s] h, stage 12 at
+    y_new = y + h B K[:12] and t + h."""
     K = np.zeros((I.N_STAGES_EXTENDED, y.size))
     rhs(t, y, p, K, 0)
-    y_new = y + h * (I.B @ K[:I.N_STAGES])
     for s in range(1, I.N_STAGES_EXTENDED):
         if s == I.N_STAGES:
             y_new = y + h * (I.B @ K[:I.N_STAGES])
             rhs(t + h, y_new, p, K, s)
         else:
-            rhs(t + I.C[s] * h, y + h * (I.A[s, :s] @ K[:s]), p, K, s)
+            rhs(t + nodes[s] * h, y + h * (I.A[s, :s] @ K[:s]), p, K, s)
     return K, y_new
 
 
@@ -59,12 +59,15 @@ def test_the_compiled_stages_are_the_tableau_s():
     I.dense_build(forced, t, y0, y_new, h, p, K, F, tmp, 2)
     np.testing.assert_allclose(y_new, y_ref, rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(K, K_ref, rtol=1e-13, atol=1e-14)
-    # the forcing moves every stage: a stage taken at the wrong node (C[s] of another stage)
-    # would miss K_ref by far more than the tolerance
-    K_still = K_ref.copy()
-    for s in range(1, I.N_STAGES_EXTENDED):
-        K_still[s, 1] -= np.cos(3.0 * (t + I.C[s] * h)) - np.cos(3.0 * t)
-    assert np.min(np.abs(K_still[1:, 1] - K_ref[1:, 1])) > 1e-4
+    # the forcing makes every node count: the tableau with any one stage moved to another
+    # stage's node misses the compiled stages by far more than the tolerance above
+    stages = [s for s in range(1, I.N_STAGES_EXTENDED) if s != I.N_STAGES]
+    for s in stages:
+        for j in stages:
+            if I.C[j] != I.C[s]:
+                moved = I.C.copy()
+                moved[s] = I.C[j]
+                assert np.max(np.abs(K - _tableau_step(forced, t, y0, h, p, moved)[0])) > 1e-6
 
 
 def test_order_of_convergence_is_eight():

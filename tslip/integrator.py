@@ -97,7 +97,7 @@ def _stage_loop(stages):
 
     The right-hand side is called from one place, so numba inlines it into the loop once, not
     once per stage: the first compile of the stance takes a third of the time it took with
-    the stages written out (about 50 s against 150 s on a 2-core AMD EPYC), and the strides
+    the stages written out (about 55 s against 150 s on a 2-core AMD EPYC), and the strides
     are bit for bit the same and as fast (``experiments/bench_stride.py``).
     """
     lines = [f"for s in range({stages[0]}, {stages[-1] + 1}):"]
