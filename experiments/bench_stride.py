@@ -129,10 +129,7 @@ def first_call_times(env: dict | None = None,
     ``env``'s tree (None: this checkout) sharing the empty numba cache ``cache`` (None: a
     temp folder)."""
     with tempfile.TemporaryDirectory() as tmp:
-        cache = Path(cache or tmp)
-        if cache.exists() and any(cache.iterdir()):
-            raise ValueError(f"{cache} is not an empty cache folder")
-        env = {**(env or os.environ), "NUMBA_CACHE_DIR": str(cache)}
+        env = {**(env or os.environ), "NUMBA_CACHE_DIR": str(cache or tmp)}
         run = [sys.executable, "-c", FIRST_CALL]
         times = [float(subprocess.run(run, env=env, capture_output=True, text=True, check=True,
                                       cwd=tmp).stdout) for _ in range(2)]

@@ -117,7 +117,7 @@ def test_the_scan_bisects_on_the_side_of_the_fall(embedded, z, xd, theta_deg, th
     # bisection (every one behind the toe), then the 52 others, each once
     assert most - 8 < strides <= most
     a_slip = 0.5 * np.pi + xd * np.pi / (2 * natural_frequency(kv, phys[0]) * phys[4])
-    nodes = _scan_nodes(a_slip)
+    nodes, _ = _scan_nodes(a_slip)
     assert len(nodes) == 57 and np.all(np.diff(nodes) > 0)
     ws, out, count = make_workspace(), np.empty(N_FIELDS), np.zeros(1, dtype=np.int64)
     ahead = []
@@ -151,7 +151,7 @@ def test_a_stride_that_does_not_fall_leaves_the_side_unknown(request, name, z, x
     assert abs(asymmetry(model, apex, alpha[0], kv)) < 1e-8
     # the premise: the bisection's first node (the middle one) has no touchdown
     a_slip = 0.5 * np.pi + xd * np.pi / (2 * natural_frequency(kv, phys[0]) * phys[4])
-    status, _ = apex_map(model, apex, _scan_nodes(a_slip)[28], kv=kv)
+    status, _ = apex_map(model, apex, _scan_nodes(a_slip)[0][28], kv=kv)
     assert status == "no_touchdown"
 
 

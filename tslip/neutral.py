@@ -188,14 +188,16 @@ def _bracket_first(starts, tries, apex, ctrl, phys, rtol, atol, t_max, out, ws, 
 @jit
 def _scan_nodes(a_slip):
     """The fallback's nodes, ascending: SCAN_STEP rad apart, SCAN_NODES either side of
-    a_slip + SCAN_CENTRE, within [ALPHA_MIN, ALPHA_MAX].
+    a_slip + SCAN_CENTRE, within [ALPHA_MIN, ALPHA_MAX]; (nodes, their steps from the centre).
 
     At high speed and low k_v the strides with a symmetric stance form a window only 1-170 mrad
     wide, with its root 0.13-0.30 rad below the SLIP estimate (Table 6.1, xd_a >= 4 m/s), which
     the steps from the seed miss. A window narrower than SCAN_STEP may escape the scan.
     """
-    nodes = a_slip + SCAN_CENTRE + SCAN_STEP * np.arange(-SCAN_NODES, SCAN_NODES + 1.0)
-    return nodes[(nodes >= ALPHA_MIN) & (nodes <= ALPHA_MAX)]
+    steps = np.arange(-SCAN_NODES, SCAN_NODES + 1.0)
+    nodes = a_slip + SCAN_CENTRE + SCAN_STEP * steps
+    keep = (nodes >= ALPHA_MIN) & (nodes <= ALPHA_MAX)
+    return nodes[keep], steps[keep]
 
 
 @jit
@@ -214,7 +216,7 @@ def _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
     that reach the scan, the two give the same decisions (measured: none differs, for either
     model); where windows and falls interleave, one the bisection passes over can escape it.
     """
-    nodes = _scan_nodes(a_slip)
+    nodes, steps = _scan_nodes(a_slip)
     taken = np.zeros(nodes.size, dtype=np.bool_)  # nodes whose stride the bisection took
     lo, hi = -1, nodes.size  # the nodes at or below lo fall ahead of the toe, from hi behind
     while hi - lo > 1:
@@ -237,7 +239,6 @@ def _scan(a_slip, apex, ctrl, phys, rtol, atol, t_max, out, ws, count):
             hi = mid
     if lo >= 0 and hi < nodes.size and hi - lo == 1:
         return np.nan, np.nan
-    steps = np.rint((nodes - (a_slip + SCAN_CENTRE)) / SCAN_STEP)
     order = _nearest_first(steps)
     # the nodes taken had no symmetric stance, so taking them again would change nothing
     return _bracket_first(nodes[order[~taken[order]]], SCAN_TRIES, apex, ctrl, phys, rtol, atol,
