@@ -67,6 +67,48 @@ def test_smoke_sweep_end_to_end(tmp_path, embedded):
     assert np.isfinite(valid.filter(like="pe_").to_numpy()).all()
 
 
+def test_the_store_leaves_out_the_approximate_states_and_load_derives_them(tmp_path,
+                                                                          embedded):
+    """The store keeps no DERIVED column; ``load`` recomputes them, and they are the states the
+    stored PEs were computed from (the PEs again from them and the numerical states are the
+    stored ones, bit for bit), each row as the one-point approximation gives it."""
+    from tslip.approximation import approximate
+    from tslip.prediction import QUANTITIES, prediction_errors
+    from tslip.sweep import APPROX_STATES, DERIVED, NUM_STATES
+
+    out = tmp_path / "smoke"
+    assert tslip("sweep", "grid=smoke", f"out={out}", "--no-progress").returncode == 0
+    stored = set(pq.read_table(out / "data").column_names)
+    assert stored.isdisjoint(DERIVED) and "pe_z_a_arslan" in stored
+    frame = load(out)
+    assert set(frame.columns) == stored | set(DERIVED) and len(frame) == 48
+    ran = frame[frame.num_outcome == "ok"]
+    assert len(ran) > 20
+    num = {k: ran[f"num_{k}"].to_numpy() for k in NUM_STATES}
+    for method in ("none", "saranli", "arslan"):
+        appd = {k: ran[f"{method}_{k}"].to_numpy() for k in APPROX_STATES}
+        appd["t_stance"] = ran["approx_t_stance"].to_numpy()
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pe = prediction_errors(num, appd, embedded.m, embedded.g, embedded.J)
+        for q in QUANTITIES:
+            np.testing.assert_array_equal(pe[q], ran[f"pe_{q}_{method}"].to_numpy())
+        # on the valid rows the approximations predict the apex height within a few per cent
+        # (Table 6.2: mean PEs of z_a about 1-2 %, the largest near 10 %)
+        valid = (ran.status == "valid").to_numpy()
+        assert valid.sum() > 10
+        assert np.max(np.abs(appd["apex_z"] / num["apex_z"] - 1.0)[valid]) < 0.1
+    for _, row in ran.iloc[::7].iterrows():
+        _, one = approximate([row.z_a, row.xd_a, row.theta_a, row.thetadot_a], row.alpha,
+                             row.kv, embedded.physical())
+        assert row.arslan_lo_thv == one["arslan"]["lo_thv"]
+        assert row.none_apex_xd == one["none"]["apex_xd"]
+        assert row.approx_t_stance == one["shared"]["t_stance"]
+    # some columns only: the inputs they need are read, and only the columns asked are returned
+    some = load(out, ["saranli_apex_z", "status"])
+    assert list(some.columns) == ["idx", "saranli_apex_z", "status"]
+    np.testing.assert_array_equal(some.saranli_apex_z, frame.saranli_apex_z)
+
+
 def test_results_do_not_depend_on_worker_count(tmp_path):
     args = ["sweep", "grid=ci", "chunk_size=300", "--no-progress"]
     a, b = tmp_path / "a", tmp_path / "b"

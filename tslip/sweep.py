@@ -52,6 +52,14 @@ NUM_STATES = ("lo_x", "lo_z", "lo_xd", "lo_zd", "lo_theta", "lo_thetadot", "apex
               "compression_v", "compression")
 APPROX_STATES = ("lo_x", "lo_z", "lo_xd", "lo_zd", "lo_thv", "apex_x", "apex_z", "apex_xd",
                  "apex_thetadot")
+#: The columns a store does not keep: each method's approximate states and the approximate
+#: stance time, which ``approximate_states`` recomputes bit for bit from a row's inputs
+#: (``DERIVED_INPUTS``) in about 20 ms a chunk, while they took 44 % of a full store's bytes.
+#: ``load`` returns them like the stored columns; the PEs, which the report reads, are stored.
+DERIVED = (*(f"{m}_{k}" for m in METHODS for k in APPROX_STATES), "approx_t_stance")
+DERIVED_INPUTS = ("z_a", "xd_a", "theta_a", "thetadot_a", "alpha", "kv")
+#: Rows ``load`` derives at once.
+DERIVE_ROWS = 65_536
 
 
 @dataclass(frozen=True)
@@ -108,6 +116,23 @@ def settings_from(cfg) -> Settings:
     return settings
 
 
+def approximate_states(inputs: dict, model: Model, touchdown_pitch: str = "touchdown") -> dict:
+    """{"approx_status" (``Labels``), "approx_t_stance", "<method>_<state>"} of the points
+    ``inputs`` (``approximate_columns``); a row without alpha is approximated at 90 deg (its
+    states are never read: it has no stride). Each row's numbers depend on that row alone."""
+    apex = np.column_stack([inputs["z_a"], inputs["xd_a"], inputs["theta_a"],
+                            inputs["thetadot_a"]])
+    alpha = np.where(np.isfinite(inputs["alpha"]), inputs["alpha"], 0.5 * np.pi)
+    app, app_st = approximate_batch(apex, alpha, inputs["kv"], model.physical(),
+                                    kv_d=inputs.get("kv_d"), touchdown_pitch=touchdown_pitch)
+    cols = {"approx_status": Labels(app_st, APPROX_STATUS),
+            "approx_t_stance": app[:, field_index("t_stance")]}
+    for method in METHODS:
+        for k in APPROX_STATES:
+            cols[f"{method}_{k}"] = app[:, field_index(k, method)]
+    return cols
+
+
 def approximate_columns(inputs: dict, num: dict, model: Model,
                         touchdown_pitch: str = "touchdown") -> dict:
     """The approximate states and PEs of each method for points with numerical states.
@@ -118,18 +143,10 @@ def approximate_columns(inputs: dict, num: dict, model: Model,
     "<method>_<state>", "pe_<q>_<method>"}. The sweep and the report (for the other
     touchdown reading) share it.
     """
-    apex = np.column_stack([inputs["z_a"], inputs["xd_a"], inputs["theta_a"],
-                            inputs["thetadot_a"]])
-    alpha = np.where(np.isfinite(inputs["alpha"]), inputs["alpha"], 0.5 * np.pi)
-    app, app_st = approximate_batch(apex, alpha, inputs["kv"], model.physical(),
-                                    kv_d=inputs.get("kv_d"), touchdown_pitch=touchdown_pitch)
-    t_s = app[:, field_index("t_stance")]
-    cols = {"approx_status": Labels(app_st, APPROX_STATUS), "approx_t_stance": t_s}
+    cols = approximate_states(inputs, model, touchdown_pitch)
     for method in METHODS:
-        appd = {k: app[:, field_index(k, method)] for k in APPROX_STATES}
-        appd["t_stance"] = t_s
-        for k in APPROX_STATES:
-            cols[f"{method}_{k}"] = appd[k]
+        appd = {k: cols[f"{method}_{k}"] for k in APPROX_STATES}
+        appd["t_stance"] = cols["approx_t_stance"]
         with np.errstate(invalid="ignore", divide="ignore"):
             pe = prediction_errors(num, appd, model.m, model.g, model.J)
         for q in QUANTITIES:
@@ -143,10 +160,11 @@ NUM_STATUS = (*STATUS, "not_run")
 NOT_RUN = NUM_STATUS.index("not_run")
 
 
-def chunk_table(science: Science, start: int, stop: int):
+def chunk_table(science: Science, start: int, stop: int, derived: bool = False):
     """All columns of the grid points [start, stop) (inputs, alpha_n, status, states, PEs) as
     the pyarrow Table the store writes: built from the arrays directly, without a pandas
-    frame in between (which would copy every float column into one block first)."""
+    frame in between (which would copy every float column into one block first).
+    ``derived``: with the ``DERIVED`` columns too, which the store leaves out."""
     import pyarrow as pa
 
     grid = science.grid_
@@ -190,7 +208,7 @@ def chunk_table(science: Science, start: int, stop: int):
     frame["num_pull_at_touchdown"] = num_st == STATUS.index("pull_at_touchdown")
     for k, v in numd.items():
         frame[f"num_{k}"] = v
-    frame.update(approx)
+    frame.update((k, v) for k, v in approx.items() if derived or k not in DERIVED)
     frame["status"] = Labels(status_codes(frame, Validity(**science.validity)), SWEEP_STATUS)
     text = pa.large_string()  # the status columns: their names, taken by code
     arrays = [pa.array(v.names, type=text).take(v.codes) if isinstance(v, Labels)
@@ -202,8 +220,9 @@ def chunk_table(science: Science, start: int, stop: int):
 
 
 def compute_chunk(science: Science, start: int, stop: int) -> pd.DataFrame:
-    """``chunk_table`` as a pandas DataFrame."""
-    return chunk_table(science, start, stop).to_pandas()
+    """The rows of grid points [start, stop) as ``load`` returns them from a store: the
+    stored columns (``chunk_table``) and the ``DERIVED`` ones, as a pandas DataFrame."""
+    return chunk_table(science, start, stop, derived=True).to_pandas()
 
 
 def _work(science: Science, chunk: Chunk):
@@ -256,8 +275,32 @@ def status_counts(out: Path, partial: bool = False, incomplete_ok: bool = False)
 
 
 def load(out: Path, columns: list[str] | None = None, partial: bool = False) -> pd.DataFrame:
-    """A sweep's rows in grid order (optionally only some columns)."""
-    return RunFolder(out, KIND).read(columns, partial=partial)
+    """A sweep's rows in grid order (optionally only some columns): the stored columns, and
+    the ``DERIVED`` ones recomputed from each row's inputs with the run's model and touchdown
+    reading (the same numbers the sweep computed; a store written before they were left out
+    has them stored)."""
+    folder = RunFolder(out, KIND)
+    derived = list(DERIVED) if columns is None else [c for c in columns if c in DERIVED]
+    read = None if columns is None else [c for c in columns if c not in DERIVED]
+    if read is not None and derived:
+        read = list(dict.fromkeys([*read, *DERIVED_INPUTS]))
+    frame = folder.read(read, partial=partial)
+    missing = [c for c in derived if c not in frame]
+    if missing:
+        config = folder.require().get("config") or {}
+        model = Model(**{k: v for k, v in (config.get("model") or {}).items() if k != "kv"})
+        pitch = (config.get("approximation") or {}).get("touchdown_pitch", "touchdown")
+        inputs = {k: frame[k].to_numpy() for k in DERIVED_INPUTS}
+        got = {c: np.empty(len(frame)) for c in missing}
+        for lo in range(0, len(frame), DERIVE_ROWS):  # in blocks: the kernel's whole output
+            block = {k: v[lo:lo + DERIVE_ROWS] for k, v in inputs.items()}  # is 80 columns
+            states = approximate_states(block, model, pitch)
+            for c in missing:
+                got[c][lo:lo + DERIVE_ROWS] = states[c]
+        frame = frame.assign(**got)
+    if columns is None:
+        return frame
+    return frame[list(dict.fromkeys(["idx", *columns]))]
 
 
 def summary_lines(out: Path, summary: dict) -> list[str]:
