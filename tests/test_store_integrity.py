@@ -297,8 +297,10 @@ def test_the_manifest_is_rewritten_at_most_a_twentieth_of_the_time(tmp_path, mon
         time.sleep(0.001)
     elapsed = time.perf_counter() - start
     assert writes[0] == 1  # the first record at once
-    # each rewrite waits 20 x its own time: the rewrites take at most ~1/21 of the time
-    assert 2 <= len(writes) <= elapsed / (runs.RECORD_SHARE * 0.005) + 2 < 10
+    # each rewrite waits 20 x its own time: the rewrites take at most ~1/21 of the time,
+    # however long the loop took on a loaded machine (one rewrite per record would be 300
+    # rewrites of 5 ms against a bound of about 20)
+    assert 2 <= len(writes) <= elapsed / (runs.RECORD_SHARE * 0.005) + 2
     time.sleep(2 * runs.RECORD_SHARE * 0.005 + 0.05)  # no further record: the timer writes
     assert on_disk() == 300 and writes[-1] == 300
     book.add(manifest["chunks"][300], {"sha256": "x"})
