@@ -46,12 +46,13 @@ def make_store(path: Path, scale: int = 1, seed: int = 0) -> int:
     """A synthetic, verifiable full-grid store at ``path``; returns its row count."""
     from tslip import config, store
     from tslip.grid import Grid
-    from tslip.sweep import compute_chunk, settings_from
+    from tslip.sweep import chunk_table, settings_from
 
     settings = settings_from(config.compose("sweep", ["grid=table6_1", f"out={path}"]))
     grid = Grid.from_config(settings.resolved["grid"])
-    template = compute_chunk(settings_from(config.compose("sweep", ["grid=smoke"])).science,
-                             0, 6)
+    # the columns the store keeps (``compute_chunk`` adds the ones ``load`` derives)
+    template = chunk_table(settings_from(config.compose("sweep", ["grid=smoke"])).science,
+                           0, 6).to_pandas()
     rng = np.random.default_rng(seed)
     outcomes = np.array(["ok", "falls", "liftoff_downward", "no_touchdown"])
     (path / "data").mkdir(parents=True)
@@ -95,8 +96,7 @@ def make_store(path: Path, scale: int = 1, seed: int = 0) -> int:
         # as in a real store, a stride that failed has no states and no PEs
         failed = (frame.num_outcome != "ok") | frame.alpha_n.isna()
         states = [c for c in frame.columns if c.startswith(("num_lo", "num_apex", "num_td",
-                                                            "num_t_", "pe_", "none_",
-                                                            "saranli_", "arslan_"))]
+                                                            "num_t_", "pe_"))]
         frame.loc[failed, states] = np.nan
         frame["status"] = sweep_status(frame, Validity())
         name = f"data/chunk-{k:06d}.parquet"

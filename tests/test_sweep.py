@@ -107,6 +107,81 @@ def test_the_store_leaves_out_the_approximate_states_and_load_derives_them(tmp_p
     some = load(out, ["saranli_apex_z", "status"])
     assert list(some.columns) == ["idx", "saranli_apex_z", "status"]
     np.testing.assert_array_equal(some.saranli_apex_z, frame.saranli_apex_z)
+    # every column, in order, as compute_chunk gives the same points
+    from tslip import config
+    from tslip.sweep import compute_chunk, settings_from
+
+    science = settings_from(config.compose("sweep", ["grid=smoke", f"out={tmp_path / 'x'}"])
+                            ).science
+    pd.testing.assert_frame_equal(frame, compute_chunk(science, 0, 48))
+
+
+def _rewrite_chunks(run, keys, edit):
+    """Chunks ``keys`` of a run rewritten as ``edit(table)`` returns them, their records
+    updated (rows, bytes, sha256), so the store verifies."""
+    from tslip import store
+
+    manifest = json.loads((run / "manifest.json").read_text())
+    for k in keys:
+        entry = manifest["chunks"][k]
+        path = run / entry["file"]
+        meta = json.loads(pq.read_schema(path).metadata[b"tslip"])
+        entry.update(store.write_table(edit(pq.read_table(path)), path, meta))
+    (run / "manifest.json").write_text(json.dumps(manifest))
+    return manifest
+
+
+def test_load_reads_the_stored_states_of_an_older_store_and_warns_where_it_recomputes(
+        tmp_path, capsys):
+    """A store written before the DERIVED columns were left out (every chunk has them) gives
+    its stored ones; one resumed across the change (some chunks have them) reads as one and
+    recomputes them all; recomputed on another build than the sweep's (the manifest's
+    derived_by), load warns; a manifest without the model cannot derive them."""
+    import pyarrow as pa
+
+    from tslip import config
+    from tslip.model import ConfigError
+    from tslip.sweep import DERIVED, chunk_table, derivation_build, settings_from
+
+    out = tmp_path / "s"
+    args = ["sweep", "grid=smoke", "chunk_size=16", f"out={out}", "--no-progress"]
+    assert tslip(*args).returncode == 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["derived_by"] == derivation_build() and len(manifest["chunks"]) == 3
+    fresh = load(out)
+    capsys.readouterr()
+    science = settings_from(config.compose("sweep", args[1:-1])).science
+
+    def old_layout(table):  # the old chunk: its derived states stored, marked to be seen
+        idx = table.column("idx").to_numpy()
+        full = chunk_table(science, int(idx.min()), int(idx.max()) + 1, derived=True)
+        at = full.schema.get_field_index("arslan_lo_z")
+        return full.set_column(at, full.schema.field(at),
+                               pa.array(np.full(full.num_rows, 123.0)))
+
+    old = tmp_path / "old"
+    import shutil
+
+    shutil.copytree(out, old)
+    _rewrite_chunks(old, [0, 1, 2], old_layout)
+    assert (load(old, ["arslan_lo_z"]).arslan_lo_z == 123.0).all()
+    assert (load(old).arslan_lo_z == 123.0).all()
+    mixed = tmp_path / "mixed"
+    shutil.copytree(out, mixed)
+    _rewrite_chunks(mixed, [1], old_layout)
+    pd.testing.assert_frame_equal(load(mixed), fresh)  # recomputed, in every chunk
+    assert capsys.readouterr().err == ""
+    # another build: a warning, one line, and the same numbers (the same build computes them)
+    manifest["derived_by"]["cpu"] = "another-cpu"
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    pd.testing.assert_frame_equal(load(out, list(DERIVED)), fresh[["idx", *DERIVED]])
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "recomputed here" in err and "another-cpu" in err
+    assert load(out, ["status"]) is not None and capsys.readouterr().err == ""  # none derived
+    del manifest["config"]["model"]
+    (out / "manifest.json").write_text(json.dumps(manifest))
+    with pytest.raises(ConfigError, match="no model"):
+        load(out, ["none_lo_z"])
 
 
 def test_results_do_not_depend_on_worker_count(tmp_path):

@@ -41,7 +41,7 @@ from .runs import (
     run_chunks,
     tally_total,
 )
-from .settings import check_table
+from .settings import ConfigError, check_table
 from .store import provenance
 from .stride import FIELD, N_FIELDS, STATUS, apex_map_batch, control_rows
 
@@ -208,8 +208,10 @@ def chunk_table(science: Science, start: int, stop: int, derived: bool = False):
     frame["num_pull_at_touchdown"] = num_st == STATUS.index("pull_at_touchdown")
     for k, v in numd.items():
         frame[f"num_{k}"] = v
-    frame.update((k, v) for k, v in approx.items() if derived or k not in DERIVED)
+    frame.update((k, v) for k, v in approx.items() if k not in DERIVED)
     frame["status"] = Labels(status_codes(frame, Validity(**science.validity)), SWEEP_STATUS)
+    if derived:  # last, where ``load`` puts them
+        frame.update((k, approx[k]) for k in DERIVED)
     text = pa.large_string()  # the status columns: their names, taken by code
     arrays = [pa.array(v.names, type=text).take(v.codes) if isinstance(v, Labels)
               else pa.array(v) for v in frame.values()]
@@ -259,7 +261,8 @@ def run_sweep(settings: Settings, progress=None) -> dict:
         partial(_work, science), summarize, settings.backend, progress,
         weight=lambda c: c.rows, tally=tally,
         extra={"points": grid.size, "shape": dict(zip([a.name for a in grid.axes],
-                                                      grid.shape))})
+                                                      grid.shape)),
+               "derived_by": derivation_build()})
     summary["computed_points"] = summary.pop("computed")
     return summary
 
@@ -274,33 +277,93 @@ def status_counts(out: Path, partial: bool = False, incomplete_ok: bool = False)
     return counts
 
 
+#: The modules whose code computes the ``DERIVED`` columns (``derivation_build``).
+DERIVATION_MODULES = ("approximation", "geometry", "dynamics")
+
+
+def derivation_build() -> dict:
+    """What the ``DERIVED`` numbers depend on besides a row's inputs: the approximation's
+    source, numba's version and the CPU it compiles for (fused multiply-adds move the last
+    digits between CPUs). A sweep's manifest records it (``derived_by``) for ``load``."""
+    import hashlib
+
+    import numba
+    from numba.core import config as numba_config
+
+    digest = hashlib.sha256()
+    for name in DERIVATION_MODULES:
+        digest.update((Path(__file__).parent / f"{name}.py").read_bytes())
+    if numba_config.CPU_NAME:
+        cpu = numba_config.CPU_NAME
+    else:
+        import llvmlite.binding as llvm
+
+        cpu = llvm.get_host_cpu_name()
+    return {"code": digest.hexdigest()[:16], "numba": numba.__version__, "cpu": cpu}
+
+
+def _stored_columns(folder: RunFolder, manifest: dict) -> list[str]:
+    """The columns every written chunk of ``folder`` holds, in the first one's order (a store
+    written before the ``DERIVED`` columns were left out has them; one resumed across that
+    change has them in some chunks only). A chunk whose footer cannot be read is left to
+    ``RunFolder.read``, which names it."""
+    import pyarrow.parquet as pq
+
+    common = None
+    for entry in manifest.get("chunks", []):
+        if "sha256" not in entry:
+            continue
+        try:
+            names = pq.read_schema(folder.path / entry["file"]).names
+        except (OSError, ValueError):
+            continue
+        common = names if common is None else [c for c in common if c in set(names)]
+    return common or []
+
+
 def load(out: Path, columns: list[str] | None = None, partial: bool = False) -> pd.DataFrame:
-    """A sweep's rows in grid order (optionally only some columns): the stored columns, and
+    """A sweep's rows in grid order (optionally only some columns): the stored columns, then
     the ``DERIVED`` ones recomputed from each row's inputs with the run's model and touchdown
-    reading (the same numbers the sweep computed; a store written before they were left out
-    has them stored)."""
+    reading, as ``compute_chunk`` returns them. They are the numbers the sweep computed, bit
+    for bit, with the same approximation code, numba and CPU (the manifest's ``derived_by``);
+    otherwise a warning says so. A store that has them stored in every chunk (written before
+    they were left out) gives its stored ones."""
+    from .runs import warn
+
     folder = RunFolder(out, KIND)
-    derived = list(DERIVED) if columns is None else [c for c in columns if c in DERIVED]
-    read = None if columns is None else [c for c in columns if c not in DERIVED]
-    if read is not None and derived:
+    manifest = folder.require()
+    stored = _stored_columns(folder, manifest)
+    asked = list(dict.fromkeys(columns)) if columns is not None else None
+    derive = [c for c in (DERIVED if asked is None else asked) if c in DERIVED
+              and c not in stored]
+    # the columns by name (not all of a file's): a store of both layouts reads alike
+    read = [c for c in (stored if asked is None else asked) if c not in derive]
+    if derive:
         read = list(dict.fromkeys([*read, *DERIVED_INPUTS]))
     frame = folder.read(read, partial=partial)
-    missing = [c for c in derived if c not in frame]
-    if missing:
-        config = folder.require().get("config") or {}
-        model = Model(**{k: v for k, v in (config.get("model") or {}).items() if k != "kv"})
-        pitch = (config.get("approximation") or {}).get("touchdown_pitch", "touchdown")
+    if derive:
+        config = manifest.get("config") or {}
+        if not config.get("model") or not config.get("approximation"):
+            raise ConfigError(f"{folder.path}: its manifest has no model or approximation "
+                              "config, so the approximate states cannot be recomputed")
+        build, made = derivation_build(), manifest.get("derived_by")
+        if made != build:
+            warn(f"{folder.path}: the approximate states are recomputed here ({build}), not "
+                 f"where the sweep ran ({made}): they may differ from the states its PEs "
+                 "were computed from")
+        model = Model(**{k: v for k, v in config["model"].items() if k != "kv"})
+        pitch = config["approximation"].get("touchdown_pitch", "touchdown")
         inputs = {k: frame[k].to_numpy() for k in DERIVED_INPUTS}
-        got = {c: np.empty(len(frame)) for c in missing}
+        got = {c: np.empty(len(frame)) for c in derive}
         for lo in range(0, len(frame), DERIVE_ROWS):  # in blocks: the kernel's whole output
             block = {k: v[lo:lo + DERIVE_ROWS] for k, v in inputs.items()}  # is 80 columns
             states = approximate_states(block, model, pitch)
-            for c in missing:
+            for c in derive:
                 got[c][lo:lo + DERIVE_ROWS] = states[c]
         frame = frame.assign(**got)
-    if columns is None:
+    if asked is None:
         return frame
-    return frame[list(dict.fromkeys(["idx", *columns]))]
+    return frame[list(dict.fromkeys(["idx", *asked]))]
 
 
 def summary_lines(out: Path, summary: dict) -> list[str]:
