@@ -134,23 +134,36 @@ def _rewrite_chunks(run, keys, edit):
 def test_load_reads_the_stored_states_of_an_older_store_and_warns_where_it_recomputes(
         tmp_path, capsys):
     """A store written before the DERIVED columns were left out (every chunk has them) gives
-    its stored ones; one resumed across the change (some chunks have them) reads as one and
-    recomputes them all; recomputed on another build than the sweep's (the manifest's
-    derived_by), load warns; a manifest without the model cannot derive them."""
+    its stored ones; one resumed across the change (some chunks have them, the first among
+    them) reads as one and recomputes them all; a damaged chunk does not narrow the columns;
+    a chunk computed on another build than this one (its DERIVED_BY metadata), or with no
+    record of it, makes load warn; a manifest without the model or the approximation config
+    cannot derive them."""
+    import shutil
+
     import pyarrow as pa
 
     from tslip import config
     from tslip.model import ConfigError
-    from tslip.sweep import DERIVED, chunk_table, derivation_build, settings_from
+    from tslip.sweep import DERIVED, DERIVED_BY, chunk_table, derivation_build, settings_from
 
     out = tmp_path / "s"
     args = ["sweep", "grid=smoke", "chunk_size=16", f"out={out}", "--no-progress"]
     assert tslip(*args).returncode == 0
     manifest = json.loads((out / "manifest.json").read_text())
-    assert manifest["derived_by"] == derivation_build() and len(manifest["chunks"]) == 3
+    assert len(manifest["chunks"]) == 3
+    for e in manifest["chunks"]:  # each chunk records the build that computed it
+        assert json.loads(pq.read_schema(out / e["file"]).metadata[DERIVED_BY]) == \
+            derivation_build()
     fresh = load(out)
     capsys.readouterr()
     science = settings_from(config.compose("sweep", args[1:-1])).science
+
+    def copy(name, keys, edit):
+        run = tmp_path / name
+        shutil.copytree(out, run)
+        _rewrite_chunks(run, keys, edit)
+        return run
 
     def old_layout(table):  # the old chunk: its derived states stored, marked to be seen
         idx = table.column("idx").to_numpy()
@@ -159,29 +172,50 @@ def test_load_reads_the_stored_states_of_an_older_store_and_warns_where_it_recom
         return full.set_column(at, full.schema.field(at),
                                pa.array(np.full(full.num_rows, 123.0)))
 
-    old = tmp_path / "old"
-    import shutil
-
-    shutil.copytree(out, old)
-    _rewrite_chunks(old, [0, 1, 2], old_layout)
+    old = copy("old", [0, 1, 2], old_layout)
     assert (load(old, ["arslan_lo_z"]).arslan_lo_z == 123.0).all()
-    assert (load(old).arslan_lo_z == 123.0).all()
-    mixed = tmp_path / "mixed"
-    shutil.copytree(out, mixed)
-    _rewrite_chunks(mixed, [1], old_layout)
+    whole = load(old)
+    assert (whole.arslan_lo_z == 123.0).all() and list(whole.columns) == list(fresh.columns)
+    mixed = copy("mixed", [0], old_layout)
     pd.testing.assert_frame_equal(load(mixed), fresh)  # recomputed, in every chunk
     assert capsys.readouterr().err == ""
-    # another build: a warning, one line, and the same numbers (the same build computes them)
-    manifest["derived_by"]["cpu"] = "another-cpu"
-    (out / "manifest.json").write_text(json.dumps(manifest))
-    pd.testing.assert_frame_equal(load(out, list(DERIVED)), fresh[["idx", *DERIVED]])
+    # the first chunk replaced by one of the idx column only: skipped by a partial read, the
+    # others keep every column
+    damaged = tmp_path / "damaged"
+    shutil.copytree(out, damaged)
+    path = damaged / manifest["chunks"][0]["file"]
+    pq.write_table(pq.read_table(path, columns=["idx"]), path)
+    part = load(damaged, partial=True)
+    assert list(part.columns) == list(fresh.columns)
+    assert len(part) == 48 - manifest["chunks"][0]["rows"]
+    capsys.readouterr()
+
+    def meta(value):
+        def edit(table):
+            md = dict(table.schema.metadata)
+            md.pop(DERIVED_BY)
+            if value is not None:
+                md[DERIVED_BY] = json.dumps(value).encode()
+            return table.replace_schema_metadata(md)
+        return edit
+
+    # another build: a warning, one line, and the same numbers (this build computes them)
+    other = copy("other", [2], meta({**derivation_build(), "cpu": "another-cpu"}))
+    pd.testing.assert_frame_equal(load(other, list(DERIVED)), fresh[["idx", *DERIVED]])
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "recomputed here" in err and "another-cpu" in err
-    assert load(out, ["status"]) is not None and capsys.readouterr().err == ""  # none derived
-    del manifest["config"]["model"]
-    (out / "manifest.json").write_text(json.dumps(manifest))
-    with pytest.raises(ConfigError, match="no model"):
-        load(out, ["none_lo_z"])
+    assert err.count("\n") == 1 and "1 of 3 chunks" in err and "another-cpu" in err
+    assert list(load(other, ["status"]).columns) == ["idx", "status"]
+    assert capsys.readouterr().err == ""  # none derived: no warning
+    unknown = copy("unknown", [1], meta(None))
+    load(unknown, ["none_lo_z"])
+    assert "no record of where" in capsys.readouterr().err
+    for key in ("model", "approximation"):
+        bare = json.loads((out / "manifest.json").read_text())
+        del bare["config"][key]
+        (out / "manifest.json").write_text(json.dumps(bare))
+        with pytest.raises(ConfigError, match="no model or approximation"):
+            load(out, ["none_lo_z"])
+        (out / "manifest.json").write_text(json.dumps(manifest))
 
 
 def test_results_do_not_depend_on_worker_count(tmp_path):

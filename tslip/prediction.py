@@ -65,6 +65,14 @@ class Validity:
 #: The store columns ``sweep_status`` reads.
 STATUS_COLUMNS = ("alpha_n", "num_outcome", "num_pull_at_touchdown", "num_apex_z",
                   "num_compression_v", "num_compression", "approx_status")
+
+
+def pitch_reading(config: dict) -> str:
+    """The reading of eq. 5.24's touchdown pitch that a run with resolved ``config`` used
+    (``approximation.touchdown_pitch``; a config from before the setting: ``touchdown``)."""
+    return (config.get("approximation") or {}).get("touchdown_pitch", "touchdown")
+
+
 #: Index of each status in ``SWEEP_STATUS`` (``status_codes`` returns these).
 CODE = {name: k for k, name in enumerate(SWEEP_STATUS)}
 

@@ -139,12 +139,12 @@ def open_run(path: Path, partial: bool = False) -> dict:
 
 def sweep_statistics(run: Path, manifest: dict, validity: str, partial: bool = False):
     """The streamed statistics of the sweep at ``run`` under every reading."""
-    from .prediction import presets, readings
+    from .prediction import pitch_reading, presets, readings
     from .stats import sweep_stats
 
     config = manifest.get("config") or {}
     model = {k: v for k, v in (config.get("model") or {}).items()}
-    pitch = (config.get("approximation") or {}).get("touchdown_pitch", "touchdown")
+    pitch = pitch_reading(config)
     other = "apex" if pitch == "touchdown" else "touchdown"
     return sweep_stats(Path(run), readings(presets()), validity, model or None,
                        touchdown_pitch=pitch, alt_pitch=other if model else None,

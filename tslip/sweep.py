@@ -9,6 +9,8 @@ count, and a resumed run equals an uninterrupted one.
 
 from __future__ import annotations
 
+import functools
+import json
 import math
 from dataclasses import asdict, dataclass
 from functools import partial
@@ -29,6 +31,7 @@ from .prediction import (
     SWEEP_STATUS,
     Labels,
     Validity,
+    pitch_reading,
     prediction_errors,
     status_codes,
 )
@@ -217,7 +220,8 @@ def chunk_table(science: Science, start: int, stop: int, derived: bool = False):
               else pa.array(v) for v in frame.values()]
     # no column holds nulls (a failed stride's states are NaN): the fields say so, which
     # spares the Parquet writer and every reader the definition levels (~9 % of a write)
-    schema = pa.schema([pa.field(k, a.type, nullable=False) for k, a in zip(frame, arrays)])
+    schema = pa.schema([pa.field(k, a.type, nullable=False) for k, a in zip(frame, arrays)],
+                       metadata={DERIVED_BY: json.dumps(derivation_build()).encode()})
     return pa.Table.from_arrays(arrays, schema=schema)
 
 
@@ -261,8 +265,7 @@ def run_sweep(settings: Settings, progress=None) -> dict:
         partial(_work, science), summarize, settings.backend, progress,
         weight=lambda c: c.rows, tally=tally,
         extra={"points": grid.size, "shape": dict(zip([a.name for a in grid.axes],
-                                                      grid.shape)),
-               "derived_by": derivation_build()})
+                                                      grid.shape))})
     summary["computed_points"] = summary.pop("computed")
     return summary
 
@@ -277,20 +280,26 @@ def status_counts(out: Path, partial: bool = False, incomplete_ok: bool = False)
     return counts
 
 
-#: The modules whose code computes the ``DERIVED`` columns (``derivation_build``).
-DERIVATION_MODULES = ("approximation", "geometry", "dynamics")
+#: The modules whose code computes the ``DERIVED`` columns (``derivation_build``), besides
+#: ``approximate_states`` itself.
+DERIVATION_MODULES = ("approximation", "geometry", "dynamics", "methods", "model")
+#: The key of a chunk's Parquet metadata that records ``derivation_build`` (``chunk_table``).
+DERIVED_BY = b"tslip_derived_by"
 
 
+@functools.cache
 def derivation_build() -> dict:
     """What the ``DERIVED`` numbers depend on besides a row's inputs: the approximation's
     source, numba's version and the CPU it compiles for (fused multiply-adds move the last
-    digits between CPUs). A sweep's manifest records it (``derived_by``) for ``load``."""
+    digits between CPUs). Every chunk records the build of the worker that computed it (its
+    Parquet metadata, ``DERIVED_BY``), for ``load``."""
     import hashlib
+    import inspect
 
     import numba
     from numba.core import config as numba_config
 
-    digest = hashlib.sha256()
+    digest = hashlib.sha256(inspect.getsource(approximate_states).encode())
     for name in DERIVATION_MODULES:
         digest.update((Path(__file__).parent / f"{name}.py").read_bytes())
     if numba_config.CPU_NAME:
@@ -302,42 +311,56 @@ def derivation_build() -> dict:
     return {"code": digest.hexdigest()[:16], "numba": numba.__version__, "cpu": cpu}
 
 
-def _stored_columns(folder: RunFolder, manifest: dict) -> list[str]:
-    """The columns every written chunk of ``folder`` holds, in the first one's order (a store
-    written before the ``DERIVED`` columns were left out has them; one resumed across that
-    change has them in some chunks only). A chunk whose footer cannot be read is left to
-    ``RunFolder.read``, which names it."""
+def _layout(folder: RunFolder, manifest: dict) -> tuple[list[str], set[str], list]:
+    """From the footers of the written chunks whose size is the recorded one: the stored
+    columns other than ``DERIVED`` (the first chunk's), the ``DERIVED`` columns every one of
+    them holds (a store written before they were left out holds them all; one resumed across
+    that change, some chunks only), and the builds that computed them (``DERIVED_BY``; None
+    for a chunk without the record). A damaged chunk, whose bytes ``RunFolder.read`` checks
+    and names, cannot narrow the columns."""
+    import json
+
     import pyarrow.parquet as pq
 
-    common = None
-    for entry in manifest.get("chunks", []):
-        if "sha256" not in entry:
+    names, derived, builds = None, set(DERIVED), []
+    for entry in manifest.get("chunks") or []:
+        if not isinstance(entry, dict) or "sha256" not in entry or "file" not in entry:
             continue
+        path = folder.path / str(entry["file"])
         try:
-            names = pq.read_schema(folder.path / entry["file"]).names
+            if path.stat().st_size != entry.get("bytes"):
+                continue
+            schema = pq.read_schema(path)
+            made = (schema.metadata or {}).get(DERIVED_BY)
+            builds.append(json.loads(made) if made is not None else None)
         except (OSError, ValueError):
             continue
-        common = names if common is None else [c for c in common if c in set(names)]
-    return common or []
+        if names is None:
+            names = [c for c in schema.names if c not in DERIVED]
+        derived &= set(schema.names)
+    return names or [], derived, builds
 
 
 def load(out: Path, columns: list[str] | None = None, partial: bool = False) -> pd.DataFrame:
     """A sweep's rows in grid order (optionally only some columns): the stored columns, then
-    the ``DERIVED`` ones recomputed from each row's inputs with the run's model and touchdown
+    the ``DERIVED`` ones, recomputed from each row's inputs with the run's model and touchdown
     reading, as ``compute_chunk`` returns them. They are the numbers the sweep computed, bit
-    for bit, with the same approximation code, numba and CPU (the manifest's ``derived_by``);
-    otherwise a warning says so. A store that has them stored in every chunk (written before
-    they were left out) gives its stored ones."""
+    for bit, with the same approximation code, numba and CPU as the worker that computed each
+    chunk (``derivation_build``, in its metadata); otherwise a warning says so. A store whose
+    chunks all hold them (written before they were left out) gives its stored ones."""
     from .runs import warn
 
     folder = RunFolder(out, KIND)
     manifest = folder.require()
-    stored = _stored_columns(folder, manifest)
     asked = list(dict.fromkeys(columns)) if columns is not None else None
-    derive = [c for c in (DERIVED if asked is None else asked) if c in DERIVED
-              and c not in stored]
-    # the columns by name (not all of a file's): a store of both layouts reads alike
-    read = [c for c in (stored if asked is None else asked) if c not in derive]
+    wanted = list(DERIVED) if asked is None else [c for c in asked if c in DERIVED]
+    if not wanted:  # no footer to read
+        return folder.read(asked, partial=partial)
+    names, stored, builds = _layout(folder, manifest)
+    derive = [c for c in wanted if c not in stored]
+    # the columns by name, not all of a file's: a store of both layouts reads alike
+    keep = [c for c in DERIVED if c in stored and c in wanted]
+    read = [*names, *keep] if asked is None else [c for c in asked if c not in derive]
     if derive:
         read = list(dict.fromkeys([*read, *DERIVED_INPUTS]))
     frame = folder.read(read, partial=partial)
@@ -346,13 +369,16 @@ def load(out: Path, columns: list[str] | None = None, partial: bool = False) -> 
         if not config.get("model") or not config.get("approximation"):
             raise ConfigError(f"{folder.path}: its manifest has no model or approximation "
                               "config, so the approximate states cannot be recomputed")
-        build, made = derivation_build(), manifest.get("derived_by")
-        if made != build:
-            warn(f"{folder.path}: the approximate states are recomputed here ({build}), not "
-                 f"where the sweep ran ({made}): they may differ from the states its PEs "
-                 "were computed from")
+        build = derivation_build()
+        other = [b for b in builds if b != build]
+        if other:
+            made = "no record of where" if None in other else \
+                "; ".join(sorted({str(b) for b in other}))
+            warn(f"{folder.path}: the approximate states are recomputed here ({build}); "
+                 f"{len(other)} of {len(builds)} chunks were computed elsewhere ({made}): "
+                 "they may differ from the states its PEs were computed from")
         model = Model(**{k: v for k, v in config["model"].items() if k != "kv"})
-        pitch = config["approximation"].get("touchdown_pitch", "touchdown")
+        pitch = pitch_reading(config)
         inputs = {k: frame[k].to_numpy() for k in DERIVED_INPUTS}
         got = {c: np.empty(len(frame)) for c in derive}
         for lo in range(0, len(frame), DERIVE_ROWS):  # in blocks: the kernel's whole output
@@ -362,7 +388,7 @@ def load(out: Path, columns: list[str] | None = None, partial: bool = False) -> 
                 got[c][lo:lo + DERIVE_ROWS] = states[c]
         frame = frame.assign(**got)
     if asked is None:
-        return frame
+        return frame[[*names, *DERIVED]]
     return frame[list(dict.fromkeys(["idx", *asked]))]
 
 
