@@ -9,11 +9,10 @@ count, and a resumed run equals an uninterrupted one.
 
 from __future__ import annotations
 
-import functools
 import json
 import math
 from dataclasses import asdict, dataclass
-from functools import partial
+from functools import cache, partial
 from pathlib import Path
 
 import numpy as np
@@ -287,7 +286,7 @@ DERIVATION_MODULES = ("approximation", "geometry", "dynamics", "methods", "model
 DERIVED_BY = b"tslip_derived_by"
 
 
-@functools.cache
+@cache
 def derivation_build() -> dict:
     """What the ``DERIVED`` numbers depend on besides a row's inputs: the approximation's
     source, numba's version and the CPU it compiles for (fused multiply-adds move the last
