@@ -18,9 +18,11 @@ processes) are printed. The baseline is ``--baseline`` (a git revision) checked 
 temporary folder and run from there with its own numba cache; ``--baseline none`` skips it.
 
 ``--scale N`` makes the store N times as long (N x 263 chunks: hard links to the same
-chunk files, so a 10x store costs no disk) to show that the report's peak memory does not
-grow with the store; only this version runs on it (the baseline holds every valid row in
-memory). Targets (issue 12): <= 5 s on the full store, < 1 GiB at 10x.
+chunk files, so a 10x store costs no disk; their records have no index ranges, since the
+copies repeat idx, so the report reads the key axes from the columns) to show that the
+report's peak memory does not grow with the store; only this version runs on it (the
+baseline holds every valid row in memory). Targets (issue 12): <= 5 s on the full store,
+< 1 GiB at 10x.
 """
 
 from __future__ import annotations
@@ -107,7 +109,10 @@ def make_store(path: Path, scale: int = 1, seed: int = 0) -> int:
             name = f"data/chunk-{copy * len(chunks) + k:06d}.parquet"
             os.link(path / e["file"], path / name)
             entries.append({**e, "file": name})
-    store.write_json({"kind": "sweep", "config_hash": "synthetic", "points": grid.size,
+    if scale > 1:  # the copies repeat idx: no index ranges (the reader then checks none and
+        for e in entries:  # takes the key axes from the columns), and N x the points
+            e.pop("start"), e.pop("stop")
+    store.write_json({"kind": "sweep", "config_hash": "synthetic", "points": grid.size * scale,
                       "tslip_version": "bench", "git_revision": "bench",
                       "config": settings.resolved, "complete": True, "chunks": entries},
                      path / "manifest.json")
