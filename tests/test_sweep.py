@@ -131,14 +131,14 @@ def _rewrite_chunks(run, keys, edit):
     return manifest
 
 
-def test_load_reads_the_stored_states_of_an_older_store_and_warns_where_it_recomputes(
+def test_load_recomputes_every_chunks_states_and_warns_where_another_build_made_them(
         tmp_path, capsys):
-    """A store written before the DERIVED columns were left out (every chunk has them) gives
-    its stored ones; one resumed across the change (some chunks have them, the first among
-    them) reads as one and recomputes them all; a damaged chunk does not narrow the columns;
-    a chunk computed on another build than this one (its DERIVED_BY metadata), or with no
-    record of it, makes load warn; a manifest without the model or the approximation config
-    cannot derive them."""
+    """A chunk written before the DERIVED columns were left out keeps them stored (a plain
+    Parquet read shows them) but load recomputes them, so a store of both layouts reads as
+    one; only verified chunks count, so damage of any kind cannot change the columns; a chunk
+    computed on another build than this one (its DERIVED_BY metadata), or with no usable
+    record of it, makes load warn in one line; a manifest without the model or the
+    approximation config cannot derive them."""
     import shutil
 
     import pyarrow as pa
@@ -173,21 +173,29 @@ def test_load_reads_the_stored_states_of_an_older_store_and_warns_where_it_recom
                                pa.array(np.full(full.num_rows, 123.0)))
 
     old = copy("old", [0, 1, 2], old_layout)
-    assert (load(old, ["arslan_lo_z"]).arslan_lo_z == 123.0).all()
-    whole = load(old)
-    assert (whole.arslan_lo_z == 123.0).all() and list(whole.columns) == list(fresh.columns)
-    mixed = copy("mixed", [0], old_layout)
-    pd.testing.assert_frame_equal(load(mixed), fresh)  # recomputed, in every chunk
+    assert (pd.read_parquet(old / "data").arslan_lo_z == 123.0).all()
+    pd.testing.assert_frame_equal(load(old), fresh)
+    pd.testing.assert_frame_equal(load(old, ["arslan_lo_z"]), fresh[["idx", "arslan_lo_z"]])
+    for first in ([0], [1]):  # the first chunk old, or another one
+        pd.testing.assert_frame_equal(load(copy(f"mixed{first[0]}", first, old_layout)), fresh)
     assert capsys.readouterr().err == ""
-    # the first chunk replaced by one of the idx column only: skipped by a partial read, the
-    # others keep every column
-    damaged = tmp_path / "damaged"
-    shutil.copytree(out, damaged)
-    path = damaged / manifest["chunks"][0]["file"]
-    pq.write_table(pq.read_table(path, columns=["idx"]), path)
-    part = load(damaged, partial=True)
-    assert list(part.columns) == list(fresh.columns)
-    assert len(part) == 48 - manifest["chunks"][0]["rows"]
+    # the first chunk damaged, its size kept (one byte flipped) or not (its idx column only):
+    # a partial read skips it and the others keep every column; a full read names it
+    for how in ("flip", "idx"):
+        damaged = tmp_path / f"damaged-{how}"
+        shutil.copytree(out, damaged)
+        path = damaged / manifest["chunks"][0]["file"]
+        if how == "flip":
+            data = bytearray(path.read_bytes())
+            data[len(data) // 2] ^= 0x04
+            path.write_bytes(bytes(data))
+        else:
+            pq.write_table(pq.read_table(path, columns=["idx"]), path)
+        part = load(damaged, partial=True)
+        assert list(part.columns) == list(fresh.columns)
+        assert len(part) == 48 - manifest["chunks"][0]["rows"]
+        with pytest.raises(ConfigError, match="chunk-000000.parquet is damaged"):
+            load(damaged)
     capsys.readouterr()
 
     def meta(value):
@@ -195,20 +203,20 @@ def test_load_reads_the_stored_states_of_an_older_store_and_warns_where_it_recom
             md = dict(table.schema.metadata)
             md.pop(DERIVED_BY)
             if value is not None:
-                md[DERIVED_BY] = json.dumps(value).encode()
+                md[DERIVED_BY] = value if isinstance(value, bytes) else json.dumps(value).encode()
             return table.replace_schema_metadata(md)
         return edit
 
     # another build: a warning, one line, and the same numbers (this build computes them)
-    other = copy("other", [2], meta({**derivation_build(), "cpu": "another-cpu"}))
+    other = copy("other", [2], meta({**derivation_build(), "cpu": "another\ncpu" * 1000}))
     pd.testing.assert_frame_equal(load(other, list(DERIVED)), fresh[["idx", *DERIVED]])
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "1 of 3 chunks" in err and "another-cpu" in err
+    assert err.count("\n") == 1 and "1 of 3 chunks" in err and len(err) < 400
     assert list(load(other, ["status"]).columns) == ["idx", "status"]
     assert capsys.readouterr().err == ""  # none derived: no warning
-    unknown = copy("unknown", [1], meta(None))
-    load(unknown, ["none_lo_z"])
-    assert "no record of where" in capsys.readouterr().err
+    for k, record in enumerate((None, b"[" * 200_000, b"not json")):  # no usable record
+        load(copy(f"unknown{k}", [1], meta(record)), ["none_lo_z"])
+        assert "1 of 3 chunks" in capsys.readouterr().err
     for key in ("model", "approximation"):
         bare = json.loads((out / "manifest.json").read_text())
         del bare["config"][key]

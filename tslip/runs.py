@@ -375,14 +375,17 @@ class RunFolder:
                 f"exists)")
 
     def read(self, columns: list[str] | None = None, order: str | None = "idx",
-             partial: bool = False, incomplete_ok: bool = False):
+             partial: bool = False, incomplete_ok: bool = False, each=None):
         """All trusted chunks (optionally some columns) as one DataFrame, sorted by ``order``
-        (``partial``, ``incomplete_ok``: as ``scan``)."""
+        (``partial``, ``incomplete_ok``: as ``scan``); ``each(table)``, if given, is applied
+        to every verified chunk's table before they are joined."""
         import pyarrow as pa
 
         cols = None if columns is None else list(dict.fromkeys(
             ([order] if order else []) + list(columns)))
         tables = list(self.scan(cols, partial=partial, incomplete_ok=incomplete_ok))
+        if each is not None:
+            tables = [each(t) for t in tables]
         if not tables:
             raise ConfigError(f"{self.path} holds no {self.kind} chunks")
         frame = pa.concat_tables(tables).to_pandas()

@@ -310,34 +310,13 @@ def derivation_build() -> dict:
     return {"code": digest.hexdigest()[:16], "numba": numba.__version__, "cpu": cpu}
 
 
-def _layout(folder: RunFolder, manifest: dict) -> tuple[list[str], set[str], list]:
-    """From the footers of the written chunks whose size is the recorded one: the stored
-    columns other than ``DERIVED`` (the first chunk's), the ``DERIVED`` columns every one of
-    them holds (a store written before they were left out holds them all; one resumed across
-    that change, some chunks only), and the builds that computed them (``DERIVED_BY``; None
-    for a chunk without the record). A damaged chunk, whose bytes ``RunFolder.read`` checks
-    and names, cannot narrow the columns."""
-    import json
-
-    import pyarrow.parquet as pq
-
-    names, derived, builds = None, set(DERIVED), []
-    for entry in manifest.get("chunks") or []:
-        if not isinstance(entry, dict) or "sha256" not in entry or "file" not in entry:
-            continue
-        path = folder.path / str(entry["file"])
-        try:
-            if path.stat().st_size != entry.get("bytes"):
-                continue
-            schema = pq.read_schema(path)
-            made = (schema.metadata or {}).get(DERIVED_BY)
-            builds.append(json.loads(made) if made is not None else None)
-        except (OSError, ValueError):
-            continue
-        if names is None:
-            names = [c for c in schema.names if c not in DERIVED]
-        derived &= set(schema.names)
-    return names or [], derived, builds
+def _build_of(metadata) -> dict | None:
+    """The ``DERIVED_BY`` record of a chunk's schema metadata; None if it has no usable one."""
+    try:
+        made = json.loads((metadata or {})[DERIVED_BY])
+    except Exception:  # noqa: BLE001 - missing, not JSON, nested too deep: no record
+        return None
+    return made if isinstance(made, dict) else None
 
 
 def load(out: Path, columns: list[str] | None = None, partial: bool = False) -> pd.DataFrame:
@@ -345,49 +324,50 @@ def load(out: Path, columns: list[str] | None = None, partial: bool = False) -> 
     the ``DERIVED`` ones, recomputed from each row's inputs with the run's model and touchdown
     reading, as ``compute_chunk`` returns them. They are the numbers the sweep computed, bit
     for bit, with the same approximation code, numba and CPU as the worker that computed each
-    chunk (``derivation_build``, in its metadata); otherwise a warning says so. A store whose
-    chunks all hold them (written before they were left out) gives its stored ones."""
+    chunk (``derivation_build``, in the chunk's metadata, read from the verified chunk);
+    otherwise a warning says so. A chunk written before they were left out has them stored,
+    as a plain Parquet read shows; ``load`` recomputes them there too (and warns: such a chunk
+    has no record of its build), so every chunk of a store reads alike."""
     from .runs import warn
 
     folder = RunFolder(out, KIND)
-    manifest = folder.require()
     asked = list(dict.fromkeys(columns)) if columns is not None else None
-    wanted = list(DERIVED) if asked is None else [c for c in asked if c in DERIVED]
-    if not wanted:  # no footer to read
+    derive = list(DERIVED) if asked is None else [c for c in asked if c in DERIVED]
+    if not derive:
         return folder.read(asked, partial=partial)
-    names, stored, builds = _layout(folder, manifest)
-    derive = [c for c in wanted if c not in stored]
-    # the columns by name, not all of a file's: a store of both layouts reads alike
-    keep = [c for c in DERIVED if c in stored and c in wanted]
-    read = [*names, *keep] if asked is None else [c for c in asked if c not in derive]
-    if derive:
-        read = list(dict.fromkeys([*read, *DERIVED_INPUTS]))
-    frame = folder.read(read, partial=partial)
-    if derive:
-        config = manifest.get("config") or {}
-        if not config.get("model") or not config.get("approximation"):
-            raise ConfigError(f"{folder.path}: its manifest has no model or approximation "
-                              "config, so the approximate states cannot be recomputed")
-        build = derivation_build()
-        other = [b for b in builds if b != build]
-        if other:
-            made = "no record of where" if None in other else \
-                "; ".join(sorted({str(b) for b in other}))
-            warn(f"{folder.path}: the approximate states are recomputed here ({build}); "
-                 f"{len(other)} of {len(builds)} chunks were computed elsewhere ({made}): "
-                 "they may differ from the states its PEs were computed from")
-        model = Model(**{k: v for k, v in config["model"].items() if k != "kv"})
-        pitch = pitch_reading(config)
-        inputs = {k: frame[k].to_numpy() for k in DERIVED_INPUTS}
-        got = {c: np.empty(len(frame)) for c in derive}
-        for lo in range(0, len(frame), DERIVE_ROWS):  # in blocks: the kernel's whole output
-            block = {k: v[lo:lo + DERIVE_ROWS] for k, v in inputs.items()}  # is 80 columns
-            states = approximate_states(block, model, pitch)
-            for c in derive:
-                got[c][lo:lo + DERIVE_ROWS] = states[c]
-        frame = frame.assign(**got)
+    config = folder.require().get("config") or {}
+    if not config.get("model") or not config.get("approximation"):
+        raise ConfigError(f"{folder.path}: its manifest has no model or approximation "
+                          "config, so the approximate states cannot be recomputed")
+    builds = []
+
+    def stored_only(table):  # a verified chunk: its build, and the columns a store keeps
+        builds.append(_build_of(table.schema.metadata))
+        table = table.drop_columns([c for c in DERIVED if c in table.column_names])
+        return table.replace_schema_metadata(None)
+
+    read = None if asked is None else list(dict.fromkeys(
+        [*(c for c in asked if c not in DERIVED), *DERIVED_INPUTS]))
+    frame = folder.read(read, partial=partial, each=stored_only)
+    build = derivation_build()
+    other = sum(b != build for b in builds)
+    if other:
+        warn(f"{folder.path}: the approximate states are recomputed here (numba "
+             f"{build['numba']} on {build['cpu']}, code {build['code']}), but {other} of "
+             f"{len(builds)} chunks were computed by another build or keep no record of it: "
+             "they may differ in the last digits from the states its PEs were computed from")
+    model = Model(**{k: v for k, v in config["model"].items() if k != "kv"})
+    pitch = pitch_reading(config)
+    inputs = {k: frame[k].to_numpy() for k in DERIVED_INPUTS}
+    got = {c: np.empty(len(frame)) for c in derive}
+    for lo in range(0, len(frame), DERIVE_ROWS):  # in blocks: the kernel's whole output is
+        block = {k: v[lo:lo + DERIVE_ROWS] for k, v in inputs.items()}  # 80 columns
+        states = approximate_states(block, model, pitch)
+        for c in derive:
+            got[c][lo:lo + DERIVE_ROWS] = states[c]
+    frame = frame.assign(**got)
     if asked is None:
-        return frame[[*names, *DERIVED]]
+        return frame
     return frame[list(dict.fromkeys(["idx", *asked]))]
 
 
