@@ -111,7 +111,7 @@ def make_store(path: Path, scale: int = 1, seed: int = 0) -> int:
             entries.append({**e, "file": name})
     if scale > 1:  # the copies repeat idx: no index ranges (the reader then checks none and
         for e in entries:  # takes the key axes from the columns), and N x the points
-            e.pop("start"), e.pop("stop")
+            del e["start"], e["stop"]
     store.write_json({"kind": "sweep", "config_hash": "synthetic", "points": grid.size * scale,
                       "tslip_version": "bench", "git_revision": "bench",
                       "config": settings.resolved, "complete": True, "chunks": entries},

@@ -30,7 +30,7 @@ from .settings import (
     ConfigError,
     check_table,
 )
-from .sweep import Science, compute_chunk
+from .sweep import Science, compute_chunk, sweep_model
 
 KIND = "mass-sweep"
 #: The columns each row keeps: the grid inputs, the mass, and what the status rules read.
@@ -76,7 +76,7 @@ def mass_sweep_from(cfg) -> tuple[MassSweep, dict, dict]:
     if points > v["max_points"]:
         raise ConfigError(f"the mass sweep has {points:,} points, more than max_points = "
                           f"{v['max_points']:,}; coarsen the grid or raise max_points")
-    base = Science(model={k: val for k, val in v["model"].items() if k != "kv"},
+    base = Science(model=sweep_model(v["model"]),
                    grid=raw["grid"], **{k: v[k] for k in ("integrator", "neutral", "validity",
                                                           "approximation", "chunk_size")})
     study = MassSweep(base=base, masses=v["masses"])

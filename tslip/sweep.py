@@ -64,6 +64,12 @@ DERIVED_INPUTS = ("z_a", "xd_a", "theta_a", "thetadot_a", "alpha", "kv")
 DERIVE_ROWS = 65_536
 
 
+def sweep_model(model: dict) -> dict:
+    """A sweep's model settings without kv: in a sweep k_v is the grid axis ``grid.kv``, so
+    model.kv changes no number (``Science.model``; ``load`` rebuilds the model from it)."""
+    return {k: v for k, v in model.items() if k != "kv"}
+
+
 @dataclass(frozen=True)
 class Science:
     """Everything that determines the numbers of a sweep (its hash keys the run folder).
@@ -108,8 +114,7 @@ def settings_from(cfg) -> Settings:
 
     raw = OmegaConf.to_container(cfg, resolve=True)
     v = check_table("sweep", raw)
-    model = {k: val for k, val in v["model"].items() if k != "kv"}
-    science = Science(model=model, integrator=v["integrator"], grid=raw["grid"],
+    science = Science(model=sweep_model(v["model"]), integrator=v["integrator"], grid=raw["grid"],
                       neutral=v["neutral"], validity=v["validity"],
                       approximation=v["approximation"], chunk_size=v["chunk_size"])
     settings = Settings(science=science, out=v["out"], resolved=raw,
@@ -356,7 +361,7 @@ def load(out: Path, columns: list[str] | None = None, partial: bool = False) -> 
              f"{build['numba']} on {build['cpu']}, code {build['code']}), but {other} of "
              f"{len(builds)} chunks were computed by another build or keep no record of it: "
              "they may differ in the last digits from the states its PEs were computed from")
-    model = Model(**{k: v for k, v in config["model"].items() if k != "kv"})
+    model = Model(**sweep_model(config["model"]))
     pitch = pitch_reading(config)
     inputs = {k: frame[k].to_numpy() for k in DERIVED_INPUTS}
     got = {c: np.empty(len(frame)) for c in derive}
