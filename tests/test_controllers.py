@@ -63,6 +63,53 @@ def test_deadbeat_numerical_lands_on_a_reachable_target_in_one_stride(setup):
         assert np.all(loop.errors()[:, 0] > 0.02)  # it started well away
 
 
+def test_forward_differences_on_the_numerical_map_give_the_central_decisions(setup):
+    # solver.differences_numerical: forward takes k strides a Jacobian where central takes 2k;
+    # the map's noise (~1e-10 at h = 1e-5) limits both to ~1e-5 relative, and the solves land
+    # on the same inputs and the same next apex
+    design, _ = setup
+    F = design.numerical()
+    counted = []
+
+    def counting(X, U):
+        counted.append(len(X))
+        return F(X, U)
+
+    X = np.array([[1.30, 3.80, math.radians(4.0), math.radians(-20.0)],
+                  [1.18, 4.40, 0.0, 0.0], [1.45, 3.2, math.radians(-3.0), 0.3]])
+    t = np.tile(X_STAR[:2], (3, 1))
+    c = np.tile(design.nominal, (3, 1))
+    lo, hi = design.bounds.scaled(design.nominal)
+    res = deadbeat_residual(counting, X, t, c, np.zeros((3, 2)), design.bounds.scale, design.mu)
+    V = np.array([[0.05, -0.1, 0.2], [0.0, 0.0, 0.0], [-0.1, 0.1, 0.05]])
+    R0 = res(V, np.arange(3))
+    Js, h = {}, design.fd_numerical
+    for scheme in ("central", "forward"):
+        counted.clear()
+        R, Js[scheme] = _residual_and_jacobian(res, V, np.arange(3), h, R0, scheme)
+        np.testing.assert_array_equal(R, R0)
+        assert sum(counted) == 3 * 3 * (2 if scheme == "central" else 1)
+    scale = np.abs(Js["central"]).max(axis=(1, 2))[:, None, None]
+    assert np.abs(Js["forward"] - Js["central"]).max(axis=(1, 2)).max() / scale.min() < 1e-3
+    assert not np.array_equal(Js["forward"], Js["central"])
+    # the solves: against a reference with a wide central step (truncation ~1e-6 h^2, noise
+    # ~1e-10 / 1e-3), forward at the configured step lands as close as central at 1e-5 does
+    out = {}
+    for scheme, step in (("reference", 1e-3), ("central", 1e-5), ("forward", h)):
+        opts = replace(design.numerical_opts(), differences=scheme.replace("reference",
+                                                                           "central"),
+                       fd_step=step)
+        Vs, cost, _ = solve_rows(res, np.zeros((3, 3)), lo, hi, opts)
+        assert cost.max() < 1e-8, (scheme, cost)  # the ridge's floor, 0.5 mu^2 ||v||^2
+        out[scheme] = Vs, F(X, c + Vs * design.bounds.scale)
+    V_ref, Y_ref = out["reference"]
+    for scheme in ("central", "forward"):
+        V, Y = out[scheme]
+        np.testing.assert_allclose(V, V_ref, atol=1e-5, err_msg=scheme)
+        np.testing.assert_allclose(Y[:, :2], Y_ref[:, :2], atol=1e-8, err_msg=scheme)
+    assert tracking_error(out["forward"][1], X_STAR[:2]).max() < 1e-6
+
+
 def test_deadbeat_approx_with_feedback_reaches_zero_steady_error(setup):
     X0 = [[1.35, 3.5, math.radians(5.0), math.radians(20.0)],
           [1.2, 4.8, math.radians(-8.0), math.radians(-40.0)]]

@@ -40,8 +40,15 @@ Choices (NOTES style; also in the README section "Model-based control"):
   target cannot be met within the bounds (then it is the bounded best effort).
 - One solver for every controller and map: a bounded Gauss-Newton with a projected
   backtracking line search and the active bounds held fixed (Bertsekas' projected Newton),
-  vectorized over rows, with the Jacobian by central differences of the batched map in one
-  call. On the approximate map the residual and its differences are one compiled call
+  vectorized over rows, with the Jacobian by finite differences of the batched map in one
+  call: central on the approximate map; forward on the numerical map
+  (``solver.differences_numerical``, step ``fd_step_numerical`` = 3e-6), which halves its
+  strides per Jacobian (3 for 6). On 300 random cold-start decisions both land within 3e-6
+  (scaled inputs; central at 1e-5 within 1.1e-6) of a reference solve with central steps of
+  1e-3, the flat least-norm direction being the loosest (its curvature is mu^2); forward at
+  1e-5 strayed by 1.8e-3 on one row. Over 2,000 starts of the full basin the same rows are
+  stable, their final apexes within 3e-10, in 28 % fewer strides. On the approximate map the
+  residual and its differences are one compiled call
   (``tslip.approximation.tracking_residual``) that equals the numpy transcription bit for
   bit, and the iterations themselves run compiled, row by row, in one call
   (``tslip.approximation.solve_tracking``: the same steps, not the same rounding, since its
@@ -159,27 +166,33 @@ class SolverOptions:
     max_iter: int = 30
     xtol: float = 1e-12
     fd_step: float = 1e-6
+    differences: str = "central"   # the Jacobian's (``_residual_and_jacobian``)
 
 
-def _residual_and_jacobian(residual, V, idx, h, R0=None):
-    """r (n, m) and dr/dV (n, m, k) by central differences, in one batched call (the
-    residual's own ``jacobian`` when it has one: the same differences, compiled). ``R0``: r
-    at V, already known (the map is evaluated only at the differences' points)."""
+def _residual_and_jacobian(residual, V, idx, h, R0=None, differences="central"):
+    """r (n, m) and dr/dV (n, m, k) by finite differences of step h, in one batched call
+    (the residual's own ``jacobian`` when it has one: the same central differences,
+    compiled). ``R0``: r at V, already known (the map is evaluated only at the differences'
+    points). ``differences``: ``central`` (2k evaluations a row, error ~h^2) or ``forward``
+    (k, error ~h; ``SolverOptions.differences``)."""
     if hasattr(residual, "jacobian"):
         return residual.jacobian(V, idx, h)
     n, k = V.shape
     E = np.eye(k) * h
-    plus = (V[:, None, :] + E).reshape(-1, k)
-    minus = (V[:, None, :] - E).reshape(-1, k)
-    rep = np.repeat(idx, k)
+    steps = (E, -E) if differences == "central" else (E,)
+    points = np.vstack([(V[:, None, :] + e).reshape(-1, k) for e in steps])
+    rep = np.tile(np.repeat(idx, k), len(steps))
     if R0 is None:
-        R = residual(np.vstack([V, plus, minus]), np.concatenate([idx, rep, rep]))
+        R = residual(np.vstack([V, points]), np.concatenate([idx, rep]))
     else:  # rows are evaluated one by one, so r at V is the same number either way
-        R = np.vstack([R0, residual(np.vstack([plus, minus]), np.concatenate([rep, rep]))])
+        R = np.vstack([R0, residual(points, rep)])
     m = R.shape[1]
     Rp = R[n:n + n * k].reshape(n, k, m)
-    Rm = R[n + n * k:].reshape(n, k, m)
-    J = np.transpose((Rp - Rm) / (2.0 * h), (0, 2, 1))
+    if differences == "central":
+        D = (Rp - R[n + n * k:].reshape(n, k, m)) / (2.0 * h)
+    else:
+        D = (Rp - R[:n, None, :]) / h
+    J = np.transpose(D, (0, 2, 1))
     return R[:n], np.nan_to_num(J, nan=0.0, posinf=0.0, neginf=0.0)
 
 
@@ -215,7 +228,8 @@ def solve_rows(residual, V0, lo, hi, opts: SolverOptions, warm=None):
             break
         Vt = V[todo]
         # r at V is known (the start's, or the last accepted step's): only the differences
-        R, J = _residual_and_jacobian(residual, Vt, todo, opts.fd_step, known[todo])
+        R, J = _residual_and_jacobian(residual, Vt, todo, opts.fd_step, known[todo],
+                                      opts.differences)
         c0 = _cost(R)
         cost[todo] = c0
         R = np.nan_to_num(R, nan=0.0, posinf=0.0, neginf=0.0)
@@ -322,7 +336,8 @@ def _solve_scipy(residual, V, lo, hi, opts: SolverOptions):
             key = v.tobytes()
             if key not in cache:
                 cache.clear()
-                R, J = _residual_and_jacobian(residual, v[None, :], idx, opts.fd_step)
+                R, J = _residual_and_jacobian(residual, v[None, :], idx, opts.fd_step,
+                                              differences=opts.differences)
                 cache[key] = (R[0], J[0])
             return cache[key]
 
@@ -434,6 +449,7 @@ class Design:
     mu: float
     opts: SolverOptions
     fd_numerical: float
+    differences_numerical: str
     approx_method: str
     touchdown_pitch: str
     feedback: bool
@@ -449,7 +465,7 @@ class Design:
         return numerical_map(self.model, self.tol)
 
     def numerical_opts(self) -> SolverOptions:
-        return replace(self.opts, fd_step=self.fd_numerical)
+        return replace(self.opts, fd_step=self.fd_numerical, differences=self.differences_numerical)
 
 
 class Controller:
@@ -754,7 +770,9 @@ class ControllerConfig:
         return Design(model=ctrl_model, tol=tol, bounds=Bounds(lo, hi), nominal=nominal,
                       x_star=x_star, mu=v["weights"]["least_norm"],
                       opts=SolverOptions(s["kind"], s["max_iter"], s["xtol"], s["fd_step"]),
-                      fd_numerical=s["fd_step_numerical"], approx_method=v["approx"]["method"],
+                      fd_numerical=s["fd_step_numerical"],
+                      differences_numerical=s["differences_numerical"],
+                      approx_method=v["approx"]["method"],
                       touchdown_pitch=v["approx"]["touchdown_pitch"], feedback=v["feedback"],
                       gain=v["feedback_gain"], horizon=v["horizon"],
                       lqr_steps=(v["lqr"]["step_x"], v["lqr"]["step_u"]),

@@ -203,6 +203,8 @@ BASIN_SETTINGS = register("basin", {
 EMBEDDED = ("lqr", "deadbeat_approx", "deadbeat_numerical", "mpc")
 NAMES = ("cpp_lqr", *EMBEDDED)
 SOLVERS = ("batched", "scipy")
+#: Finite differences of the numerical map's Jacobian (``tslip.controllers.SolverOptions``).
+DIFFERENCES = ("forward", "central")
 def _ordered_pair(where: str):
     def rule(v: dict) -> str | None:
         lo, hi = v["bounds"][where]
@@ -238,6 +240,8 @@ CONTROLLER_SETTINGS = register("controller", {
         "xtol": real(1e-16, 1e-2, help="stop when no scaled input moves more"),
         "fd_step": real(1e-10, 1e-2, help="central-difference step, scaled inputs, approx map"),
         "fd_step_numerical": real(1e-10, 1e-2, help="the same on the numerical map"),
+        "differences_numerical": choice(*DIFFERENCES,
+                                        help="the numerical map's Jacobian differences"),
     }),
     "lqr": group({"step_x": real(0.0, 0.1, closed_low=False),
                   "step_u": real(0.0, 0.1, closed_low=False, help="scaled inputs")}),
