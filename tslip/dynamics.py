@@ -23,8 +23,7 @@ from .geometry import (
     hip_position,
     inline,
     jit,
-    leg_jacobians,
-    leg_jacobians_sc,
+    leg_scaled,
     rotated_sin_cos,
 )
 
@@ -110,43 +109,56 @@ def stance_terms(x, z, th, xd, zd, thd, p):
     Returns (xddot, zddot, thetaddot, F_r, r, rdot). ``p`` is the parameter vector (an
     array, or a tuple in the kernels, so that the loop-invariant terms stay in registers).
 
-    The CPP torque gain c = -r_theta / psi_theta (geometry.cpp_torque_gain, eq. 3.1 / B.6)
-    enters through the scaled COM force direction G = psi_theta (D r + c D alpha), which needs
-    one division less than c itself: the COM force is F_r (D r + c D alpha) = (F_r / psi_theta) G.
+    The leg geometry of eqs. A.5-A.7 enters scaled by powers of r so that no term needs r
+    itself: with the hip (x_h, z_h) = (x - d sin theta, z - d cos theta) (eq. A.6),
+    P = r^2 psi_theta, q = r r_theta, and H = r^3 G for the COM force direction per unit F_r
+    G = psi_theta D_(x,z) r - r_theta D_(x,z) alpha (eq. A.3 with the CPP torque gain
+    c = -r_theta / psi_theta of eq. 3.1 / B.6 folded in: the COM force is (F_r / psi_theta) G).
+    Each model's accelerations then share one division, the divider being what a stage waits
+    for (about 1.2x faster strides than with r, 1 / r and 1 / r^2 each divided out).
     """
     mode = p[P_PITCH]
     if mode == PITCH_FIXED:  # theta == theta_td
-        r, rx, rz, rth, ax, az, psith = leg_jacobians_sc(x, z, p[P_SIN_TH], p[P_COS_TH], p[P_D])
+        s, c = p[P_SIN_TH], p[P_COS_TH]
     elif mode == PITCH_LINEAR and abs(th - p[P_TH0]) <= SERIES_MAX:
         s, c = rotated_sin_cos(p[P_SIN_TH], p[P_COS_TH], th - p[P_TH0])
-        r, rx, rz, rth, ax, az, psith = leg_jacobians_sc(x, z, s, c, p[P_D])
     else:
-        r, rx, rz, rth, ax, az, psith = leg_jacobians(x, z, th, p[P_D])
+        s, c = np.sin(th), np.cos(th)
+    xh, zh, rr, q, P = leg_scaled(x, z, s, c, p[P_D])  # eqs. A.5-A.7: P = r^2 psi_theta
+    Hx = P * xh + q * zh             # r^3 G
+    Hz = P * zh - q * xh
     tau_pd = p[P_KP] * (p[P_THREF] - th) - p[P_KD] * thd  # eq. 3.2
-    gx = psith * rx - rth * ax  # psi_theta x (COM force per unit F_r)
-    gz = psith * rz - rth * az
-    rdot = rx * xd + rz * zd + rth * thd
+    r = np.sqrt(rr)
     if p[P_MODEL] == MODEL_CPP:
+        inv = 1.0 / (P * r * rr)
+        rdot = (xh * xd + zh * zd + q * thd) * (P * rr) * inv  # D r . qdot
         fr = -p[P_K] * (r - p[P_R0]) - p[P_DAMP] * rdot  # eq. 2.3
-        f_g = fr / psith
+        # m xddot = (F_r / psi_theta) G_x + tau_pd alpha_x, each over P r r^2
+        num_x = fr * Hx * rr - tau_pd * zh * P * r
+        num_z = fr * Hz * rr + tau_pd * xh * P * r
+        num_th = tau_pd * P * P * r
     else:
         # Radial embedding (NOTES §2): the radial COM force F_v that makes
-        # m (rddot_v - r_v thetadot_v^2) = F_v - m g cos(theta_v) with rddot_v = w0^2 (r0v - r_v).
+        # m (rddot_v - r_v thetadot_v^2) = F_v - m g cos(theta_v) with rddot_v = w0^2 (r0v - r_v),
+        # from F_v = F_r (G . e_r) / psi_theta + tau_pd (D alpha . e_r); here times r_v^3
         rv2 = x * x + z * z
-        irv = 1.0 / np.sqrt(rv2)
-        ex = x * irv
-        ez = z * irv
+        rv = np.sqrt(rv2)
         ang = x * zd - z * xd  # r_v^2 thetadot_v
-        fv = p[P_KV] * (p[P_R0V] - rv2 * irv) - p[P_M] * ang * ang * irv * irv * irv \
-            + p[P_M] * p[P_G] * ez
-        # F_v = F_r (G . e_r) / psi_theta + tau_pd (D alpha . e_r)
-        f_g = (fv - tau_pd * (ax * ex + az * ez)) / (gx * ex + gz * ez)
-        fr = f_g * psith
+        fv3 = p[P_KV] * (p[P_R0V] - rv) * rv * rv2 - p[P_M] * ang * ang \
+            + p[P_M] * p[P_G] * z * rv2  # F_v r_v^3
+        num_f = fv3 * rr - tau_pd * (xh * z - zh * x) * rv2
+        den_f = (Hx * x + Hz * z) * rv2  # F_r / (psi_theta r) = num_f / den_f
+        inv = 1.0 / (den_f * rr)
+        rdot = (xh * xd + zh * zd + q * thd) / r
+        fr = num_f * P * r * inv
+        num_x = num_f * Hx - tau_pd * zh * den_f
+        num_z = num_f * Hz + tau_pd * xh * den_f
+        num_th = tau_pd * P * den_f
     # Q = F_r D_q r + tau D_q psi (eq. A.3); M qddot = Q - (0, m g, 0) (eq. 2.2)
     inv_m = 1.0 / p[P_M]
-    xdd = (f_g * gx + tau_pd * ax) * inv_m
-    zdd = (f_g * gz + tau_pd * az) * inv_m - p[P_G]
-    thdd = tau_pd * psith / p[P_J]
+    xdd = num_x * inv * inv_m
+    zdd = num_z * inv * inv_m - p[P_G]
+    thdd = num_th * inv / p[P_J]
     return xdd, zdd, thdd, fr, r, rdot
 
 

@@ -75,12 +75,22 @@ def leg_jacobians(x, z, theta, d_hip):
 @inline
 def leg_jacobians_sc(x, z, s, c, d_hip):
     """``leg_jacobians`` from s = sin(theta) and c = cos(theta)."""
+    xh, zh, rr, q, P = leg_scaled(x, z, s, c, d_hip)
+    ir2 = 1.0 / rr
+    ir = np.sqrt(ir2)
+    return 1.0 / ir, xh * ir, zh * ir, q * ir, -zh * ir2, xh * ir2, P * ir2
+
+
+@inline
+def leg_scaled(x, z, s, c, d_hip):
+    """The leg terms of eqs. A.5-A.7 scaled by powers of r so that none divides, from
+    s = sin(theta) and c = cos(theta): (x_h, z_h, r^2, r r_theta, r^2 psi_theta), the hip
+    (x_h, z_h) relative to the toe (eq. A.6). With them D_(x,z) r = (x_h, z_h) / r and
+    r^2 D_(x,z) alpha = (-z_h, x_h)."""
     xh = x - d_hip * s
     zh = z - d_hip * c
-    ir2 = 1.0 / (xh * xh + zh * zh)
-    ir = np.sqrt(ir2)
-    return (1.0 / ir, xh * ir, zh * ir, d_hip * (z * s - x * c) * ir,
-            -zh * ir2, xh * ir2, 1.0 + d_hip * (xh * s + zh * c) * ir2)
+    rr = xh * xh + zh * zh
+    return xh, zh, rr, d_hip * (z * s - x * c), rr + d_hip * (xh * s + zh * c)
 
 
 @inline
