@@ -137,3 +137,38 @@ def test_linear_pitch_series_equals_sin_cos(embedded, cpp, theta0, d, code):
     np.testing.assert_allclose(b, a, rtol=4e-15, atol=4e-15 * np.max(np.abs(a)))
     if abs(y[2] - theta0) > dyn.SERIES_MAX:  # as the kernel compares it
         np.testing.assert_array_equal(b, a)
+
+
+@given(x=st.floats(-0.6, 0.6), z=st.floats(0.6, 1.1), theta=st.floats(-0.5, 0.5),
+       xd=st.floats(-6.0, 6.0), zd=st.floats(-3.0, 3.0), thetadot=st.floats(-3.0, 3.0),
+       r0v=st.floats(0.8, 1.2), pd=st.booleans(), code=st.sampled_from([0, 1]))
+@settings(max_examples=400, deadline=None, derandomize=True)
+def test_generalized_force_is_the_leg_force_and_the_hip_torque(embedded, cpp, x, z, theta, xd,
+                                                               zd, thetadot, r0v, pd, code):
+    # eq. A.3 written out from the leg geometry of eqs. A.5-A.7 (here, independently of the
+    # kernels' scaled terms): Q = F_r D_q r + tau D_q psi with the hip torque
+    # tau = c F_r + tau_pd, the CPP gain c = -r_theta / psi_theta (eq. 3.1) and the PD torque of
+    # eq. 3.2; for the cpp model also F_r = -k (r - r0) - b rdot (eq. 2.3). The kernels'
+    # accelerations M qddot = Q - (0, m g, 0) must agree to round-off.
+    model = cpp if code == 0 else embedded
+    gains = {"kp": 800.0, "kd": 60.0, "theta_ref": 0.05} if pd else {"kp": 0.0, "kd": 0.0}
+    p = dyn.param_vector(model.physical(), controls_for(model, ALPHA_EMB, **gains), r0v=r0v)
+    fr, qx, qz, qth = dyn.stance_forces(np.array([x, z, theta, xd, zd, thetadot]), p)
+    d = model.d_hip
+    xh, zh = x - d * np.sin(theta), z - d * np.cos(theta)
+    r = np.hypot(xh, zh)
+    r_th = d * (z * np.sin(theta) - x * np.cos(theta)) / r
+    psi_x, psi_z = -zh / r**2, xh / r**2
+    psi_th = 1.0 + d * (xh * np.sin(theta) + zh * np.cos(theta)) / r**2
+    tau = -r_th / psi_th * fr + gains["kp"] * (gains.get("theta_ref", 0.0) - theta) \
+        - gains["kd"] * thetadot
+    expected = np.array([fr * xh / r + tau * psi_x, fr * zh / r + tau * psi_z,
+                         fr * r_th + tau * psi_th])
+    got = np.array([qx, qz, qth])
+    scale = abs(fr) + abs(tau) + 1.0
+    np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-11 * scale)
+    if code == 0:
+        rdot = (xh * (xd - d * np.cos(theta) * thetadot)
+                + zh * (zd + d * np.sin(theta) * thetadot)) / r
+        assert fr == pytest.approx(-model.k * (r - model.r0) - model.damping * rdot,
+                                   rel=1e-12, abs=1e-9)
