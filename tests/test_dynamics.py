@@ -152,8 +152,11 @@ def test_generalized_force_is_the_leg_force_and_the_hip_torque(embedded, cpp, x,
     # accelerations M qddot = Q - (0, m g, 0) must agree to round-off.
     model = cpp if code == 0 else embedded
     gains = {"kp": 800.0, "kd": 60.0, "theta_ref": 0.05} if pd else {"kp": 0.0, "kd": 0.0}
-    p = dyn.param_vector(model.physical(), controls_for(model, ALPHA_EMB, **gains), r0v=r0v)
-    fr, qx, qz, qth = dyn.stance_forces(np.array([x, z, theta, xd, zd, thetadot]), p)
+    damping = 40.0 if code == 0 else 0.0  # the cpp's leg damping brings rdot into F_r
+    p = dyn.param_vector(model.physical(), controls_for(model, ALPHA_EMB, damping=damping,
+                                                        **gains), r0v=r0v)
+    y = np.array([x, z, theta, xd, zd, thetadot])
+    fr, qx, qz, qth = dyn.stance_forces(y, p)
     d = model.d_hip
     xh, zh = x - d * np.sin(theta), z - d * np.cos(theta)
     r = np.hypot(xh, zh)
@@ -167,8 +170,13 @@ def test_generalized_force_is_the_leg_force_and_the_hip_torque(embedded, cpp, x,
     got = np.array([qx, qz, qth])
     scale = abs(fr) + abs(tau) + 1.0
     np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-11 * scale)
+    rdot = (xh * (xd - d * np.cos(theta) * thetadot)
+            + zh * (zd + d * np.sin(theta) * thetadot)) / r
     if code == 0:
-        rdot = (xh * (xd - d * np.cos(theta) * thetadot)
-                + zh * (zd + d * np.sin(theta) * thetadot)) / r
-        assert fr == pytest.approx(-model.k * (r - model.r0) - model.damping * rdot,
+        assert fr == pytest.approx(-model.k * (r - model.r0) - damping * rdot,
                                    rel=1e-12, abs=1e-9)
+    # the leg length and rate the events read off the step's last stage
+    K = np.empty((13, 6 + dyn.N_AUX))
+    dyn.stance_rhs_events(0.0, y, p, K, 12)
+    assert K[12, dyn.AUX_R] == pytest.approx(r, rel=1e-14)
+    assert K[12, dyn.AUX_RDOT] == pytest.approx(rdot, rel=1e-12, abs=1e-12)

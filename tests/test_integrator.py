@@ -1,6 +1,7 @@
 """The compiled DOP853: order of convergence, dense output, agreement with solve_ivp."""
 
 import numpy as np
+import pytest
 from numba import njit
 from scipy.integrate import solve_ivp
 
@@ -109,3 +110,30 @@ def test_dense_output_is_accurate_inside_a_step():
         I.dense_eval(F, y0, s, out, 2)
         assert abs(out[0] - np.cos(s * h)) < 1e-10
         assert abs(out[1] + np.sin(s * h)) < 1e-10
+
+
+def test_step_factor_is_scipys_controller():
+    # scipy's DOP853 step-size factor 0.9 err^(-1/8), clipped to [0.2, 10] (and to 1 after a
+    # rejection): step_factor takes the power as three square roots
+    from tslip.integrator import step_factor
+
+    for err in np.logspace(-300, 300, 2001):
+        want = 0.9 * err ** (-1.0 / 8.0)
+        got = step_factor(err, False)
+        assert got == pytest.approx(min(10.0, want) if err < 1.0 else max(0.2, want), rel=1e-15)
+        if err < 1.0:
+            assert step_factor(err, True) == pytest.approx(min(1.0, want), rel=1e-15)
+    assert step_factor(0.0, False) == 10.0
+
+
+def test_a_nan_error_norm_fails_the_stride_quickly(cpp):
+    # a right-hand side that turns NaN (here a NaN leg damping) gives a NaN error norm: a
+    # failed step, so the step shrinks until the stance fails, instead of accepting NaN states
+    # for MAX_STEPS steps
+    from tslip import apex_map_batch, controls_for
+    from tslip.stride import FIELD, STATUS
+
+    ctrl = controls_for(cpp, np.deg2rad(109.8), damping=np.nan)
+    out, status = apex_map_batch([[1.2, 3.7, 0.0, 0.0]], ctrl, cpp.physical())
+    assert STATUS[status[0]] == "integration_failed"
+    assert out[0, FIELD["n_rhs"]] < 1000

@@ -42,12 +42,14 @@ Choices (NOTES style; also in the README section "Model-based control"):
   backtracking line search and the active bounds held fixed (Bertsekas' projected Newton),
   vectorized over rows, with the Jacobian by finite differences of the batched map in one
   call: central on the approximate map; forward on the numerical map
-  (``solver.differences_numerical``, step ``fd_step_numerical`` = 3e-6), which halves its
-  strides per Jacobian (3 for 6). On 300 random cold-start decisions both land within 3e-6
+  (``solver.differences_numerical``, step ``fd_step_numerical`` = 3e-6; in the decisions and
+  in the steady inputs u*(t) of ``lqr`` and ``deadbeat_numerical``), which halves its strides
+  per Jacobian (3 for 6). On 300 random cold-start decisions both land within 3e-6
   (scaled inputs; central at 1e-5 within 1.1e-6) of a reference solve with central steps of
   1e-3, the flat least-norm direction being the loosest (its curvature is mu^2); forward at
   1e-5 strayed by 1.8e-3 on one row. Over 2,000 starts of the full basin the same rows are
-  stable, their final apexes within 3e-10, in 28 % fewer strides. On the approximate map the
+  stable, their final apexes within 3e-10, in 28 % fewer strides
+  (``experiments/bench_differences.py``). On the approximate map the
   residual and its differences are one compiled call
   (``tslip.approximation.tracking_residual``) that equals the numpy transcription bit for
   bit, and the iterations themselves run compiled, row by row, in one call
@@ -80,7 +82,7 @@ from .approximation import approximate_rollout, solve_tracking, tracking_residua
 from .model import ConfigError, Model, Tolerances
 from .return_map import STATE, step
 from .settings import check_table
-from .tables import EMBEDDED
+from .tables import DIFFERENCES, EMBEDDED
 
 #: The inputs of every embedded controller, columns of ``tslip.dynamics.CONTROLS``.
 INPUTS = ("alpha", "kv", "kv_d")
@@ -174,7 +176,10 @@ def _residual_and_jacobian(residual, V, idx, h, R0=None, differences="central"):
     (the residual's own ``jacobian`` when it has one: the same central differences,
     compiled). ``R0``: r at V, already known (the map is evaluated only at the differences'
     points). ``differences``: ``central`` (2k evaluations a row, error ~h^2) or ``forward``
-    (k, error ~h; ``SolverOptions.differences``)."""
+    (k, error ~h; ``SolverOptions.differences``). The residual's own ``jacobian`` (the
+    approximate map's) is always central."""
+    if differences not in DIFFERENCES:
+        raise ValueError(f"differences must be one of {DIFFERENCES}, not {differences!r}")
     if hasattr(residual, "jacobian"):
         return residual.jacobian(V, idx, h)
     n, k = V.shape

@@ -109,13 +109,16 @@ def stance_terms(x, z, th, xd, zd, thd, p):
     Returns (xddot, zddot, thetaddot, F_r, r, rdot). ``p`` is the parameter vector (an
     array, or a tuple in the kernels, so that the loop-invariant terms stay in registers).
 
-    The leg geometry of eqs. A.5-A.7 enters scaled by powers of r so that no term needs r
-    itself: with the hip (x_h, z_h) = (x - d sin theta, z - d cos theta) (eq. A.6),
-    P = r^2 psi_theta, q = r r_theta, and H = r^3 G for the COM force direction per unit F_r
-    G = psi_theta D_(x,z) r - r_theta D_(x,z) alpha (eq. A.3 with the CPP torque gain
+    The leg geometry of eqs. A.5-A.7 enters scaled by powers of r so that no term divides by r
+    or r^2: with the hip (x_h, z_h) = (x - d sin theta, z - d cos theta) (eq. A.6),
+    P = r^2 psi_theta, q = r r_theta, and H = r^3 G for G = psi_theta D_(x,z) r - r_theta
+    D_(x,z) alpha, psi_theta times the COM force per unit F_r (eq. A.3 with the CPP torque gain
     c = -r_theta / psi_theta of eq. 3.1 / B.6 folded in: the COM force is (F_r / psi_theta) G).
-    Each model's accelerations then share one division, the divider being what a stage waits
-    for (about 1.2x faster strides than with r, 1 / r and 1 / r^2 each divided out).
+    Each model's accelerations then share one division (besides 1 / m and 1 / J, the same at
+    every stage, and rdot's 1 / r, which only the step's last stage keeps), the divider being
+    what a stage waits for: about 1.2x faster strides than with r, 1 / r and 1 / r^2 each
+    divided out. The formulas hold for r > d_hip (then P > 0); nearer the toe the leg is
+    singular for any formulation.
     """
     mode = p[P_PITCH]
     if mode == PITCH_FIXED:  # theta == theta_td

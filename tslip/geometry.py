@@ -78,7 +78,7 @@ def leg_jacobians_sc(x, z, s, c, d_hip):
     xh, zh, rr, q, P = leg_scaled(x, z, s, c, d_hip)
     ir2 = 1.0 / rr
     ir = np.sqrt(ir2)
-    return 1.0 / ir, xh * ir, zh * ir, q * ir, -zh * ir2, xh * ir2, P * ir2
+    return np.sqrt(rr), xh * ir, zh * ir, q * ir, -zh * ir2, xh * ir2, P * ir2
 
 
 @inline

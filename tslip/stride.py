@@ -195,7 +195,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
         nfev += N_STAGES
         err = error_norm(K, h, y, y_new, rtol, atol, _N)
         fac = step_factor(err, rejected)
-        if err >= 1.0:
+        if not err < 1.0:  # a NaN error norm is a failed step too
             rejected = True
             h *= fac
             if h < 1e-15:

@@ -239,7 +239,7 @@ CONTROLLER_SETTINGS = register("controller", {
         "max_iter": whole(1, 1000),
         "xtol": real(1e-16, 1e-2, help="stop when no scaled input moves more"),
         "fd_step": real(1e-10, 1e-2, help="central-difference step, scaled inputs, approx map"),
-        "fd_step_numerical": real(1e-10, 1e-2, help="the same on the numerical map"),
+        "fd_step_numerical": real(1e-10, 1e-2, help="the difference step on the numerical map"),
         "differences_numerical": choice(*DIFFERENCES,
                                         help="the numerical map's Jacobian differences"),
     }),

@@ -27,10 +27,13 @@ solver:
   max_iter: 30
   xtol: 1.0e-10      # scaled inputs
   fd_step: 1.0e-6    # central differences on the approximate map, scaled inputs
-  fd_step_numerical: 3.0e-6    # on the numerical map (its noise is ~1e-10); 1e-5 for central
+  fd_step_numerical: 3.0e-6    # on the numerical map (its noise is ~1e-10); with central
+                               # differences set it too (1e-5 was central's step)
   differences_numerical: forward   # forward | central: the numerical map's Jacobian, 3 strides
-                                   # (forward) or 6; both land within ~3e-6 (scaled inputs) of a
-                                   # reference solve, and on the same next apex within ~2e-7
+                                   # (forward) or 6, in the decisions and in the steady inputs
+                                   # u*(t) of lqr and deadbeat_numerical; both land within ~3e-6
+                                   # (scaled inputs) of a reference solve, on the same next apex
+                                   # (z, xdot) within ~6e-8 (experiments/bench_differences.py)
 lqr:                 # central differences of the linearization at (X*, u*)
   step_x: 1.0e-5
   step_u: 1.0e-5     # scaled inputs
