@@ -83,7 +83,7 @@ def test_forward_differences_on_the_numerical_map_give_the_central_decisions(set
     res = deadbeat_residual(counting, X, t, c, np.zeros((3, 2)), design.bounds.scale, design.mu)
     V = np.array([[0.05, -0.1, 0.2], [0.0, 0.0, 0.0], [-0.1, 0.1, 0.05]])
     R0 = res(V, np.arange(3))
-    Js, h = {}, design.fd_numerical
+    Js, h = {}, design.numerical_opts().fd_step
     for scheme in ("central", "forward"):
         counted.clear()
         R, Js[scheme] = _residual_and_jacobian(res, V, np.arange(3), h, R0, scheme)

@@ -452,9 +452,8 @@ class Design:
     nominal: np.ndarray          # u_n = (alpha_n(X*), kv, kv)
     x_star: np.ndarray           # (4,) the design fixed point
     mu: float
-    opts: SolverOptions
-    fd_numerical: float
-    differences_numerical: str
+    opts: SolverOptions            # the solves on the approximate map
+    opts_numerical: SolverOptions  # on the numerical map (its own step and differences)
     approx_method: str
     touchdown_pitch: str
     feedback: bool
@@ -470,7 +469,7 @@ class Design:
         return numerical_map(self.model, self.tol)
 
     def numerical_opts(self) -> SolverOptions:
-        return replace(self.opts, fd_step=self.fd_numerical, differences=self.differences_numerical)
+        return self.opts_numerical
 
 
 class Controller:
@@ -772,11 +771,11 @@ class ControllerConfig:
                               f"({math.degrees(alpha_n):.3f} deg, {model.kv:g}, {model.kv:g}) "
                               "lies outside controller.bounds")
         s = v["solver"]
+        opts = SolverOptions(s["kind"], s["max_iter"], s["xtol"], s["fd_step"])
         return Design(model=ctrl_model, tol=tol, bounds=Bounds(lo, hi), nominal=nominal,
-                      x_star=x_star, mu=v["weights"]["least_norm"],
-                      opts=SolverOptions(s["kind"], s["max_iter"], s["xtol"], s["fd_step"]),
-                      fd_numerical=s["fd_step_numerical"],
-                      differences_numerical=s["differences_numerical"],
+                      x_star=x_star, mu=v["weights"]["least_norm"], opts=opts,
+                      opts_numerical=replace(opts, fd_step=s["fd_step_numerical"],
+                                             differences=s["differences_numerical"]),
                       approx_method=v["approx"]["method"],
                       touchdown_pitch=v["approx"]["touchdown_pitch"], feedback=v["feedback"],
                       gain=v["feedback_gain"], horizon=v["horizon"],

@@ -132,9 +132,10 @@ def stance_terms(x, z, th, xd, zd, thd, p):
     Hz = P * zh - q * xh
     tau_pd = p[P_KP] * (p[P_THREF] - th) - p[P_KD] * thd  # eq. 3.2
     r = np.sqrt(rr)
+    r_rdot = xh * xd + zh * zd + q * thd  # r (D r . qdot)
     if p[P_MODEL] == MODEL_CPP:
         inv = 1.0 / (P * r * rr)
-        rdot = (xh * xd + zh * zd + q * thd) * (P * rr) * inv  # D r . qdot
+        rdot = r_rdot * (P * rr) * inv
         fr = -p[P_K] * (r - p[P_R0]) - p[P_DAMP] * rdot  # eq. 2.3
         # m xddot = (F_r / psi_theta) G_x + tau_pd alpha_x, each over P r r^2
         num_x = fr * Hx * rr - tau_pd * zh * P * r
@@ -152,7 +153,7 @@ def stance_terms(x, z, th, xd, zd, thd, p):
         num_f = fv3 * rr - tau_pd * (xh * z - zh * x) * rv2
         den_f = (Hx * x + Hz * z) * rv2  # F_r / (psi_theta r) = num_f / den_f
         inv = 1.0 / (den_f * rr)
-        rdot = (xh * xd + zh * zd + q * thd) / r
+        rdot = r_rdot / r
         fr = num_f * P * r * inv
         num_x = num_f * Hx - tau_pd * zh * den_f
         num_z = num_f * Hz + tau_pd * xh * den_f
