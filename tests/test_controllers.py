@@ -304,6 +304,90 @@ def test_compiled_solver_takes_the_batched_solvers_steps(setup, horizon):
     assert np.mean(ca[finite] < 1e-6) > 0.5
 
 
+def _numerical_rows(design, n, seed):
+    """Rows of deadbeat problems on the numerical map, some of whose strides fail: starts
+    below the touchdown height, inputs outside the box, leg angles outside (0, pi), NaN."""
+    rng = np.random.default_rng(seed)
+    X = np.column_stack([rng.uniform(1.05, 1.6, n), rng.uniform(1.5, 6.0, n),
+                         rng.uniform(-0.1, 0.1, n), rng.uniform(-0.6, 0.6, n)])
+    X[::17, 0] = 0.9
+    t = np.column_stack([rng.uniform(1.15, 1.35, n), rng.uniform(3.5, 4.8, n)])
+    c = design.nominal + rng.normal(0.0, 0.02, (n, 3)) * design.bounds.scale
+    bias = rng.normal(0.0, 0.01, (n, 2))
+    lo, hi = design.bounds.scaled(design.nominal)
+    V = rng.uniform(lo - 0.2, hi + 0.2, (n, 3))
+    V[::23, 0] = -8.0  # alpha below 0
+    V[::29, 0] = 12.0  # alpha above pi
+    V[::31, 1] = np.nan
+    return X, t, c, bias, V
+
+
+@pytest.mark.parametrize("differences, h", [("forward", 3e-6), ("central", 1e-5)])
+def test_compiled_numerical_residual_and_jacobian_equal_numpy(setup, differences, h):
+    # deadbeat_numerical's compiled residual (tslip.lm) runs the stride kernel as
+    # tslip.return_map.step does: it equals the numpy residual of deadbeat_residual bit for
+    # bit, failed strides included, and its differences equal _residual_and_jacobian's
+    from tslip.lm import numerical_problem, numerical_residual
+    from tslip.stride import control_rows
+
+    design, _ = setup
+    n, mu = 400, 1e-4
+    X, t, c, bias, V = _numerical_rows(design, n, 5)
+    F = design.numerical()
+    residual = deadbeat_residual(F, X, t, c, bias, design.bounds.scale, mu)
+    problem = numerical_problem(X, c, design.bounds.scale, t, np.linalg.norm(t, axis=1), bias,
+                                mu, control_rows(design.model, 1)[0], design.model.physical(),
+                                design.tol, h, differences)
+    R, J = numerical_residual(problem, V, jacobian=True)
+    idx = np.arange(n)
+    R0 = residual(V, idx)
+    np.testing.assert_array_equal(R, R0)
+    _, J0 = _residual_and_jacobian(residual, V, idx, h, R0, differences)
+    np.testing.assert_array_equal(J, J0)
+    failed = ~np.isfinite(R0).all(axis=1)
+    assert 30 < failed.sum() < n // 2  # failed strides of each kind, and enough that run
+    assert np.abs(J[~failed]).max() > 0.1
+    with pytest.raises(ValueError):
+        numerical_problem(X, c, design.bounds.scale, t, np.ones(3), bias, mu,
+                          control_rows(design.model, 1)[0], design.model.physical(),
+                          design.tol)
+
+
+def test_compiled_numerical_solver_takes_the_batched_solvers_steps(setup, monkeypatch):
+    # solve_rows on the numerical map runs its iterations compiled (tslip.lm.solve_numerical),
+    # calling the map from Python only for the feasible start; without it the same residual
+    # goes through the numpy iterations. The same rows converge, to the same inputs (the
+    # sums round differently, nothing else may differ)
+    from tslip.controllers import NumericalMap
+
+    design, _ = setup
+    n, mu = 300, 1e-4
+    X, t, c, bias, _ = _numerical_rows(design, n, 9)
+    residual = deadbeat_residual(design.numerical(), X, t, c, bias, design.bounds.scale, mu)
+
+    def numpy_only(V, idx):
+        return residual(V, idx)
+
+    lo, hi = design.bounds.scaled(design.nominal)
+    opts = design.numerical_opts()
+    calls = []
+    called = NumericalMap.__call__
+    monkeypatch.setattr(NumericalMap, "__call__",
+                        lambda self, X, U: calls.append(len(X)) or called(self, X, U))
+    Va, ca, ka = solve_rows(numpy_only, np.zeros((n, 3)), lo, hi, opts)
+    numpy_calls, calls[:] = len(calls), []
+    Vb, cb, kb = solve_rows(residual, np.zeros((n, 3)), lo, hi, opts)
+    assert len(calls) <= 3 < numpy_calls  # V0, the centre and the lattice, then compiled
+    finite = np.isfinite(ca)
+    assert np.array_equal(finite, np.isfinite(cb)) and finite.sum() > n // 2
+    assert np.all((Vb >= lo - 1e-15) & (Vb <= hi + 1e-15))
+    assert np.mean(ka == kb) >= 0.98 and ka.sum() >= n // 2
+    both = finite & ka & kb
+    np.testing.assert_allclose(Vb[both], Va[both], rtol=0, atol=1e-6)
+    np.testing.assert_allclose(cb[both], ca[both], rtol=1e-5, atol=1e-16)
+    assert np.mean(ca[finite] < 1e-6) > 0.5  # most meet their targets: not vacuous
+
+
 def test_compiled_solver_takes_an_overflowing_step_as_a_failed_try(setup):
     # targets weighted by 1/W with W = 1e-155: the cost is finite (~1e304) but J^T J is not;
     # numpy's solve then gives a NaN step that no try accepts (the noise floor), and the

@@ -19,7 +19,7 @@ _STAMP = "tslip-source.sha256"
 
 #: The modules whose functions numba compiles (and inlines into each other).
 KERNEL_MODULES = ("_cache", "geometry", "dynamics", "integrator", "stride", "approximation",
-                  "neutral")
+                  "neutral", "lm")
 
 
 def _source_hash() -> str:

@@ -296,105 +296,6 @@ def _tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitch, phy
                 J[i, j, q] = d if np.isfinite(d) else 0.0
 
 
-@exact_jit
-def _half_square(r):
-    """0.5 ||r||^2, inf where it is not finite (``tslip.controllers._cost``)."""
-    c = 0.0
-    for q in range(r.shape[0]):
-        c += r[q] * r[q]
-    c *= 0.5
-    return c if np.isfinite(c) else np.inf
-
-
-@exact_jit
-def _solve_tracking(X, C, S, V, T, W, bias, held, hold, mu, h, method, apex_pitch, phys,
-                    lo, hi, max_iter, xtol, line_search, lam_min, cost, converged):
-    """``tslip.controllers.solve_rows`` on the tracking residual (``_tracking``), row by row
-    in one compiled call: the same projected Levenberg-Marquardt (held bounds, lambda /3 on
-    a decrease, x10 on a failure, ``line_search`` tries, then the noise floor). V (n, k) is
-    updated in place from its feasible start; lo and hi (k,) are the box of every row; cost
-    (n,) and converged (n,) are written."""
-    n, k = V.shape
-    m = 2 * T.shape[1] + k
-    R = np.empty((1, m))
-    Rt = np.empty((1, m))
-    J = np.empty((1, k, m))
-    none = np.empty((0, k, m))
-    trial = np.empty((1, k))
-    g = np.empty(k)
-    H = np.empty((k, k))
-    Hr = np.empty((k, k))
-    rhs = np.empty(k)
-    hold_q = np.zeros(k, dtype=np.bool_)
-    for i in range(n):
-        ic, it, iw, ib = _row(C, i), _row(T, i), _row(W, i), _row(bias, i)
-        x, c, t, w, b, v = (X[i:i + 1], C[ic:ic + 1], T[it:it + 1], W[iw:iw + 1],
-                            bias[ib:ib + 1], V[i:i + 1])
-        lam = lam_min
-        cost[i] = np.inf
-        converged[i] = False
-        for _ in range(max_iter):
-            _tracking(x, c, S, v, t, w, b, held, hold, mu, h, method, apex_pitch, phys, R, J)
-            c0 = _half_square(R[0])
-            cost[i] = c0
-            if not np.isfinite(c0):  # no finite residual: the row stops unconverged
-                break
-            level = 0.0
-            for a in range(k):
-                s = 0.0
-                for q in range(m):
-                    s += J[0, a, q] * R[0, q]
-                g[a] = s
-                eps = 1e-12 * (hi[a] - lo[a])
-                # an input on a bound that the gradient pushes outward is held
-                hold_q[a] = ((v[0, a] <= lo[a] + eps and s > 0.0)
-                             or (v[0, a] >= hi[a] - eps and s < 0.0))
-                rhs[a] = 0.0 if hold_q[a] else -s
-            for a in range(k):
-                for e in range(k):
-                    s = 0.0
-                    if not (hold_q[a] or hold_q[e]):
-                        for q in range(m):
-                            s += J[0, a, q] * J[0, e, q]
-                    H[a, e] = s
-                level += H[a, a]
-            level = level / k + 1e-300
-            left = True  # no decrease in any try: the noise floor
-            for _try in range(line_search):
-                for a in range(k):
-                    for e in range(k):
-                        Hr[a, e] = H[a, e]
-                    Hr[a, a] = 1.0 if hold_q[a] else H[a, a] + lam * level
-                if not (np.all(np.isfinite(Hr)) and np.all(np.isfinite(rhs))):
-                    lam *= 10.0  # numpy's solve gives a NaN step here, which no try accepts
-                    continue
-                p = np.linalg.solve(Hr, rhs)
-                if np.max(np.abs(p)) <= xtol:
-                    converged[i] = True
-                    left = False
-                    break
-                for a in range(k):
-                    trial[0, a] = min(max(v[0, a] + p[a], lo[a]), hi[a])
-                _tracking(x, c, S, trial, t, w, b, held, hold, mu, h, method, apex_pitch,
-                          phys, Rt, none)
-                c1 = _half_square(Rt[0])
-                if c1 <= c0:
-                    moved = 0.0
-                    for a in range(k):
-                        moved = max(moved, abs(trial[0, a] - v[0, a]))
-                        v[0, a] = trial[0, a]
-                    cost[i] = c1
-                    lam = max(lam / 3.0, lam_min)
-                    converged[i] = moved <= xtol
-                    left = False
-                    break
-                lam *= 10.0
-            if left:
-                converged[i] = True
-            if converged[i]:
-                break
-
-
 def _apex_pitch(touchdown_pitch: str) -> bool:
     """The kernels' flag for ``touchdown_pitch`` (module docstring), checked."""
     if touchdown_pitch not in TOUCHDOWN_PITCH:
@@ -475,27 +376,6 @@ def _tracking_args(X, C, S, n, k, T, W, bias, mu, method, phys, touchdown_pitch,
             _rows(W, N, n=n, name="W"), _rows(bias, 2, n=n, name="bias"), _held(held),
             held is not None, float(mu), float(h), METHODS.index(method), apex_pitch,
             np.asarray(phys, dtype=np.float64))
-
-
-def solve_tracking(X, C, S, V0, T, W, bias, mu: float, method: str, phys, lo, hi,
-                   opts, line_search: int, lam_min: float, touchdown_pitch: str = "touchdown",
-                   held=None):
-    """``tslip.controllers.solve_rows`` on ``tracking_residual`` (its arguments), compiled row
-    by row: V0 (n, 3N) the feasible starts, lo and hi (3N,) the scaled box shared by the rows
-    (as ``solve_rows`` takes it), ``opts`` a ``SolverOptions`` (max_iter, xtol, fd_step).
-    Returns (V, cost, converged)."""
-    V = np.array(V0, dtype=np.float64, order="C")
-    n, k = V.shape
-    if np.shape(lo) != (k,) or np.shape(hi) != (k,):
-        raise ValueError(f"lo {np.shape(lo)} and hi {np.shape(hi)} must have shape {(k,)}")
-    args = _tracking_args(X, C, S, n, k, T, W, bias, mu, method, phys, touchdown_pitch, held,
-                          opts.fd_step)
-    cost = np.empty(n)
-    converged = np.empty(n, dtype=np.bool_)
-    _solve_tracking(*args[:3], V, *args[3:], np.asarray(lo, dtype=np.float64),
-                    np.asarray(hi, dtype=np.float64), int(opts.max_iter), float(opts.xtol),
-                    int(line_search), float(lam_min), cost, converged)
-    return V, cost, converged
 
 
 def _column(v, n):

@@ -52,12 +52,15 @@ Choices (NOTES style; also in the README section "Model-based control"):
   (``experiments/bench_differences.py``). On the approximate map the
   residual and its differences are one compiled call
   (``tslip.approximation.tracking_residual``) that equals the numpy transcription bit for
-  bit, and the iterations themselves run compiled, row by row, in one call
-  (``tslip.approximation.solve_tracking``: the same steps, not the same rounding, since its
-  sums run in loop order where numpy's einsums do not; with mu = 1e-4 the normal equations
-  are ill-conditioned enough that one iteration's inputs differ by up to ~2e-7, and after
-  max_iter an unconverged MPC row's by up to ~1e-2, while the same rows converge, to the
-  same inputs within ~1e-7). ``solver.kind=scipy`` solves the
+  bit. On either map the iterations themselves run compiled, row by row, in one call
+  (``tslip.lm``, whose numerical-map residual and differences equal the numpy ones bit for
+  bit): the same steps, not the same rounding, since its sums run in loop order where
+  numpy's einsums do not; with mu = 1e-4 the normal equations are ill-conditioned enough
+  that one iteration's inputs differ by up to ~2e-7, and after max_iter an unconverged MPC
+  row's by up to ~1e-2, while the same rows converge, to the same inputs within ~1e-7. On
+  the numerical map this halves a decision's time: the numpy iterations cost ~0.5 ms of
+  interpreter time each, and a decision's slowest rows run up to max_iter of them.
+  ``solver.kind=scipy`` solves the
   same residuals row by row with ``scipy.optimize.least_squares(method="trf", bounds=...)``
   and the same Jacobian; the tests show both give the same inputs. The batched solver exists
   because scipy's per-call overhead (about 0.5 ms per iteration) would make the study's 10^6
@@ -78,10 +81,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .approximation import approximate_rollout, solve_tracking, tracking_residual
+from .approximation import approximate_rollout, tracking_residual
+from .lm import numerical_problem, solve_numerical, solve_tracking
 from .model import ConfigError, Model, Tolerances
 from .return_map import STATE, step
 from .settings import check_table
+from .stride import control_rows
 from .tables import DIFFERENCES, EMBEDDED
 
 #: The inputs of every embedded controller, columns of ``tslip.dynamics.CONTROLS``.
@@ -130,9 +135,9 @@ class ApproximateMap:
         def residual(V, idx):
             return jacobian(V, idx, None)[0]
 
-        def solve(V0, lo, hi, opts):  # solve_rows over every problem, compiled row by row
-            return solve_tracking(X, C, S, V0, T, W, bias, mu, self.method, self.phys, lo, hi,
-                                  opts, LINE_SEARCH, LAMBDA_MIN, self.touchdown_pitch, held)
+        def solve(V0, R0, lo, hi, opts):  # solve_rows over every problem, compiled row by row
+            return solve_tracking(X, C, S, V0, R0, T, W, bias, mu, self.method, self.phys, lo,
+                                  hi, opts, LINE_SEARCH, LAMBDA_MIN, self.touchdown_pitch, held)
         residual.jacobian, residual.solve = jacobian, solve
         return residual
 
@@ -142,13 +147,34 @@ def approximate_map(model: Model, method: str, touchdown_pitch: str = "touchdown
     return ApproximateMap(method, touchdown_pitch, model.physical())
 
 
-def numerical_map(model: Model, tol: Tolerances) -> Map:
-    """X, U -> the next apex of the compiled numerical map (``step``), NaN where it fails."""
-    def F(X, U):
-        Y, ok, _ = step(model, X, U, tol, INPUTS)
+@dataclass(frozen=True, eq=False)
+class NumericalMap:
+    """X, U (n, 4), (n, 3) -> the next apex (n, 4) of the compiled numerical map (``step``),
+    NaN where the stride fails; its deadbeat solves run compiled (``deadbeat_solver``)."""
+
+    model: Model
+    tol: Tolerances
+
+    def __call__(self, X, U):
+        Y, ok, _ = step(self.model, X, U, self.tol, INPUTS)
         Y[~ok] = np.nan
         return Y
-    return F
+
+    def deadbeat_solver(self, X, targets, centers, bias, scale, mu, norm):
+        """``solve(V0, R0, lo, hi, opts)``: ``solve_rows`` on ``deadbeat_residual`` of this
+        map, compiled row by row (``tslip.lm.solve_numerical``), with the differences of
+        ``opts``."""
+        def solve(V0, R0, lo, hi, opts):
+            problem = numerical_problem(X, centers, scale, targets, norm, bias, mu,
+                                        control_rows(self.model, 1)[0], self.model.physical(),
+                                        self.tol, opts.fd_step, opts.differences)
+            return solve_numerical(problem, V0, R0, lo, hi, opts, LINE_SEARCH, LAMBDA_MIN)
+        return solve
+
+
+def numerical_map(model: Model, tol: Tolerances) -> Map:
+    """The compiled numerical map of ``model`` (``NumericalMap``)."""
+    return NumericalMap(model, tol)
 
 
 # -- the solver -----------------------------------------------------------------------------
@@ -220,8 +246,8 @@ def solve_rows(residual, V0, lo, hi, opts: SolverOptions, warm=None):
     n, k = V.shape
     if opts.kind == "scipy":
         return _solve_scipy(residual, V, lo, hi, opts)
-    if hasattr(residual, "solve"):  # the same iterations, compiled (ApproximateMap.tracking)
-        return residual.solve(V, lo, hi, opts)
+    if hasattr(residual, "solve"):  # the same iterations, compiled (tslip.lm)
+        return residual.solve(V, known, lo, hi, opts)
     cost = np.full(n, np.inf)
     converged = np.zeros(n, dtype=bool)
     lam = np.full(n, LAMBDA_MIN)
@@ -423,6 +449,8 @@ def deadbeat_residual(F: Map, X, targets, centers, bias, scale, mu):
         Y = F(X[idx], centers[idx] + V * scale)
         miss = (Y[:, :2] + bias[idx] - targets[idx]) / norm[idx, None]
         return np.hstack([miss, mu * V])
+    if isinstance(F, NumericalMap):  # the same residual, and its iterations compiled
+        residual.solve = F.deadbeat_solver(X, targets, centers, bias, scale, mu, norm)
     return residual
 
 

@@ -1,0 +1,307 @@
+"""The controllers' bounded least squares, compiled: one projected Levenberg-Marquardt for
+every map, row by row in one call.
+
+``tslip.controllers.solve_rows`` states the method in numpy, over all rows at once. Its
+numpy iterations cost a fixed ~0.5 ms of interpreter time each, whatever the rows, and a
+decision's slowest rows run up to ``max_iter`` of them; here the same iterations run row by
+row in compiled code, so a decision costs its map's evaluations and little else. Each map is
+a *problem* (a tuple built by its Python wrapper) with two compiled functions chosen by the
+problem's type:
+
+- ``_residual(problem, i, v, r)``: the residual r of row i at scaled inputs v;
+- ``_jacobian(problem, i, v, r, J)``: J[a, q] = dr_q / dv_a by finite differences (non-finite
+  entries 0), r being the residual at v, already known (the approximate map's evaluates it
+  again in the same call, to the same bits).
+
+Two problems exist: ``tracking`` (the approximate map's N-stride tracking residual,
+``tslip.approximation._tracking``: deadbeat_approx and mpc) and ``numerical`` (the one-stride
+deadbeat residual on the compiled numerical map, ``tslip.stride.apex_map_point``:
+deadbeat_numerical, and the steady inputs of lqr and deadbeat_numerical). The sums run in
+loop order where numpy's einsums do not, so the iterations are numpy's steps but not its
+rounding (``tslip.controllers`` module docstring).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba.extending import overload
+
+from .approximation import _row, _tracking
+from .dynamics import C_ALPHA, C_KV, C_KV_D
+from .geometry import exact_jit
+from .stride import FIELD, N_FIELDS, OK, apex_map_point, make_workspace
+
+#: The number of elements of each problem tuple (``tracking_problem``, ``numerical_problem``),
+#: by which ``_residual`` and ``_jacobian`` tell them apart.
+TRACKING_ITEMS = 13
+NUMERICAL_ITEMS = 16
+#: Columns of the next apex (z, xdot, theta, thetadot) in a stride's fields.
+_APEX = (FIELD["apex_z"], FIELD["apex_xd"], FIELD["apex_theta"], FIELD["apex_thetadot"])
+_OUTCOME = FIELD["outcome"]
+_INPUT_COLUMNS = (C_ALPHA, C_KV, C_KV_D)  # tslip.controllers.INPUTS
+
+
+@exact_jit
+def _half_square(r):
+    """0.5 ||r||^2, inf where it is not finite (``tslip.controllers._cost``)."""
+    c = 0.0
+    for q in range(r.shape[0]):
+        c += r[q] * r[q]
+    c *= 0.5
+    return c if np.isfinite(c) else np.inf
+
+
+# -- the problems ---------------------------------------------------------------------------
+
+def _residual(problem, i, v, r):
+    """r: the residual of row i at scaled inputs v."""
+
+
+def _jacobian(problem, i, v, r, J):
+    """J (k, m): dr/dv of row i at v by finite differences, r the residual at v."""
+
+
+@exact_jit
+def _tracking_row(problem, i, v, r, J):
+    X, C, S, T, W, bias, held, hold, mu, h, method, apex_pitch, phys = problem
+    ic, it, iw, ib = _row(C, i), _row(T, i), _row(W, i), _row(bias, i)
+    _tracking(X[i:i + 1], C[ic:ic + 1], S, v.reshape(1, v.shape[0]), T[it:it + 1],
+              W[iw:iw + 1], bias[ib:ib + 1], held, hold, mu, h, method, apex_pitch, phys,
+              r.reshape(1, r.shape[0]), J)
+
+
+@exact_jit
+def _numerical_row(problem, i, v, r):
+    """r = [(F(X_i, c_i + s v)_(z, xdot) + b_i - t_i) / w_i, mu v] on the numerical map
+    (``tslip.controllers.deadbeat_residual``), F's stride as ``tslip.return_map.step`` takes
+    it: a leg angle outside (0, pi) or a non-finite control fails, as does any outcome but a
+    reached apex (a pull at touchdown is reached); a failed stride's misses are NaN."""
+    X, C, S, T, W, bias, mu, h, central, ctrl, phys, rtol, atol, t_max, out, ws = problem
+    ic, it, iw, ib = _row(C, i), _row(T, i), _row(W, i), _row(bias, i)
+    row = ctrl.copy()
+    for a in range(3):
+        row[_INPUT_COLUMNS[a]] = C[ic, a] + v[a] * S[a]
+    alpha = row[C_ALPHA]
+    reached = alpha > 0.0 and alpha < math.pi and np.all(np.isfinite(row))
+    if reached:
+        apex_map_point(X[i], row, phys, rtol, atol, t_max, out, ws)
+        reached = out[_OUTCOME] == OK
+    for q in range(2):
+        y = out[_APEX[q]] if reached else np.nan
+        r[q] = (y + bias[ib, q] - T[it, q]) / W[iw]
+    for a in range(3):
+        r[2 + a] = mu * v[a]
+
+
+@exact_jit
+def _numerical_jacobian(problem, i, v, r, J):
+    """Forward differences of step h of ``_numerical_row`` at v (k strides; with ``central``
+    central ones, 2k), as ``tslip.controllers._residual_and_jacobian`` takes them."""
+    h, central = problem[7], problem[8]
+    k, m = J.shape
+    u = v.copy()
+    rp = np.empty(m)
+    rm = np.empty(m)
+    for a in range(k):
+        u[a] = v[a] + h
+        _numerical_row(problem, i, u, rp)
+        if central:
+            u[a] = v[a] - h
+            _numerical_row(problem, i, u, rm)
+        u[a] = v[a]
+        for q in range(m):
+            d = (rp[q] - rm[q]) / (2.0 * h) if central else (rp[q] - r[q]) / h
+            J[a, q] = d if np.isfinite(d) else 0.0
+
+
+@overload(_residual, jit_options={"fastmath": False})
+def _residual_impl(problem, i, v, r):
+    if len(problem) == TRACKING_ITEMS:
+        def tracking(problem, i, v, r):
+            _tracking_row(problem, i, v, r, np.empty((0, v.shape[0], r.shape[0])))
+        return tracking
+    if len(problem) == NUMERICAL_ITEMS:
+        return lambda problem, i, v, r: _numerical_row(problem, i, v, r)
+    return None
+
+
+@overload(_jacobian, jit_options={"fastmath": False})
+def _jacobian_impl(problem, i, v, r, J):
+    if len(problem) == TRACKING_ITEMS:
+        def tracking(problem, i, v, r, J):
+            _tracking_row(problem, i, v, r, J.reshape(1, J.shape[0], J.shape[1]))
+        return tracking
+    if len(problem) == NUMERICAL_ITEMS:
+        return lambda problem, i, v, r, J: _numerical_jacobian(problem, i, v, r, J)
+    return None
+
+
+# -- the solver -----------------------------------------------------------------------------
+
+@exact_jit
+def _solve_rows(problem, V, R, lo, hi, max_iter, xtol, line_search, lam_min, cost, converged):
+    """``tslip.controllers.solve_rows`` on ``problem``, row by row: the same projected
+    Levenberg-Marquardt (held bounds, lambda /3 on a decrease, x10 on a failure,
+    ``line_search`` tries, then the noise floor). V (n, k) is updated in place from its
+    feasible start, R (n, m) holds the residuals there (and is updated with V); lo and hi
+    (k,) are the box of every row; cost (n,) and converged (n,) are written."""
+    n, k = V.shape
+    m = R.shape[1]
+    J = np.empty((k, m))
+    Rt = np.empty(m)
+    trial = np.empty(k)
+    g = np.empty(k)
+    H = np.empty((k, k))
+    Hr = np.empty((k, k))
+    rhs = np.empty(k)
+    hold_q = np.zeros(k, dtype=np.bool_)
+    for i in range(n):
+        v, r = V[i], R[i]
+        lam = lam_min
+        cost[i] = np.inf
+        converged[i] = False
+        for _ in range(max_iter):
+            c0 = _half_square(r)
+            cost[i] = c0
+            if not np.isfinite(c0):  # no finite residual: the row stops unconverged
+                break
+            _jacobian(problem, i, v, r, J)
+            level = 0.0
+            for a in range(k):
+                s = 0.0
+                for q in range(m):
+                    s += J[a, q] * r[q]
+                g[a] = s
+                eps = 1e-12 * (hi[a] - lo[a])
+                # an input on a bound that the gradient pushes outward is held
+                hold_q[a] = ((v[a] <= lo[a] + eps and s > 0.0)
+                             or (v[a] >= hi[a] - eps and s < 0.0))
+                rhs[a] = 0.0 if hold_q[a] else -s
+            for a in range(k):
+                for e in range(k):
+                    s = 0.0
+                    if not (hold_q[a] or hold_q[e]):
+                        for q in range(m):
+                            s += J[a, q] * J[e, q]
+                    H[a, e] = s
+                level += H[a, a]
+            level = level / k + 1e-300
+            left = True  # no decrease in any try: the noise floor
+            for _try in range(line_search):
+                for a in range(k):
+                    for e in range(k):
+                        Hr[a, e] = H[a, e]
+                    Hr[a, a] = 1.0 if hold_q[a] else H[a, a] + lam * level
+                if not (np.all(np.isfinite(Hr)) and np.all(np.isfinite(rhs))):
+                    lam *= 10.0  # numpy's solve gives a NaN step here, which no try accepts
+                    continue
+                p = np.linalg.solve(Hr, rhs)
+                if np.max(np.abs(p)) <= xtol:
+                    converged[i] = True
+                    left = False
+                    break
+                for a in range(k):
+                    trial[a] = min(max(v[a] + p[a], lo[a]), hi[a])
+                _residual(problem, i, trial, Rt)
+                c1 = _half_square(Rt)
+                if c1 <= c0:
+                    moved = 0.0
+                    for a in range(k):
+                        moved = max(moved, abs(trial[a] - v[a]))
+                        v[a] = trial[a]
+                    r[:] = Rt
+                    cost[i] = c1
+                    lam = max(lam / 3.0, lam_min)
+                    converged[i] = moved <= xtol
+                    left = False
+                    break
+                lam *= 10.0
+            if left:
+                converged[i] = True
+            if converged[i]:
+                break
+
+
+# -- the Python side ------------------------------------------------------------------------
+
+def _solve(problem, V0, R0, lo, hi, opts, line_search: int, lam_min: float):
+    """``_solve_rows`` from the feasible starts V0 (n, k) and their residuals R0 (n, m), lo
+    and hi (k,) the scaled box shared by the rows; ``opts`` a ``SolverOptions`` (max_iter,
+    xtol). Returns (V, cost, converged)."""
+    V = np.array(V0, dtype=np.float64, order="C")
+    R = np.array(R0, dtype=np.float64, order="C")
+    n, k = V.shape
+    if np.shape(lo) != (k,) or np.shape(hi) != (k,) or R.shape[0] != n:
+        raise ValueError(f"lo {np.shape(lo)}, hi {np.shape(hi)} and R0 {R.shape} do not fit "
+                         f"V0 {V.shape}")
+    cost = np.empty(n)
+    converged = np.empty(n, dtype=np.bool_)
+    _solve_rows(problem, V, R, np.asarray(lo, dtype=np.float64),
+                np.asarray(hi, dtype=np.float64), int(opts.max_iter), float(opts.xtol),
+                int(line_search), float(lam_min), cost, converged)
+    return V, cost, converged
+
+
+def solve_tracking(X, C, S, V0, R0, T, W, bias, mu: float, method: str, phys, lo, hi, opts,
+                   line_search: int, lam_min: float, touchdown_pitch: str = "touchdown",
+                   held=None):
+    """``tslip.controllers.solve_rows`` on ``tslip.approximation.tracking_residual`` (its
+    arguments) from the feasible starts V0 (n, 3N) and their residuals R0, compiled row by
+    row; ``opts.fd_step`` is the central differences' step."""
+    from .approximation import _tracking_args
+
+    n, k = np.shape(V0)
+    problem = _tracking_args(X, C, S, n, k, T, W, bias, mu, method, phys, touchdown_pitch,
+                             held, opts.fd_step)
+    return _solve(problem, V0, R0, lo, hi, opts, line_search, lam_min)
+
+
+def numerical_problem(X, C, S, T, W, bias, mu: float, ctrl, phys, tol, h: float = 1e-6,
+                      differences: str = "forward") -> tuple:
+    """The one-stride deadbeat problem of rows X (n, 4) on the numerical map: inputs
+    C (n, 3) or (3,) + V S (``tslip.controllers.INPUTS``), targets T (n, 2) or (2,) over the
+    weights W (n,) or (1,), bias (n, 2) or (2,); ``ctrl`` the model's controls row (the other
+    columns of every stride), ``tol`` a ``Tolerances``; differences of step ``h``."""
+    from .approximation import _rows
+
+    X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
+    n = X.shape[0]
+    S = np.asarray(S, dtype=np.float64)
+    if X.shape[1] != 4 or S.shape != (3,):
+        raise ValueError(f"X {X.shape} and S {S.shape} must have shapes (n, 4) and (3,)")
+    W = np.ascontiguousarray(np.atleast_1d(np.asarray(W, dtype=np.float64)))
+    if W.shape not in ((1,), (n,)):
+        raise ValueError(f"W must have shape (1,) or {(n,)}, not {W.shape}")
+    return (X, _rows(C, 3, n=n, name="C"), S, _rows(T, 2, n=n, name="T"), W,
+            _rows(bias, 2, n=n, name="bias"), float(mu), float(h), differences == "central",
+            np.ascontiguousarray(ctrl, dtype=np.float64),
+            np.asarray(phys, dtype=np.float64), float(tol.rtol), float(tol.atol),
+            float(tol.t_max), np.empty(N_FIELDS), make_workspace())
+
+
+def numerical_residual(problem, V, jacobian: bool = False):
+    """R (n, 5) of ``numerical_problem`` at V (n, 3), and with ``jacobian`` its differences
+    dR/dV (n, 5, 3) (non-finite entries 0), compiled: for the tests and the solver's start."""
+    V = np.ascontiguousarray(V, dtype=np.float64)
+    R = np.empty((len(V), 5))
+    J = np.empty((len(V), 3, 5))
+    _numerical_rows(problem, V, R, J, jacobian)
+    return R, (J.transpose(0, 2, 1) if jacobian else None)
+
+
+@exact_jit
+def _numerical_rows(problem, V, R, J, jacobian):
+    for i in range(V.shape[0]):
+        _residual(problem, i, V[i], R[i])
+        if jacobian:
+            _jacobian(problem, i, V[i], R[i], J[i])
+
+
+def solve_numerical(problem, V0, R0, lo, hi, opts, line_search: int, lam_min: float):
+    """``tslip.controllers.solve_rows`` on ``numerical_problem`` from the feasible starts V0
+    (n, 3) and their residuals R0 (n, 5), compiled row by row."""
+    if problem[7] <= 0.0:
+        raise ValueError("the differences' step must be positive")
+    return _solve(problem, V0, R0, lo, hi, opts, line_search, lam_min)
