@@ -9,9 +9,10 @@ deadbeat controller (``controller.solver.differences_numerical``), in one run.
    distance of the inputs (scaled) and of the next apex (z, xdot) from the reference's, over the
    decisions whose targets are reachable (cost < 1e-6).
 2. ``--chunks`` chunks (250 starts each, spread over the grid) of the full control study's
-   deadbeat_numerical basin with central at 1e-5 and forward at the configured step: strides,
-   CPU time, stable rows (final error < 1 %) and the largest difference of the final apexes on
-   the rows stable in both.
+   deadbeat_numerical basin with central at 1e-5 and forward at the configured step: strides
+   (counted on the numpy iterations, which take the compiled ones' steps), CPU time (the
+   compiled iterations, as the study runs), stable rows (final error < 1 %) and the largest
+   difference of the final apexes on the rows stable in both.
 """
 
 from __future__ import annotations
@@ -46,7 +47,7 @@ def decisions(n: int) -> None:
     cfg = C.compose("simulate", ["model=embedded", "controller=deadbeat_numerical"])
     cc = controller_from(OmegaConf.to_container(cfg.controller, resolve=True))
     design = cc.design(Model(name="embedded"), Tolerances())
-    F, calls = counting(design.numerical())
+    F, calls = counting(design.numerical())  # a wrapped map: the numpy iterations, counted
     rng = np.random.default_rng(3)
     X = np.column_stack([rng.uniform(1.1, 1.6, n), rng.uniform(2, 6, n),
                          np.radians(rng.uniform(-10, 10, n)), np.radians(rng.uniform(-50, 50, n))])
@@ -79,13 +80,18 @@ def basin(n_chunks: int) -> None:
     from tslip.config import compose
 
     strides = [0]
-    step = C.step
+    step, residual = C.step, C.deadbeat_residual
 
     def counted(model, X, U, tol, inputs):
         strides[0] += len(X)
         return step(model, X, U, tol, inputs)
 
-    C.step = counted  # numerical_map reads it at call time
+    def numpy_only(F, *args):  # the numpy iterations: every stride passes through C.step
+        r = residual(F, *args)
+        if isinstance(F, C.NumericalMap):
+            del r.solve
+        return r
+
     frames = {}
     try:
         for scheme, h in (("central", 1e-5), ("forward", None)):
@@ -98,13 +104,19 @@ def basin(n_chunks: int) -> None:
                 study, _, _ = cs.study_from(compose("control", over + [f"out={tmp}/control"]))
             keys = [k for k, ch in enumerate(study.chunks()) if ch[0] == "basin"]
             keys = keys[::max(1, len(keys) // n_chunks)][:n_chunks]
+            # the strides, counted on the numpy iterations (the compiled ones of tslip.lm,
+            # which the study runs, take the same steps but call the stride kernel directly)
+            C.step, C.deadbeat_residual = counted, numpy_only
             strides[0] = 0
-            t0 = time.process_time()
+            for k in keys:
+                cs.compute_chunk(study, k)
+            C.step, C.deadbeat_residual = step, residual
+            t0 = time.process_time()  # the CPU time, as the study runs
             frame = np.concatenate([cs.compute_chunk(study, k)[["z", "xd", "alive", "error_full"]]
                                     .to_numpy(dtype=np.float64) for k in keys])
             frames[scheme] = frame, strides[0], time.process_time() - t0
     finally:
-        C.step = step
+        C.step, C.deadbeat_residual = step, residual
     (a, sa, ta), (b, sb, tb) = frames["central"], frames["forward"]
     stable_a = (a[:, 2] > 0) & (a[:, 3] < 0.01)
     stable_b = (b[:, 2] > 0) & (b[:, 3] < 0.01)

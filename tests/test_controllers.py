@@ -347,10 +347,25 @@ def test_compiled_numerical_residual_and_jacobian_equal_numpy(setup, differences
     failed = ~np.isfinite(R0).all(axis=1)
     assert 30 < failed.sum() < n // 2  # failed strides of each kind, and enough that run
     assert np.abs(J[~failed]).max() > 0.1
+    # the kernels index without bounds checks: what does not fit is refused before them
+    args = (X, c, design.bounds.scale, t, np.linalg.norm(t, axis=1), bias, mu,
+            control_rows(design.model, 1)[0], design.model.physical(), design.tol)
+    for bad in ({3: np.ones(3)}, {7: np.ones(5)}, {8: np.ones(5)}, {1: c[:2]}):
+        with pytest.raises(ValueError):
+            numerical_problem(*(bad.get(j, a) for j, a in enumerate(args)))
+    for step, scheme in ((h, "centre"), (0.0, differences), (math.nan, differences)):
+        with pytest.raises(ValueError):
+            numerical_problem(*args, step, scheme)
+    from tslip.controllers import LAMBDA_MIN, LINE_SEARCH
+    from tslip.lm import solve_numerical
+
+    lo, hi = design.bounds.scaled(design.nominal)
     with pytest.raises(ValueError):
-        numerical_problem(X, c, design.bounds.scale, t, np.ones(3), bias, mu,
-                          control_rows(design.model, 1)[0], design.model.physical(),
-                          design.tol)
+        numerical_residual(problem, V[:-1])
+    for V0, R0 in ((V[:-1], R[:-1]), (V, R[:, :4]), (V[:, :2], R)):
+        with pytest.raises(ValueError):
+            solve_numerical(problem, V0, R0, lo, hi, design.numerical_opts(), LINE_SEARCH,
+                            LAMBDA_MIN)
 
 
 def test_compiled_numerical_solver_takes_the_batched_solvers_steps(setup, monkeypatch):

@@ -57,9 +57,13 @@ Choices (NOTES style; also in the README section "Model-based control"):
   bit): the same steps, not the same rounding, since its sums run in loop order where
   numpy's einsums do not; with mu = 1e-4 the normal equations are ill-conditioned enough
   that one iteration's inputs differ by up to ~2e-7, and after max_iter an unconverged MPC
-  row's by up to ~1e-2, while the same rows converge, to the same inputs within ~1e-7. On
-  the numerical map this halves a decision's time: the numpy iterations cost ~0.5 ms of
-  interpreter time each, and a decision's slowest rows run up to max_iter of them.
+  row's by up to ~1e-2, while the rows converge alike (all but a few per cent near the noise
+  floor), to the same inputs within ~1e-7. On the numerical map this removes the numpy
+  iterations' fixed cost (interpreter time, whatever the rows, in every iteration that a
+  decision's slowest row needs): on the full study's chunks ``deadbeat_numerical`` takes
+  1.48x less CPU in the basin and 1.29x less in the convergence runs (a 20-row solve 1.8x,
+  a 1,000-row one 1.03x). A residual built by ``deadbeat_residual`` on a ``NumericalMap``
+  carries the compiled solve; another callable map runs the numpy iterations.
   ``solver.kind=scipy`` solves the
   same residuals row by row with ``scipy.optimize.least_squares(method="trf", bounds=...)``
   and the same Jacobian; the tests show both give the same inputs. The batched solver exists
@@ -82,15 +86,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .approximation import approximate_rollout, tracking_residual
-from .lm import numerical_problem, solve_numerical, solve_tracking
+from .lm import INPUTS, numerical_problem, solve_numerical, solve_tracking
 from .model import ConfigError, Model, Tolerances
 from .return_map import STATE, step
 from .settings import check_table
 from .stride import control_rows
 from .tables import DIFFERENCES, EMBEDDED
 
-#: The inputs of every embedded controller, columns of ``tslip.dynamics.CONTROLS``.
-INPUTS = ("alpha", "kv", "kv_d")
+#: The inputs of every embedded controller (``tslip.lm.INPUTS``): (alpha, kv, kv_d).
 I_ALPHA, I_KV, I_KV_D = (INPUTS.index(name) for name in INPUTS)
 #: The targets: the (z, xdot) components of the apex state.
 TARGETS = STATE[:2]
@@ -241,6 +244,10 @@ def solve_rows(residual, V0, lo, hi, opts: SolverOptions, warm=None):
     (V (n, k), cost (n,), converged (n,)); a row with no finite residual at all keeps v = 0
     and cost inf. ``warm`` (n,) bool, if given, is set to the rows that started from their
     own V0 (clipped to the box), as ``retry_from_centres`` reads it.
+
+    A residual with a ``solve(V, R, lo, hi, opts)`` attribute (``ApproximateMap.tracking``,
+    ``NumericalMap.deadbeat_solver``) runs these iterations compiled (``tslip.lm``) from the
+    feasible starts V and their residuals R; ``opts.kind = "scipy"`` runs scipy's instead.
     """
     V, known = feasible_start(residual, np.array(V0, dtype=np.float64), lo, hi, warm=warm)
     n, k = V.shape

@@ -13,10 +13,11 @@ problem's type:
   entries 0), r being the residual at v, already known (the approximate map's evaluates it
   again in the same call, to the same bits).
 
-Two problems exist: ``tracking`` (the approximate map's N-stride tracking residual,
-``tslip.approximation._tracking``: deadbeat_approx and mpc) and ``numerical`` (the one-stride
-deadbeat residual on the compiled numerical map, ``tslip.stride.apex_map_point``:
-deadbeat_numerical, and the steady inputs of lqr and deadbeat_numerical). The sums run in
+Two problems exist, each a named tuple type: ``TrackingProblem`` (the approximate map's
+N-stride tracking residual, ``tslip.approximation._tracking``: deadbeat_approx and mpc) and
+``NumericalProblem`` (the one-stride deadbeat residual on the compiled numerical map,
+``tslip.stride.apex_map_point``: deadbeat_numerical, and the steady inputs of lqr and
+deadbeat_numerical). The sums run in
 loop order where numpy's einsums do not, so the iterations are numpy's steps but not its
 rounding (``tslip.controllers`` module docstring).
 """
@@ -24,23 +25,34 @@ rounding (``tslip.controllers`` module docstring).
 from __future__ import annotations
 
 import math
+from collections import namedtuple
 
 import numpy as np
+from numba import types
 from numba.extending import overload
 
-from .approximation import _row, _tracking
-from .dynamics import C_ALPHA, C_KV, C_KV_D
+from .approximation import _row, _rows, _tracking, _tracking_args
+from .dynamics import CONTROLS, N_CONTROLS
 from .geometry import exact_jit
-from .stride import FIELD, N_FIELDS, OK, apex_map_point, make_workspace
+from .return_map import APEX4
+from .stride import FIELD, N_FIELDS, OK, apex_map_point, make_workspace, stride_allowed
+from .tables import DIFFERENCES
 
-#: The number of elements of each problem tuple (``tracking_problem``, ``numerical_problem``),
-#: by which ``_residual`` and ``_jacobian`` tell them apart.
-TRACKING_ITEMS = 13
-NUMERICAL_ITEMS = 16
-#: Columns of the next apex (z, xdot, theta, thetadot) in a stride's fields.
-_APEX = (FIELD["apex_z"], FIELD["apex_xd"], FIELD["apex_theta"], FIELD["apex_thetadot"])
+#: The inputs u of the controllers' maps, columns of ``tslip.dynamics.CONTROLS``: the
+#: touchdown angle, k_v,c in compression and k_v,d after the bottom event.
+INPUTS = ("alpha", "kv", "kv_d")
+_INPUT_COLUMNS = tuple(CONTROLS.index(name) for name in INPUTS)
 _OUTCOME = FIELD["outcome"]
-_INPUT_COLUMNS = (C_ALPHA, C_KV, C_KV_D)  # tslip.controllers.INPUTS
+_TARGETED = tuple(APEX4[:2])  # the next apex's (z, xdot) in a stride's fields
+
+#: The approximate map's N-stride tracking problem: ``tslip.approximation._tracking``'s
+#: arguments but V and its outputs (``tslip.approximation._tracking_args``).
+TrackingProblem = namedtuple("TrackingProblem", "X C S T W bias held hold mu h method "
+                                                "apex_pitch phys")
+#: The numerical map's one-stride deadbeat problem (``numerical_problem``); ``out``, ``ws``,
+#: ``row``, ``u``, ``rp`` and ``rm`` are scratch, so a problem serves one solve at a time.
+NumericalProblem = namedtuple("NumericalProblem", "X C S T W bias mu h central ctrl phys rtol "
+                                                  "atol t_max out ws row u rp rm")
 
 
 @exact_jit
@@ -63,77 +75,78 @@ def _jacobian(problem, i, v, r, J):
     """J (k, m): dr/dv of row i at v by finite differences, r the residual at v."""
 
 
-@exact_jit
-def _tracking_row(problem, i, v, r, J):
-    X, C, S, T, W, bias, held, hold, mu, h, method, apex_pitch, phys = problem
-    ic, it, iw, ib = _row(C, i), _row(T, i), _row(W, i), _row(bias, i)
-    _tracking(X[i:i + 1], C[ic:ic + 1], S, v.reshape(1, v.shape[0]), T[it:it + 1],
-              W[iw:iw + 1], bias[ib:ib + 1], held, hold, mu, h, method, apex_pitch, phys,
-              r.reshape(1, r.shape[0]), J)
+def _is(problem, kind) -> bool:
+    return isinstance(problem, types.BaseNamedTuple) and problem.instance_class is kind
 
 
 @exact_jit
-def _numerical_row(problem, i, v, r):
+def _tracking_row(p, i, v, r, J):
+    ic, it, iw, ib = _row(p.C, i), _row(p.T, i), _row(p.W, i), _row(p.bias, i)
+    _tracking(p.X[i:i + 1], p.C[ic:ic + 1], p.S, v.reshape(1, v.shape[0]), p.T[it:it + 1],
+              p.W[iw:iw + 1], p.bias[ib:ib + 1], p.held, p.hold, p.mu, p.h, p.method,
+              p.apex_pitch, p.phys, r.reshape(1, r.shape[0]), J)
+
+
+@exact_jit
+def _numerical_row(p, i, v, r):
     """r = [(F(X_i, c_i + s v)_(z, xdot) + b_i - t_i) / w_i, mu v] on the numerical map
     (``tslip.controllers.deadbeat_residual``), F's stride as ``tslip.return_map.step`` takes
-    it: a leg angle outside (0, pi) or a non-finite control fails, as does any outcome but a
-    reached apex (a pull at touchdown is reached); a failed stride's misses are NaN."""
-    X, C, S, T, W, bias, mu, h, central, ctrl, phys, rtol, atol, t_max, out, ws = problem
-    ic, it, iw, ib = _row(C, i), _row(T, i), _row(W, i), _row(bias, i)
-    row = ctrl.copy()
+    it: controls a stride may not run with (``tslip.stride.stride_allowed``) fail, as does
+    any outcome but a reached apex (a pull at touchdown is reached); a failed stride's misses
+    are NaN."""
+    ic, it, iw, ib = _row(p.C, i), _row(p.T, i), _row(p.W, i), _row(p.bias, i)
+    row = p.row
+    row[:] = p.ctrl
     for a in range(3):
-        row[_INPUT_COLUMNS[a]] = C[ic, a] + v[a] * S[a]
-    alpha = row[C_ALPHA]
-    reached = alpha > 0.0 and alpha < math.pi and np.all(np.isfinite(row))
+        row[_INPUT_COLUMNS[a]] = p.C[ic, a] + v[a] * p.S[a]
+    reached = stride_allowed(row)
     if reached:
-        apex_map_point(X[i], row, phys, rtol, atol, t_max, out, ws)
-        reached = out[_OUTCOME] == OK
+        apex_map_point(p.X[i], row, p.phys, p.rtol, p.atol, p.t_max, p.out, p.ws)
+        reached = p.out[_OUTCOME] == OK
     for q in range(2):
-        y = out[_APEX[q]] if reached else np.nan
-        r[q] = (y + bias[ib, q] - T[it, q]) / W[iw]
+        y = p.out[_TARGETED[q]] if reached else np.nan
+        r[q] = (y + p.bias[ib, q] - p.T[it, q]) / p.W[iw]
     for a in range(3):
-        r[2 + a] = mu * v[a]
+        r[2 + a] = p.mu * v[a]
 
 
 @exact_jit
-def _numerical_jacobian(problem, i, v, r, J):
+def _numerical_jacobian(p, i, v, r, J):
     """Forward differences of step h of ``_numerical_row`` at v (k strides; with ``central``
     central ones, 2k), as ``tslip.controllers._residual_and_jacobian`` takes them."""
-    h, central = problem[7], problem[8]
+    h, u, rp, rm = p.h, p.u, p.rp, p.rm
     k, m = J.shape
-    u = v.copy()
-    rp = np.empty(m)
-    rm = np.empty(m)
+    u[:] = v
     for a in range(k):
         u[a] = v[a] + h
-        _numerical_row(problem, i, u, rp)
-        if central:
+        _numerical_row(p, i, u, rp)
+        if p.central:
             u[a] = v[a] - h
-            _numerical_row(problem, i, u, rm)
+            _numerical_row(p, i, u, rm)
         u[a] = v[a]
         for q in range(m):
-            d = (rp[q] - rm[q]) / (2.0 * h) if central else (rp[q] - r[q]) / h
+            d = (rp[q] - rm[q]) / (2.0 * h) if p.central else (rp[q] - r[q]) / h
             J[a, q] = d if np.isfinite(d) else 0.0
 
 
 @overload(_residual, jit_options={"fastmath": False})
 def _residual_impl(problem, i, v, r):
-    if len(problem) == TRACKING_ITEMS:
+    if _is(problem, TrackingProblem):
         def tracking(problem, i, v, r):
             _tracking_row(problem, i, v, r, np.empty((0, v.shape[0], r.shape[0])))
         return tracking
-    if len(problem) == NUMERICAL_ITEMS:
+    if _is(problem, NumericalProblem):
         return lambda problem, i, v, r: _numerical_row(problem, i, v, r)
     return None
 
 
 @overload(_jacobian, jit_options={"fastmath": False})
 def _jacobian_impl(problem, i, v, r, J):
-    if len(problem) == TRACKING_ITEMS:
+    if _is(problem, TrackingProblem):
         def tracking(problem, i, v, r, J):
             _tracking_row(problem, i, v, r, J.reshape(1, J.shape[0], J.shape[1]))
         return tracking
-    if len(problem) == NUMERICAL_ITEMS:
+    if _is(problem, NumericalProblem):
         return lambda problem, i, v, r, J: _numerical_jacobian(problem, i, v, r, J)
     return None
 
@@ -152,7 +165,6 @@ def _solve_rows(problem, V, R, lo, hi, max_iter, xtol, line_search, lam_min, cos
     J = np.empty((k, m))
     Rt = np.empty(m)
     trial = np.empty(k)
-    g = np.empty(k)
     H = np.empty((k, k))
     Hr = np.empty((k, k))
     rhs = np.empty(k)
@@ -173,7 +185,6 @@ def _solve_rows(problem, V, R, lo, hi, max_iter, xtol, line_search, lam_min, cos
                 s = 0.0
                 for q in range(m):
                     s += J[a, q] * r[q]
-                g[a] = s
                 eps = 1e-12 * (hi[a] - lo[a])
                 # an input on a bound that the gradient pushes outward is held
                 hold_q[a] = ((v[a] <= lo[a] + eps and s > 0.0)
@@ -229,13 +240,15 @@ def _solve_rows(problem, V, R, lo, hi, max_iter, xtol, line_search, lam_min, cos
 def _solve(problem, V0, R0, lo, hi, opts, line_search: int, lam_min: float):
     """``_solve_rows`` from the feasible starts V0 (n, k) and their residuals R0 (n, m), lo
     and hi (k,) the scaled box shared by the rows; ``opts`` a ``SolverOptions`` (max_iter,
-    xtol). Returns (V, cost, converged)."""
+    xtol). Returns (V, cost, converged). The shapes are checked here: the kernels index
+    without bounds checks."""
     V = np.array(V0, dtype=np.float64, order="C")
     R = np.array(R0, dtype=np.float64, order="C")
-    n, k = V.shape
-    if np.shape(lo) != (k,) or np.shape(hi) != (k,) or R.shape[0] != n:
-        raise ValueError(f"lo {np.shape(lo)}, hi {np.shape(hi)} and R0 {R.shape} do not fit "
-                         f"V0 {V.shape}")
+    n, k, m = _shape(problem)
+    if V.shape != (n, k) or R.shape != (n, m) or np.shape(lo) != (k,) or np.shape(hi) != (k,):
+        raise ValueError(f"V0 {V.shape}, R0 {R.shape}, lo {np.shape(lo)} and hi "
+                         f"{np.shape(hi)} do not fit a problem of {n} rows, {k} inputs and "
+                         f"{m} residuals")
     cost = np.empty(n)
     converged = np.empty(n, dtype=np.bool_)
     _solve_rows(problem, V, R, np.asarray(lo, dtype=np.float64),
@@ -244,47 +257,60 @@ def _solve(problem, V0, R0, lo, hi, opts, line_search: int, lam_min: float):
     return V, cost, converged
 
 
+def _shape(problem) -> tuple[int, int, int]:
+    """(rows, inputs, residuals) of a problem."""
+    n = problem.X.shape[0]
+    if isinstance(problem, TrackingProblem):
+        k = problem.C.shape[1]
+        return n, k, 2 * (k // 3) + k
+    return n, 3, 5
+
+
 def solve_tracking(X, C, S, V0, R0, T, W, bias, mu: float, method: str, phys, lo, hi, opts,
                    line_search: int, lam_min: float, touchdown_pitch: str = "touchdown",
                    held=None):
     """``tslip.controllers.solve_rows`` on ``tslip.approximation.tracking_residual`` (its
     arguments) from the feasible starts V0 (n, 3N) and their residuals R0, compiled row by
     row; ``opts.fd_step`` is the central differences' step."""
-    from .approximation import _tracking_args
-
     n, k = np.shape(V0)
-    problem = _tracking_args(X, C, S, n, k, T, W, bias, mu, method, phys, touchdown_pitch,
-                             held, opts.fd_step)
+    problem = TrackingProblem(*_tracking_args(X, C, S, n, k, T, W, bias, mu, method, phys,
+                                              touchdown_pitch, held, opts.fd_step))
     return _solve(problem, V0, R0, lo, hi, opts, line_search, lam_min)
 
 
 def numerical_problem(X, C, S, T, W, bias, mu: float, ctrl, phys, tol, h: float = 1e-6,
-                      differences: str = "forward") -> tuple:
+                      differences: str = "forward") -> NumericalProblem:
     """The one-stride deadbeat problem of rows X (n, 4) on the numerical map: inputs
-    C (n, 3) or (3,) + V S (``tslip.controllers.INPUTS``), targets T (n, 2) or (2,) over the
-    weights W (n,) or (1,), bias (n, 2) or (2,); ``ctrl`` the model's controls row (the other
-    columns of every stride), ``tol`` a ``Tolerances``; differences of step ``h``."""
-    from .approximation import _rows
-
+    C (n, 3) or (3,) + V S (``INPUTS``), targets T (n, 2) or (2,) over the weights W (n,) or
+    (1,), bias (n, 2) or (2,); ``ctrl`` the model's controls row (the other columns of every
+    stride), ``phys`` its (m, J, g, d_hip, r0, k), ``tol`` a ``Tolerances``; differences
+    (``forward`` or ``central``) of step ``h``."""
     X = np.ascontiguousarray(np.atleast_2d(X), dtype=np.float64)
     n = X.shape[0]
-    S = np.asarray(S, dtype=np.float64)
-    if X.shape[1] != 4 or S.shape != (3,):
-        raise ValueError(f"X {X.shape} and S {S.shape} must have shapes (n, 4) and (3,)")
+    S, ctrl, phys = (np.ascontiguousarray(a, dtype=np.float64) for a in (S, ctrl, phys))
     W = np.ascontiguousarray(np.atleast_1d(np.asarray(W, dtype=np.float64)))
+    if X.shape[1] != 4 or S.shape != (3,) or ctrl.shape != (N_CONTROLS,) or phys.shape != (6,):
+        raise ValueError(f"X {X.shape}, S {S.shape}, ctrl {ctrl.shape} and phys {phys.shape} "
+                         f"must have shapes (n, 4), (3,), ({N_CONTROLS},) and (6,)")
     if W.shape not in ((1,), (n,)):
         raise ValueError(f"W must have shape (1,) or {(n,)}, not {W.shape}")
-    return (X, _rows(C, 3, n=n, name="C"), S, _rows(T, 2, n=n, name="T"), W,
-            _rows(bias, 2, n=n, name="bias"), float(mu), float(h), differences == "central",
-            np.ascontiguousarray(ctrl, dtype=np.float64),
-            np.asarray(phys, dtype=np.float64), float(tol.rtol), float(tol.atol),
-            float(tol.t_max), np.empty(N_FIELDS), make_workspace())
+    if differences not in DIFFERENCES:
+        raise ValueError(f"differences must be one of {DIFFERENCES}, not {differences!r}")
+    if not (math.isfinite(h) and h > 0.0):
+        raise ValueError(f"the differences' step must be positive and finite, not {h!r}")
+    return NumericalProblem(
+        X, _rows(C, 3, n=n, name="C"), S, _rows(T, 2, n=n, name="T"), W,
+        _rows(bias, 2, n=n, name="bias"), float(mu), float(h), differences == "central", ctrl,
+        phys, float(tol.rtol), float(tol.atol), float(tol.t_max), np.empty(N_FIELDS),
+        make_workspace(), np.empty(N_CONTROLS), np.empty(3), np.empty(5), np.empty(5))
 
 
-def numerical_residual(problem, V, jacobian: bool = False):
+def numerical_residual(problem: NumericalProblem, V, jacobian: bool = False):
     """R (n, 5) of ``numerical_problem`` at V (n, 3), and with ``jacobian`` its differences
-    dR/dV (n, 5, 3) (non-finite entries 0), compiled: for the tests and the solver's start."""
+    dR/dV (n, 5, 3) (non-finite entries 0), compiled (the tests compare it with numpy)."""
     V = np.ascontiguousarray(V, dtype=np.float64)
+    if V.shape != (problem.X.shape[0], 3):
+        raise ValueError(f"V {V.shape} does not fit a problem of {problem.X.shape[0]} rows")
     R = np.empty((len(V), 5))
     J = np.empty((len(V), 3, 5))
     _numerical_rows(problem, V, R, J, jacobian)
@@ -299,9 +325,8 @@ def _numerical_rows(problem, V, R, J, jacobian):
             _jacobian(problem, i, V[i], R[i], J[i])
 
 
-def solve_numerical(problem, V0, R0, lo, hi, opts, line_search: int, lam_min: float):
+def solve_numerical(problem: NumericalProblem, V0, R0, lo, hi, opts, line_search: int,
+                    lam_min: float):
     """``tslip.controllers.solve_rows`` on ``numerical_problem`` from the feasible starts V0
     (n, 3) and their residuals R0 (n, 5), compiled row by row."""
-    if problem[7] <= 0.0:
-        raise ValueError("the differences' step must be positive")
     return _solve(problem, V0, R0, lo, hi, opts, line_search, lam_min)

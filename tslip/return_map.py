@@ -15,9 +15,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .dynamics import C_ALPHA, CONTROLS
+from .dynamics import CONTROLS
 from .model import ConfigError, Model, Tolerances
-from .stride import FIELD, OK, apex_map_batch, control_rows
+from .stride import FIELD, OK, allowed_rows, apex_map_batch, control_rows
 
 #: Columns of the next apex state in the output of ``apex_map_batch``.
 APEX4 = [FIELD["apex_z"], FIELD["apex_xd"], FIELD["apex_theta"], FIELD["apex_thetadot"]]
@@ -37,9 +37,11 @@ def step(model: Model, X, U, tol: Tolerances, inputs: Sequence[str] = ("alpha", 
     if U.shape[0] != X.shape[0]:
         U = np.broadcast_to(U, (X.shape[0], U.shape[1]))
     ctrl = control_rows(model, len(X), **{name: U[:, i] for i, name in enumerate(inputs)})
-    alpha = ctrl[:, C_ALPHA]
-    bad = ~((alpha > 0.0) & (alpha < math.pi)) | ~np.isfinite(ctrl).all(axis=1)
-    ctrl[bad] = control_rows(model, 1)[0]
+    allowed = np.empty(len(X), dtype=np.bool_)
+    allowed_rows(ctrl, allowed)
+    bad = ~allowed
+    if bad.any():  # their strides run with the model's own controls, and count as failed
+        ctrl[bad] = control_rows(model, 1)[0]
     out, _ = apex_map_batch(X, ctrl, model.physical(), tol)
     reached = (out[:, FIELD["outcome"]] == OK) & ~bad  # the stride's own outcome
     duration = out[:, FIELD["t_descent"]] + out[:, FIELD["t_stance"]] + out[:, FIELD["t_ascent"]]

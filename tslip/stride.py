@@ -343,6 +343,21 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     return PULL_AT_TOUCHDOWN if pulled else outcome
 
 
+@jit
+def stride_allowed(ctrl):
+    """Whether a stride may run with the controls row ``ctrl``: a leg angle in (0, pi) and
+    every control finite (``tslip.return_map.step``; ``tslip.lm``'s numerical residual)."""
+    alpha = ctrl[dyn.C_ALPHA]
+    return alpha > 0.0 and alpha < np.pi and np.all(np.isfinite(ctrl))
+
+
+@jit
+def allowed_rows(ctrl, ok):
+    """ok[i] = ``stride_allowed(ctrl[i])``."""
+    for i in range(ctrl.shape[0]):
+        ok[i] = stride_allowed(ctrl[i])
+
+
 @njit(**JIT_OPTIONS, nogil=True)  # no GIL: threads run row blocks side by side
 def _batch(apex, ctrl, phys, rtol, atol, t_max, out, status):
     ws = make_workspace()
