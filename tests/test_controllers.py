@@ -164,6 +164,25 @@ def test_a_row_that_did_not_start_from_its_warm_start_is_not_solved_again():
     assert asked == [[1]]  # not row 0 (not warm), nor row 2 (its V0 is the centre)
 
 
+def test_the_lattice_start_stays_in_the_box():
+    # a row with no finite residual at its V0 nor at the centre starts at the best point of
+    # a lattice over the box; lo + 1 (hi - lo) rounds above hi for lo = -1/3, hi = 2/3, and
+    # the start must still be inside (the solver's bounds are exact)
+    from tslip.controllers import feasible_start
+
+    lo, hi = np.full(3, -1.0 / 3.0), np.full(3, 2.0 / 3.0)
+    assert lo[0] + 1.0 * (hi[0] - lo[0]) > hi[0]
+
+    def residual(V, idx):  # finite only on the upper face of the first input
+        R = V - 0.5
+        R[V[:, 0] < hi[0] - 1e-9] = np.nan
+        return R
+
+    V, R = feasible_start(residual, np.zeros((2, 3)), lo, hi)
+    assert np.all((V >= lo) & (V <= hi)) and np.all(V[:, 0] == hi[0])
+    np.testing.assert_array_equal(R, residual(V, np.arange(2)))
+
+
 def test_lqr_and_mpc_converge_and_respect_the_bounds(setup):
     design, _ = setup
     X0 = [[1.3, 3.9, math.radians(3.0), 0.0]]
@@ -293,7 +312,7 @@ def test_compiled_solver_takes_the_batched_solvers_steps(setup, horizon):
     Vb, cb, kb = solve_rows(compiled, np.zeros((n, 3 * N)), lo, hi, opts)
     finite = np.isfinite(ca)
     assert np.array_equal(finite, np.isfinite(cb))
-    assert np.all((Vb >= lo - 1e-15) & (Vb <= hi + 1e-15))
+    assert np.all((Vb >= lo) & (Vb <= hi))
     # the same rows converge (xtol 1e-10; the others stop after max_iter, a few 1e-4 apart)
     assert np.mean(ka == kb) >= 0.98 and ka.sum() >= n // 2
     both = finite & ka & kb
@@ -395,7 +414,7 @@ def test_compiled_numerical_solver_takes_the_batched_solvers_steps(setup, monkey
     assert len(calls) <= 3 < numpy_calls  # V0, the centre and the lattice, then compiled
     finite = np.isfinite(ca)
     assert np.array_equal(finite, np.isfinite(cb)) and finite.sum() > n // 2
-    assert np.all((Vb >= lo - 1e-15) & (Vb <= hi + 1e-15))
+    assert np.all((Vb >= lo) & (Vb <= hi))
     assert np.mean(ka == kb) >= 0.98 and ka.sum() >= n // 2
     both = finite & ka & kb
     np.testing.assert_allclose(Vb[both], Va[both], rtol=0, atol=1e-6)

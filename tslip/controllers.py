@@ -348,6 +348,7 @@ def feasible_start(residual, V0, lo, hi, points: int = 5, block: int = 3, warm=N
                                     indexing="ij"), axis=-1).reshape(-1, block)
         grid = np.tile(grid, (1, k // block))
         trial = lo_b[bad, None, :] + grid[None] * (hi_b[bad] - lo_b[bad])[:, None, :]
+        trial = np.minimum(trial, hi_b[bad, None, :])  # lo + 1 (hi - lo) can round above hi
         Rl = residual(trial.reshape(-1, k), np.repeat(bad, len(grid)))
         c = _cost(Rl).reshape(len(bad), len(grid))
         best = np.argmin(c, axis=1)
