@@ -8,6 +8,8 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tslip import Model, Tolerances
 from tslip import config as C
@@ -385,6 +387,41 @@ def test_compiled_numerical_residual_and_jacobian_equal_numpy(setup, differences
         with pytest.raises(ValueError):
             solve_numerical(problem, V0, R0, lo, hi, design.numerical_opts(), LINE_SEARCH,
                             LAMBDA_MIN)
+
+
+_WIDE = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@given(x=st.tuples(st.floats(0.5, 3.0), st.floats(-4.0, 10.0), st.floats(-1.0, 1.0),
+                   st.floats(-5.0, 5.0)),
+       v=st.tuples(st.floats(-30.0, 30.0), st.floats(-3.0, 3.0), _WIDE | st.floats(-3, 3)),
+       target=st.tuples(st.floats(-1.0, 3.0), st.floats(-2.0, 8.0)),
+       bias=st.tuples(st.floats(-0.5, 0.5), _WIDE | st.floats(-0.5, 0.5)),
+       central=st.booleans())
+@settings(max_examples=150, deadline=None, derandomize=True)
+def test_compiled_numerical_residual_equals_numpy_anywhere(setup, x, v, target, bias, central):
+    # the compiled one-stride residual and its differences against the numpy ones over
+    # states, inputs, targets and biases far outside the study's (leg angles outside (0, pi),
+    # backward speeds, NaN and infinite inputs and biases, a zero target): bit for bit
+    from tslip.lm import numerical_problem, numerical_residual
+    from tslip.stride import control_rows
+
+    design, _ = setup
+    X, V = np.array([x]), np.array([v])
+    t, b = np.array([target]), np.array([bias])
+    c = design.nominal[None]
+    mu, h = 1e-4, 1e-5
+    scheme = "central" if central else "forward"
+    residual = deadbeat_residual(design.numerical(), X, t, c, b, design.bounds.scale, mu)
+    problem = numerical_problem(X, c, design.bounds.scale, t, np.linalg.norm(t, axis=1), b,
+                                mu, control_rows(design.model, 1)[0], design.model.physical(),
+                                design.tol, h, scheme)
+    with np.errstate(all="ignore"):
+        R0 = residual(V, np.arange(1))
+        _, J0 = _residual_and_jacobian(residual, V, np.arange(1), h, R0, scheme)
+        R, J = numerical_residual(problem, V, jacobian=True)
+    np.testing.assert_array_equal(R, R0)
+    np.testing.assert_array_equal(J, J0)
 
 
 def test_compiled_numerical_solver_takes_the_batched_solvers_steps(setup, monkeypatch):
