@@ -5,8 +5,8 @@ every map, row by row in one call.
 numpy iterations cost a fixed ~0.5 ms of interpreter time each, whatever the rows, and a
 decision's slowest rows run up to ``max_iter`` of them; here the same iterations run row by
 row in compiled code, so a decision costs its map's evaluations and little else. Each map is
-a *problem* (a tuple built by its Python wrapper) with two compiled functions chosen by the
-problem's type:
+a *problem* (a named tuple built by its Python wrapper) with two compiled functions chosen by
+the problem's type:
 
 - ``_residual(problem, i, v, r)``: the residual r of row i at scaled inputs v;
 - ``_jacobian(problem, i, v, r, J)``: J[a, q] = dr_q / dv_a by finite differences (non-finite
@@ -17,9 +17,8 @@ Two problems exist, each a named tuple type: ``TrackingProblem`` (the approximat
 N-stride tracking residual, ``tslip.approximation._tracking``: deadbeat_approx and mpc) and
 ``NumericalProblem`` (the one-stride deadbeat residual on the compiled numerical map,
 ``tslip.stride.apex_map_point``: deadbeat_numerical, and the steady inputs of lqr and
-deadbeat_numerical). The sums run in
-loop order where numpy's einsums do not, so the iterations are numpy's steps but not its
-rounding (``tslip.controllers`` module docstring).
+deadbeat_numerical). The sums run in loop order where numpy's einsums do not, so the
+iterations are numpy's steps but not its rounding (``tslip.controllers`` module docstring).
 """
 
 from __future__ import annotations
