@@ -523,6 +523,22 @@ def test_simulate_an_embedded_controller_writes_apexes(tmp_path):
                                   check_dtype=False)
 
 
+def test_a_start_that_falls_is_a_failed_run_not_a_crash(tmp_path):
+    # from 0.3 m/s at 1.0 m the body is thrown back (a backward apex) and then no input of
+    # the box carries it to a next apex: the run fails early, is written, and says it never
+    # came within 1 %
+    import json
+
+    out = tmp_path / "sim"
+    res = tslip("simulate", "model=embedded", "controller=deadbeat_numerical", "x0.z=1.0",
+                "x0.xd=0.3", "x0.theta_deg=0", "x0.thetadot_deg=0", "strides=4", f"out={out}")
+    assert res.returncode == 0, res.stderr
+    assert "(FAILED)" in res.stdout and "never within 1 %" in res.stdout
+    frame = pd.read_csv(out / "apexes.csv")
+    assert 1 <= len(frame) < 5 and frame.error.min() > 0.5
+    assert not json.loads((out / "simulate.json").read_text())["completed"]
+
+
 @pytest.mark.parametrize("args,needle", [
     (["controller=mpc", "target.xd=12"], "not reachable"),
     (["controller=mpc", "target.z=nan"], "target.z"),

@@ -80,6 +80,11 @@ def article(number) -> str:
     return "an" if digits.startswith("8") or digits[:group] in ("11", "18") else "a"
 
 
+def from_stride(first, what: str) -> str:
+    """``<what> from stride <first>``, or ``never <what>`` where no stride was (None)."""
+    return f"never {what}" if first is None else f"{what} from stride {first}"
+
+
 def percent(part, whole, fmt: str = ".1f") -> str:
     return "—" if not whole else f"{100.0 * part / whole:{fmt}} %"
 

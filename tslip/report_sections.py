@@ -17,7 +17,7 @@ from .methods import LABELS as METHOD_LABEL
 from .methods import METHODS
 from .prediction import LABELS as QUANTITY
 from .prediction import QUANTITIES, SWEEP_STATUS
-from .render import Figure, Skipped, Table, Text, article, count, num, percent, signed
+from .render import Figure, Skipped, Table, Text, article, count, from_stride, num, percent, signed
 from .settings import Interval, axis_values
 from .stats import BLOCKS, count_table, z_bands
 
@@ -212,7 +212,7 @@ def headline(ctx) -> list:
         x0 = sim["x0"]
         rows.append([f"closed loop from X0 = ({x0.get('z')}, {x0.get('xd')}, "
                      f"{x0.get('theta_deg')}°, {x0.get('thetadot_deg')}°/s)",
-                     f"within 1 % of X* from stride {sim['first_within_1pct']}",
+                     from_stride(sim["first_within_1pct"], "within 1 % of X*"),
                      thesis.STATEMENTS["convergence"],
                      f"final error {100 * sim['final_error']:.3f} %"])
     if basin:

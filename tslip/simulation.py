@@ -32,6 +32,7 @@ from .controllers import (
 )
 from .model import ConfigError, Model, Tolerances
 from .points import check_apex
+from .render import from_stride
 from .settings import check_table
 from .tables import MAX_STRIDES
 
@@ -198,15 +199,15 @@ def plan(cfg):
     def lines(res):
         xs = ", ".join(f"{x:.4f}" for x in res["x_star"])
         status = "completed" if res["completed"] else "FAILED"
+        within = from_stride(res["first_within_1pct"], "within 1 %")
         if "controller" in res:
             return [f"{res['controller']}: {res['strides']} strides ({status}) toward (z, xd) "
-                    f"= ({xs}); within 1 % from stride {res['first_within_1pct']}, final error "
+                    f"= ({xs}); {within}, final error "
                     f"{100 * res['final_error']:.4f} %, median decision "
                     + (f"{res['decision_us']:.0f} us" if res["decision_us"] is not None
                        else "not timed") + f"; wrote {res['out']}"]
-        return [f"{res['strides']} strides ({status}) to X* = ({xs}); within 1 % from stride "
-                f"{res['first_within_1pct']}, final error {100 * res['final_error']:.3f} %; "
-                f"wrote {res['out']}"]
+        return [f"{res['strides']} strides ({status}) to X* = ({xs}); {within}, final error "
+                f"{100 * res['final_error']:.3f} %; wrote {res['out']}"]
 
     return Plan("simulate", out, lambda progress=None: run_simulate(sim), done, lines,
                 resolved=raw)
