@@ -58,7 +58,7 @@ def decisions(n: int) -> None:
     got = {}
     for scheme, h in SCHEMES:
         calls[0] = 0
-        opts = replace(design.numerical_opts(), differences=scheme, fd_step=h)
+        opts = replace(design.opts_numerical, differences=scheme, fd_step=h)
         V, cost, _ = solve_rows(res, np.zeros((n, 3)), lo, hi, opts)
         got[(scheme, h)] = V, F(X, c + V * design.bounds.scale)[:, :2], cost, calls[0] / n
     V_ref, Y_ref, cost_ref, _ = got[SCHEMES[0]]

@@ -85,7 +85,7 @@ def test_forward_differences_on_the_numerical_map_give_the_central_decisions(set
     res = deadbeat_residual(counting, X, t, c, np.zeros((3, 2)), design.bounds.scale, design.mu)
     V = np.array([[0.05, -0.1, 0.2], [0.0, 0.0, 0.0], [-0.1, 0.1, 0.05]])
     R0 = res(V, np.arange(3))
-    Js, h = {}, design.numerical_opts().fd_step
+    Js, h = {}, design.opts_numerical.fd_step
     for scheme in ("central", "forward"):
         counted.clear()
         R, Js[scheme] = _residual_and_jacobian(res, V, np.arange(3), h, R0, scheme)
@@ -98,7 +98,7 @@ def test_forward_differences_on_the_numerical_map_give_the_central_decisions(set
     # ~1e-10 / 1e-3), forward at the configured step lands as close as central at 1e-5 does
     out = {}
     for scheme, step in (("reference", 1e-3), ("central", 1e-5), ("forward", h)):
-        opts = replace(design.numerical_opts(), differences=scheme.replace("reference",
+        opts = replace(design.opts_numerical, differences=scheme.replace("reference",
                                                                            "central"),
                        fd_step=step)
         Vs, cost, _ = solve_rows(res, np.zeros((3, 3)), lo, hi, opts)
@@ -378,14 +378,14 @@ def test_compiled_numerical_residual_and_jacobian_equal_numpy(setup, differences
         with pytest.raises(ValueError):
             numerical_problem(*args, step, scheme)
     from tslip.controllers import LAMBDA_MIN, LINE_SEARCH
-    from tslip.lm import solve_numerical
+    from tslip.lm import solve
 
     lo, hi = design.bounds.scaled(design.nominal)
     with pytest.raises(ValueError):
         numerical_residual(problem, V[:-1])
     for V0, R0 in ((V[:-1], R[:-1]), (V, R[:, :4]), (V[:, :2], R)):
         with pytest.raises(ValueError):
-            solve_numerical(problem, V0, R0, lo, hi, design.numerical_opts(), LINE_SEARCH,
+            solve(problem, V0, R0, lo, hi, design.opts_numerical, LINE_SEARCH,
                             LAMBDA_MIN)
 
 
@@ -425,7 +425,7 @@ def test_compiled_numerical_residual_equals_numpy_anywhere(setup, x, v, target, 
 
 
 def test_compiled_numerical_solver_takes_the_batched_solvers_steps(setup, monkeypatch):
-    # solve_rows on the numerical map runs its iterations compiled (tslip.lm.solve_numerical),
+    # solve_rows on the numerical map runs its iterations compiled (tslip.lm.solve),
     # calling the map from Python only for the feasible start; without it the same residual
     # goes through the numpy iterations. The same rows converge, to the same inputs (the
     # sums round differently, nothing else may differ)
@@ -440,7 +440,7 @@ def test_compiled_numerical_solver_takes_the_batched_solvers_steps(setup, monkey
         return residual(V, idx)
 
     lo, hi = design.bounds.scaled(design.nominal)
-    opts = design.numerical_opts()
+    opts = design.opts_numerical
     calls = []
     called = NumericalMap.__call__
     monkeypatch.setattr(NumericalMap, "__call__",

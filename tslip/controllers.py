@@ -86,14 +86,15 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .approximation import approximate_rollout, tracking_residual
-from .lm import INPUTS, numerical_problem, solve_numerical, solve_tracking
+from .lm import INPUTS, numerical_problem, solve_tracking
+from .lm import solve as solve_problem
 from .model import ConfigError, Model, Tolerances
 from .return_map import STATE, step
 from .settings import check_table
 from .stride import control_rows
 from .tables import DIFFERENCES, EMBEDDED
 
-#: The inputs of every embedded controller (``tslip.lm.INPUTS``): (alpha, kv, kv_d).
+# the columns of U of the embedded controllers' inputs INPUTS = (alpha, kv, kv_d) (tslip.lm)
 I_ALPHA, I_KV, I_KV_D = (INPUTS.index(name) for name in INPUTS)
 #: The targets: the (z, xdot) components of the apex state.
 TARGETS = STATE[:2]
@@ -165,13 +166,13 @@ class NumericalMap:
 
     def deadbeat_solver(self, X, targets, centers, bias, scale, mu, norm):
         """``solve(V0, R0, lo, hi, opts)``: ``solve_rows`` on ``deadbeat_residual`` of this
-        map, compiled row by row (``tslip.lm.solve_numerical``), with the differences of
+        map, compiled row by row (``tslip.lm.solve``), with the differences of
         ``opts``."""
         def solve(V0, R0, lo, hi, opts):
             problem = numerical_problem(X, centers, scale, targets, norm, bias, mu,
                                         control_rows(self.model, 1)[0], self.model.physical(),
                                         self.tol, opts.fd_step, opts.differences)
-            return solve_numerical(problem, V0, R0, lo, hi, opts, LINE_SEARCH, LAMBDA_MIN)
+            return solve_problem(problem, V0, R0, lo, hi, opts, LINE_SEARCH, LAMBDA_MIN)
         return solve
 
 
@@ -504,9 +505,6 @@ class Design:
     def numerical(self) -> Map:
         return numerical_map(self.model, self.tol)
 
-    def numerical_opts(self) -> SolverOptions:
-        return self.opts_numerical
-
 
 class Controller:
     """One controller: ``prepare`` the targets, ``start`` n rows, then per apex ``decide``
@@ -570,7 +568,7 @@ class Deadbeat(Controller):
         return self.F
 
     def solver_opts(self) -> SolverOptions:
-        return self.design.numerical_opts() if self.numerical else self.design.opts
+        return self.design.opts_numerical if self.numerical else self.design.opts
 
     def decide(self, X, ahead, rows) -> np.ndarray:
         d = self.design
@@ -652,7 +650,7 @@ class LQR(Controller):
         return self.design.numerical()
 
     def solver_opts(self) -> SolverOptions:
-        return self.design.numerical_opts()
+        return self.design.opts_numerical
 
     def prepare(self, targets) -> np.ndarray:
         from .control import linearize, lqr_gain
@@ -831,7 +829,7 @@ def check_reachable(design: Design, targets, best_effort: bool) -> np.ndarray:
     misses of the distinct targets, in their sorted order."""
     t = np.unique(np.atleast_2d(np.asarray(targets, dtype=np.float64)), axis=0)
     U, miss = steady_inputs(design.numerical(), t, design.nominal, design.bounds, design.mu,
-                            design.numerical_opts())
+                            design.opts_numerical)
     bad = np.where(~(miss <= design.reach_tol))[0]
     if bad.size and not best_effort:
         i = bad[0]

@@ -236,11 +236,12 @@ def _solve_rows(problem, V, R, lo, hi, max_iter, xtol, line_search, lam_min, cos
 
 # -- the Python side ------------------------------------------------------------------------
 
-def _solve(problem, V0, R0, lo, hi, opts, line_search: int, lam_min: float):
-    """``_solve_rows`` from the feasible starts V0 (n, k) and their residuals R0 (n, m), lo
-    and hi (k,) the scaled box shared by the rows; ``opts`` a ``SolverOptions`` (max_iter,
-    xtol). Returns (V, cost, converged). The shapes are checked here: the kernels index
-    without bounds checks."""
+def solve(problem, V0, R0, lo, hi, opts, line_search: int, lam_min: float):
+    """``tslip.controllers.solve_rows`` on ``problem`` (a ``TrackingProblem`` or a
+    ``NumericalProblem``), compiled row by row, from the feasible starts V0 (n, k) and their
+    residuals R0 (n, m), lo and hi (k,) the scaled box shared by the rows; ``opts`` a
+    ``SolverOptions`` (max_iter, xtol). Returns (V, cost, converged). The shapes are checked
+    here: the kernels index without bounds checks."""
     V = np.array(V0, dtype=np.float64, order="C")
     R = np.array(R0, dtype=np.float64, order="C")
     n, k, m = _shape(problem)
@@ -274,7 +275,7 @@ def solve_tracking(X, C, S, V0, R0, T, W, bias, mu: float, method: str, phys, lo
     n, k = np.shape(V0)
     problem = TrackingProblem(*_tracking_args(X, C, S, n, k, T, W, bias, mu, method, phys,
                                               touchdown_pitch, held, opts.fd_step))
-    return _solve(problem, V0, R0, lo, hi, opts, line_search, lam_min)
+    return solve(problem, V0, R0, lo, hi, opts, line_search, lam_min)
 
 
 def numerical_problem(X, C, S, T, W, bias, mu: float, ctrl, phys, tol, h: float = 1e-6,
@@ -322,10 +323,3 @@ def _numerical_rows(problem, V, R, J, jacobian):
         _residual(problem, i, V[i], R[i])
         if jacobian:
             _jacobian(problem, i, V[i], R[i], J[i])
-
-
-def solve_numerical(problem: NumericalProblem, V0, R0, lo, hi, opts, line_search: int,
-                    lam_min: float):
-    """``tslip.controllers.solve_rows`` on ``numerical_problem`` from the feasible starts V0
-    (n, 3) and their residuals R0 (n, 5), compiled row by row."""
-    return _solve(problem, V0, R0, lo, hi, opts, line_search, lam_min)
