@@ -48,7 +48,7 @@ from .controllers import (
 from .model import ConfigError, Model, Tolerances
 from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
 from .settings import Interval, axis_values, check_table
-from .tables import STUDY_CONTROLLERS
+from .tables import SCIPY_TIMED, STUDY_CONTROLLERS
 
 KIND = "control"
 PARTS = ("convergence", "basin", "speed", "mismatch", "timing")
@@ -89,7 +89,7 @@ class Study:
             for factor in self.mismatch["mass"]:
                 out.append(("mismatch", name, f"mass x{factor:g}", 0, self.mismatch["starts"]))
             out.append(("mismatch", name, "push", 0, self.mismatch["starts"]))
-            variants = ["batched"] + (["scipy"] if name in ("deadbeat_approx", "mpc") else [])
+            variants = ["batched"] + (["scipy"] if name in SCIPY_TIMED else [])
             for variant in variants:
                 out.append(("timing", name, variant, 0, self.timing["starts"]))
         return out
@@ -286,6 +286,8 @@ def pe_table(pe: pd.DataFrame) -> pd.DataFrame:
     from .prediction import QUANTITIES
 
     valid = pe[pe.status == "valid"]
+    columns = ["switch", "quantity", "points", *(f"{s}_{m}" for m in METHODS
+                                                 for s in ("mean", "std", "max"))]
     rows = []
     for switch, g in valid.groupby("switch"):
         for q in QUANTITIES:
@@ -295,7 +297,8 @@ def pe_table(pe: pd.DataFrame) -> pd.DataFrame:
                 row.update({f"mean_{method}": v.mean(), f"std_{method}": v.std(),
                             f"max_{method}": v.max()})
             rows.append(row)
-    return pd.DataFrame(rows)
+    # its columns also where no point is valid (an empty table, not a file read_csv refuses)
+    return pd.DataFrame(rows, columns=columns)
 
 
 # -- summary, headline and report --------------------------------------------------------
@@ -311,8 +314,12 @@ def metrics(frame: pd.DataFrame, tolerance: float) -> dict:
         m = {}
         conv = g[g.part == "convergence"]
         if len(conv):
-            last = conv.stride.max()
-            err = conv.pivot_table(index="start", columns="stride", values="error_full")
+            # every stride's column, also those after which no start was left (a start that
+            # fell has NaN errors from its fall on, which pivot_table would drop): a fallen
+            # start is a failed run, counted as not converged and not surviving
+            last = int(conv.stride.max())
+            err = conv.pivot_table(index="start", columns="stride", values="error_full"
+                                   ).reindex(columns=range(last + 1))
             within = err < tolerance
             final = err[last]
             m["converged_fraction"] = float((final < tolerance).mean())
@@ -341,7 +348,9 @@ def metrics(frame: pd.DataFrame, tolerance: float) -> dict:
             m[f"{tag}_within_tol"] = float((last.alive & (last.error < tolerance)).mean())
             m[f"{tag}_survived"] = float(v.groupby("start").alive.first().mean())
             if variant == "push":
-                m["push_rms_error"] = float(np.sqrt(np.nanmean(v.error[v.stride > 0] ** 2)))
+                e = v.error[v.stride > 0].to_numpy()
+                m["push_rms_error"] = (float(np.sqrt(np.nanmean(e ** 2))) if np.isfinite(e).any()
+                                       else math.nan)  # NaN where every push run fell at once
         tim = g[g.part == "timing"]
         for variant, v in tim.groupby("variant"):
             d = v.decision_us.dropna()
@@ -442,8 +451,9 @@ def _observations(m: dict, frame: pd.DataFrame, names: list, tol: float) -> list
     ea = speed[speed.controller == "mpc"].sort_values("stride").error.to_numpy()
     eb = speed[speed.controller == "deadbeat_approx"].sort_values("stride").error.to_numpy()
     exact = m.get("deadbeat_numerical", {}).get("speed_max_error", math.nan)
-    if len(ea) and len(ea) == len(eb):
-        d = float(np.nanmax(np.abs(ea - eb)))
+    both = np.isfinite(ea) & np.isfinite(eb) if len(ea) == len(eb) else np.zeros(0, bool)
+    if both.any():  # not where either speed run fell at its first stride
+        d = float(np.max(np.abs(ea - eb)[both]))
         line = (f"In the speed change the {LABELS['mpc']} and the {LABELS['deadbeat_approx']} "
                 f"track alike (their per-stride errors differ by at most {100 * d:.2g} "
                 "percentage points).")
@@ -451,13 +461,13 @@ def _observations(m: dict, frame: pd.DataFrame, names: list, tol: float) -> list
             line += (f" Every step can be met in one stride (the {LABELS['deadbeat_numerical']} "
                      f"meets each within {_error(exact)}), so the MPC's best plan on the "
                      "approximate map also aims to reach each target at once; the errors of "
-                     f"both after a step (up to {_error(float(np.nanmax(eb)))}) are the "
+                     f"both after a step (up to {_error(float(np.max(eb[both])))}) are the "
                      "approximate map's bias at the new target, which the integrated "
                      "feedback removes over the next strides. Seeing the sequence ahead "
                      "would pay only where a step cannot be met in one stride.")
         out.append(line)
     open_ = m.get("deadbeat_approx_open", {})
-    if "median_error_last" in open_:
+    if math.isfinite(open_.get("median_error_last", math.nan)):  # not where every start fell
         out.append(
             f"Without feedback the approximate deadbeat settles at a median error of "
             f"{_error(open_['median_error_last'])} (90th percentile "
@@ -534,11 +544,15 @@ def report_section(run_dir, frame: pd.DataFrame | None = None
     if pe.exists():
         t = pd.read_csv(pe)
         methods = ("none", "saranli", "arslan")
-        lines += ["", "The extended approximate map against the numerical map (Table 6.2 "
-                  "style, valid points, mean ± σ (max) of the PE in %):", "",
-                  "| k_v,d ≠ k_v,c | quantity | points | "
-                  + " | ".join(METHOD_LABEL[k] for k in methods) + " |",
-                  "|---|---|---:|" + "---:|" * len(methods)]
+        if t.empty:
+            lines += ["", "The extended approximate map against the numerical map: no point "
+                      "of the approximation grid is valid."]
+        else:
+            lines += ["", "The extended approximate map against the numerical map (Table 6.2 "
+                      "style, valid points, mean ± σ (max) of the PE in %):", "",
+                      "| k_v,d ≠ k_v,c | quantity | points | "
+                      + " | ".join(METHOD_LABEL[k] for k in methods) + " |",
+                      "|---|---|---:|" + "---:|" * len(methods)]
         for _, r in t.iterrows():
             cells = [f"{r[f'mean_{k}']:.2f} ± {r[f'std_{k}']:.2f} ({r[f'max_{k}']:.2f})"
                      for k in methods]
@@ -584,6 +598,9 @@ def draw(study: Study, out: Path, frame: pd.DataFrame | None = None) -> list:
     figs = []
     conv = frame[frame.part == "convergence"]
     if len(conv):
+        # a fallen start stays far from X* (the figure's 10) to the last stride, also where
+        # every start of a controller fell before it (the figure's table would drop them)
+        conv = conv.assign(error_full=conv.error_full.fillna(10.0))
         figs += convergence_figure(conv, study.tolerance, out / "convergence")
     basin = frame[frame.part == "basin"]
     if len(basin):
@@ -622,9 +639,11 @@ def plan(cfg):
     def lines(res):
         rows = []
         for name, m in res["metrics"].items():
+            strides = m.get("median_strides_to_tol", math.nan)
             rows.append(
-                f"{name}: converged {_share(m.get('converged_fraction', math.nan))}, median "
-                f"{m.get('median_strides_to_tol', math.nan):g} strides to 1 %, basin "
+                f"{name}: converged {_share(m.get('converged_fraction', math.nan))}, "
+                + (f"median {strides:g} strides to 1 %" if math.isfinite(strides)
+                   else "never within 1 %") + ", basin "
                 f"{_share(m.get('basin_stable_fraction', math.nan))} stable, speed change "
                 f"{_error(m.get('speed_mean_error'))} mean error, decision "
                 f"{_us(m.get('decision_us_median_batched'))} us median / "

@@ -194,6 +194,10 @@ BASIN_SETTINGS = register("basin", {
     lambda v: None if any(c is not None for c in v["cases"].values()) else "cases is empty",
     lambda v: None if all(abs(c[0]) < 89.0 for c in v["cases"].values() if c is not None)
     else "cases: theta_deg must lie in (-89, 89)",
+    # Fig. 3.9 draws each panel as contours over the (xd, z) grid, which needs two values
+    # of each (a single row or column crashed contourf after the runs were written)
+    lambda v: next((f"{k} has {len(v[k])} value, and Fig. 3.9 needs at least 2 of each of "
+                    "z and xd" for k in ("z", "xd") if len(v[k]) < 2), None),
     lambda v: _at_most("the basin runs", round(len(v["z"]) * len(v["xd"]) * v["duration"] * sum(
         c is not None for c in v["cases"].values())), MAX_BASIN_SECONDS,
         "point-seconds (points x duration)", "coarsen z or xd, or shorten duration"),
@@ -287,8 +291,40 @@ SIMULATE_SETTINGS = register("simulate", {
 #: ``feedback=false``.
 STUDY_CONTROLLERS = ("lqr", "deadbeat_approx", "deadbeat_approx_open", "deadbeat_numerical",
                      "mpc")
+#: The controllers whose timing part also runs with scipy's solver (``solver.kind=scipy``).
+SCIPY_TIMED = ("deadbeat_approx", "mpc")
 
-RANGE = vector(2, Interval(-1e4, 1e4), help="[low, high]")
+#: The ranges of the random apex starts (convergence; the mismatch and timing runs draw
+#: theirs from the same ranges), each [low, high] within the interval of the apex state
+#: tslip simulate starts from (x0): z > 0, |xd| <= 50 m/s, |theta| <= 89 deg, |thetadot| <=
+#: 3600 deg/s. A start below the touchdown height (that needs the controller's design) is
+#: a run that fails at its first stride, counted as fallen.
+START_RANGES = {k: vector(2, POINT_SETTINGS[k].interval, POINT_SETTINGS[k].unit,
+                          help="[low, high]")
+                for k in ("z", "xd", "theta_deg", "thetadot_deg")}
+#: Most plant strides of a control study, over its enabled controllers: about 40 min on one
+#: core at the full study's ~50 us a stride (a plant stride and its share of a decision).
+#: The full study (conf/control.yaml, which conf/preset/full.yaml's control stage keeps) is
+#: 1,645,815 strides (5 controllers x (20,000 convergence + 300,000 basin + 23 speed +
+#: 9,000 mismatch + 100 timing) + 200 timing with scipy), 30x below the cap.
+MAX_CONTROL_STRIDES = 50_000_000
+#: Most points of the study's approximation grid (z x xd x alpha_rel x kv x kv_d), which is
+#: computed in one batch (a neutral-angle search and a stride per point, a few hundred bytes
+#: of table each); the study's is 162.
+MAX_APPROXIMATION_POINTS = 100_000
+
+
+def _control_strides(v: dict) -> int:
+    """The plant strides of a control study (``tslip.control_study.Study.chunks``)."""
+    cv, mm, tm = v["convergence"], v["mismatch"], v["timing"]
+    speed = len(v["speed"]["xd_sequence"].split()) * v["speed"]["hold"] - 1
+    each = (cv["starts"] * cv["strides"]
+            + len(v["basin"]["z"]) * len(v["basin"]["xd"]) * v["basin"]["strides"]
+            + speed + (len(mm["mass"]) + 1) * mm["starts"] * mm["strides"])
+    return sum(each + tm["starts"] * tm["strides"] * (2 if name in SCIPY_TIMED
+                                                     else 1)
+               for name, on in v["controllers"].items() if on)
+
 
 CONTROL_SETTINGS = register("control", {
     "model": group(MODEL_SETTINGS),
@@ -299,8 +335,7 @@ CONTROL_SETTINGS = register("control", {
     "tolerance": real(0.0, 1.0, closed_low=False, closed_high=False,
                       help="converged / stable: ||X - X*|| / ||X*|| below this"),
     "convergence": group({"starts": whole(1, 1_000_000), "strides": whole(1, 10_000),
-                          "seed": whole(0, 2**32 - 1), "z": RANGE, "xd": RANGE,
-                          "theta_deg": RANGE, "thetadot_deg": RANGE}),
+                          "seed": whole(0, 2**32 - 1), **START_RANGES}),
     "basin": group({"z": axis(Interval(0.0, 100.0, closed_low=False), "m", max_count=10_000),
                     "xd": axis(Interval(0.0, 50.0, closed_low=False), "m/s",
                                max_count=10_000),
@@ -329,6 +364,12 @@ CONTROL_SETTINGS = register("control", {
     *(lambda v, k=k: None if v["convergence"][k][0] <= v["convergence"][k][1] else
       f"convergence.{k} must be [low, high] with low <= high"
       for k in ("z", "xd", "theta_deg", "thetadot_deg")),
+    lambda v: _at_most("the study runs", _control_strides(v), MAX_CONTROL_STRIDES,
+                       "plant strides (over the enabled controllers)",
+                       "fewer starts, strides or basin points, or fewer controllers"),
+    lambda v: _at_most("the approximation grid has", math.prod(map(len, v["approximation"]
+                                                                   .values())),
+                       MAX_APPROXIMATION_POINTS, "points", "coarsen approximation"),
 ))
 
 # --- tslip report ----------------------------------------------------------------------------
