@@ -327,6 +327,9 @@ RUN_FILES = {
     "missing-chunk": {"r/manifest.json": manifest(chunks=[
         {"file": "data/chunk-000000.parquet", "rows": 1, "bytes": 4, "sha256": "0" * 64}])},
     "binary": {"r/manifest.json": b"\xff\xfe\x00\x00"},
+    "complete-text": {"r/manifest.json": manifest(complete="no")},
+    "bytes-text": {"r/manifest.json": manifest(chunks=[
+        {"file": "data/chunk-000000.parquet", "rows": 1, "bytes": "4", "sha256": "0" * 64}])},
     "no-manifest": {"r/data/chunk-000000.parquet": "x"},
 }
 for label, files in RUN_FILES.items():
@@ -343,6 +346,33 @@ for words, needle in [
 ]:
     add(Case(f"report-{words}", ["report", "run=r", *words.split(" ")], needle,
              {"in.csv": GOOD, **RUN_FILES["incomplete"]}))
+
+# an out= that holds another command's run: the report would replace (or remove) its files
+OTHER_RUNS = {"basin": {"b/manifest.json": manifest(kind="basin"), "b/fig3_9.png": "png"},
+              "simulate": {"b/simulate.json": "{}", "b/fig3_8.png": "png"},
+              "chunks": {"b": None}}
+for label, files in OTHER_RUNS.items():
+    out = "r/data" if label == "chunks" else "b"
+    add(Case(f"report-out-{label}-run", ["report", "run=r", "partial=true", f"out={out}"],
+             out, {**RUN_FILES["incomplete"], **files}))
+add(Case("report-out-the-run", ["report", "run=r", "partial=true", "out=r"], "sweep run",
+         RUN_FILES["incomplete"]))
+add(Case("simulate-out-a-sweep-run", ["simulate", "strides=2", "out=r"], "sweep run",
+         RUN_FILES["incomplete"]))
+add(Case("reproduce-out-a-sweep-run", ["reproduce", "out=r"], "sweep run",
+         RUN_FILES["incomplete"]))
+add(Case("reproduce-stage-out", ["reproduce", "preset.stages.basin.overrides=[out=x]"],
+         "out="))
+
+# --- paths the file system cannot hold, steps too small for a float ---------------------------
+LONG = "a" * 300
+for words, needle in [(f"out={LONG}", "out"), (f"out=d/{LONG}", "out"),
+                      ("grid.z.step=1e-308", "grid.z"), ("grid.xd.step=5e-324", "grid.xd")]:
+    add(Case(f"sweep-{words[:40]}", ["sweep", *words.split(" ")], needle, {"d": None}))
+add(batch("out-too-long", "--out", GOOD, out=f"{LONG}.csv"))
+add(batch("out-is-points", "--points", GOOD, out="in.csv"))
+add(Case("points-missing-many-jobs", ["stride", "--points", "nope.csv", "--out", "o.csv",
+                                      "n_jobs=512"], "nope.csv"))
 
 # --- tslip reproduce -------------------------------------------------------------------------
 EXPECTED_OK = json.dumps({"numbers": {"valid": {"value": 1, "abs": 0}}})

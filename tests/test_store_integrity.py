@@ -340,3 +340,81 @@ def test_the_manifest_is_rewritten_at_most_a_twentieth_of_the_time(tmp_path, mon
     book.pending = 1
     book._timed()
     assert len(writes) == n + 1
+
+
+def test_a_chunk_of_another_run_with_a_forged_record_is_caught(reference, tmp_path):
+    # the same grid under another validity reading: the chunk holds the right index range,
+    # so only the config hash its own footer records tells it apart
+    other = tmp_path / "other"
+    assert tslip(*ARGS, "validity=physical", f"out={other}").returncode == 0
+    run = _copy(reference, tmp_path / "run")
+    src, dst = other / "data" / "chunk-000002.parquet", run / "data" / "chunk-000002.parquet"
+    assert src.read_bytes() != dst.read_bytes()
+    dst.write_bytes(src.read_bytes())
+    from tslip.store import sha256
+
+    _edit_manifest(run, lambda m: m["chunks"][2].update(sha256=sha256(dst.read_bytes()),
+                                                        bytes=dst.stat().st_size))
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0")
+    assert res.returncode == 2 and "made by a run of config" in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1
+    _resume_recomputes(run, reference, "recomputing data/chunk-000002.parquet")
+
+
+def test_a_chunk_that_matches_its_hash_but_does_not_decode_is_damaged(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    chunk = run / "data" / "chunk-000001.parquet"
+    data = bytearray(chunk.read_bytes())
+    for i in range(200, len(data) - 3000):  # the column pages, not the footer
+        data[i] ^= 0x5A
+    chunk.write_bytes(bytes(data))
+    from tslip.store import sha256
+
+    _edit_manifest(run, lambda m: m["chunks"][1].update(sha256=sha256(bytes(data)),
+                                                        bytes=len(data)))
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0")
+    assert res.returncode == 2 and "Traceback" not in res.stderr, res.stderr
+    assert "chunk-000001.parquet is damaged" in res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and not (run / "report").exists()
+    part = tslip("report", f"run={run}", "figures=[]", "n_jobs=0", "partial=true",
+                 f"out={tmp_path / 'rep'}")
+    assert part.returncode == 0, part.stderr
+    assert "chunk-000001" in (tmp_path / "rep" / "report.md").read_text()
+
+
+@pytest.mark.parametrize("change,needle", [
+    (lambda m: m.update(complete="no"), "complete"),
+    (lambda m: m["chunks"][0].update(bytes=str(m["chunks"][0]["bytes"])), "bytes"),
+    (lambda m: m["chunks"][0].update(sha256=123), "sha256"),
+])
+def test_manifest_fields_of_the_wrong_type_are_refused(reference, tmp_path, change, needle):
+    run = _copy(reference, tmp_path / "run")
+    _edit_manifest(run, change)
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0")
+    assert res.returncode == 2 and needle in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and not (run / "report").exists()
+
+
+def test_a_damaged_sibling_run_is_named_as_damaged_not_missing(reference, tmp_path):
+    # a sibling run whose manifest does not read is not "no basin run: produce it with ...",
+    # and a folder the user names explicitly must be that kind of run
+    root = tmp_path / "root"
+    run = _copy(reference, root / "sweep")
+    (root / "basin").mkdir()
+    (root / "basin" / "manifest.json").write_text("{")
+    res = tslip("report", f"run={run}", "figures=[3.9]", "n_jobs=0")
+    assert res.returncode == 0, res.stderr
+    text = (run / "report" / "report.md").read_text()
+    assert f"the basin run at {root / 'basin'} is damaged" in text
+    wrong = tslip("report", f"run={run}", "figures=[]", "n_jobs=0", f"runs.basin={run}",
+                  f"out={tmp_path / 'rep'}")
+    assert wrong.returncode == 2 and "is a sweep run, not a basin run" in wrong.stderr
+    assert not (tmp_path / "rep").exists()
+
+
+def test_an_out_that_is_a_link_to_nothing_is_refused(tmp_path):
+    link = tmp_path / "out"
+    link.symlink_to(tmp_path / "nowhere")
+    res = tslip(*ARGS, f"out={link}")
+    assert res.returncode == 2 and "link to" in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "nowhere").exists()

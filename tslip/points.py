@@ -426,7 +426,6 @@ def plan(cfg, user_overrides=(), point: dict | None = None, points: Path | None 
 
     base, tol = model_from(cfg), tolerances_from(cfg)
     resolved = plain(cfg)
-    threads = capped(int(cfg.n_jobs)) if points is not None else 1
     if points is None:
         if out is not None:
             raise ConfigError("--out goes with --points (a table of strides)")
@@ -441,6 +440,8 @@ def plan(cfg, user_overrides=(), point: dict | None = None, points: Path | None 
         writable_file("--out", str(out))
         if not points.is_file():
             raise ConfigError(f"--points: no such file: {points}")
+        if out.exists() and out.resolve() == points.resolve():
+            raise ConfigError(f"--out {out} is the --points table: name another file")
         table = read_points(points)
         check_output(table, out)
         cols = arrow_columns(table)
@@ -449,6 +450,8 @@ def plan(cfg, user_overrides=(), point: dict | None = None, points: Path | None 
         for other in sorted(set(cols["model"]) - {base.name}):  # as configured, but for its name
             models[other] = model_from(check("stride", [*user_overrides, f"model={other}"]))
     apex, ctrl = prepare(cols, models, by_option if points is None else by_row)
+    # after the checks, so that a refused run prints its one line only (no n_jobs warning)
+    threads = capped(int(cfg.n_jobs)) if points is not None else 1
 
     def go(progress=None) -> dict:
         res, status = run(apex, ctrl, base, tol, threads)

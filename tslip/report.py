@@ -21,7 +21,7 @@ from . import render
 from . import report_figures as rf
 from . import report_sections as rs
 from .model import ConfigError
-from .runs import RunFolder
+from .runs import RunFolder, refuse_foreign, run_problem
 from .settings import check_table
 
 KIND = "sweep"  # the run kind the report reads (``tslip.sweep.KIND``; not imported: it loads
@@ -256,6 +256,16 @@ def plan(cfg):
     open_run(run, v["partial"])
     out = v["out"] if v["out"] is not None else run / "report"
     writable_folder("out", str(out))
+    refuse_foreign("out", out)  # a report there would replace, or remove, the run's figures
+    named = {f"runs.{k}": (k, p) for k, p in (v["runs"] or {}).items() if p is not None}
+    if v["fig6_6_run"] is not None:
+        named["fig6_6_run"] = ("fig6_6_run", v["fig6_6_run"])
+    for where, (name, path) in named.items():  # a folder the user names must be that run
+        kind = rs.SIBLINGS[name][0]
+        problem = run_problem(Path(path), kind)
+        if problem is not None:
+            what = f"holds no {kind} run" if problem == "missing" else f"is {problem}"
+            raise ConfigError(f"{where}: {path} {what}")
 
     def go(progress=None):
         ctx = build(run, out, None if v["fig6_6_run"] is None else Path(v["fig6_6_run"]),

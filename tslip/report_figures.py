@@ -16,6 +16,7 @@ from .methods import LABELS as METHOD_LABEL
 from .methods import METHODS
 from .render import Figure, Skipped, percent, signed
 from .report_sections import (
+    APEX_COLUMNS,
     KV_THESIS,
     _basin,
     _complete,
@@ -23,8 +24,11 @@ from .report_sections import (
     _simulate,
     embedded_minima,
     fixed_points,
+    missing_run,
+    sibling_file,
     stance_at_x_star,
 )
+from .runs import SIMULATE_RECORD
 from .stats import BINS_PER_DECADE
 
 
@@ -77,8 +81,7 @@ def figures(ctx) -> list:
 
 def _missing_cpp(ctx, number):
     path = ctx.runs["fixed_points_cpp"]
-    return Skipped(f"Figure {number}", f"no fixed-point run at {path}; produce it with "
-                                       f"`tslip fixed-points out={path}`")
+    return Skipped(f"Figure {number}", missing_run("fixed_points_cpp", path))
 
 
 def fig3_2(ctx):
@@ -107,8 +110,10 @@ def fig3_3(ctx):
         return Skipped("Figure 3.3", f"{extras} has no valley.parquet (a fixed-point run "
                        "from before the fine scan): rerun `tslip fixed-points` into a new "
                        "folder")
-    plane = pd.read_parquet(extras / "plane.parquet")
-    valley = pd.read_parquet(extras / "valley.parquet").sort_values("theta")
+    plane = sibling_file(ctx, "fixed_points_cpp", "extras/plane.parquet",
+                         ("z", "xd", "theta", "error"))
+    valley = sibling_file(ctx, "fixed_points_cpp", "extras/valley.parquet",
+                          ("theta", "xd", "error")).sort_values("theta")
     best = valley.loc[valley.error.idxmin()]
     off = valley[valley.theta.abs() > 1e-12]
     slope = float(np.polyfit(np.rad2deg(off.theta.abs()), off.error, 1)[0]) if len(off) > 1 \
@@ -146,7 +151,8 @@ def fig3_4(ctx):
     extras = ctx.runs["fixed_points_cpp"] / "extras"
     if fixed_points(ctx, "fixed_points_cpp") is None or not (extras / "steps.parquet").is_file():
         return _missing_cpp(ctx, "3.4")
-    steps = pd.read_parquet(extras / "steps.parquet")
+    steps = sibling_file(ctx, "fixed_points_cpp", "extras/steps.parquet",
+                         ("theta0_deg", "stride", "z", "xd", "theta", "thetadot"))
     leans = ", ".join(f"{v:g}°" for v in sorted(steps.theta0_deg.unique()))
     spin = float(np.degrees(steps.thetadot.abs().max()))
     last = steps[steps.stride == steps.stride.max()].sort_values("theta0_deg")
@@ -214,17 +220,33 @@ def fig3_7(ctx):
                         "lambda_max_closed", "closed-loop λ_max", caption)
 
 
-def fig3_8(ctx):
-    import json
+def _x_star(meta: dict) -> str | None:
+    """What is wrong with simulate.json's X* (None: nothing; an embedded controller's run
+    has none, and Figure 3.8 skips it)."""
+    if "x_star" not in meta:
+        return None if isinstance(meta.get("controller"), str) else "no key x_star"
+    x = meta["x_star"]
+    if not (isinstance(x, list) and len(x) == 4 and all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            for v in x)):
+        return "x_star is not 4 finite numbers"
+    return None
 
+
+def fig3_8(ctx):
     from .figures_gait import fig3_8 as draw
 
     path = ctx.runs["simulate"]
     if not (path / "apexes.parquet").is_file():
-        return Skipped("Figure 3.8", f"no simulate run at {path}; produce it with "
+        return Skipped("Figure 3.8", missing_run("simulate", path))
+    frame = sibling_file(ctx, "simulate", "apexes.parquet", APEX_COLUMNS)
+    meta = sibling_file(ctx, "simulate", SIMULATE_RECORD, check=_x_star)
+    if "x_star" not in meta:
+        return Skipped("Figure 3.8", f"the simulate run at {path} is of "
+                                     f"controller={meta['controller']}, not the CPP gait "
+                                     f"under PD + LQR; produce one with "
                                      f"`tslip simulate out={path}`")
-    frame = pd.read_parquet(path / "apexes.parquet")
-    x_star = json.loads((path / "simulate.json").read_text())["x_star"]
+    x_star = meta["x_star"]
     sim = _simulate(ctx)
     return _fig("3.8", "a closed-loop run", ctx.draw(draw, frame, x_star, _stem(ctx, "3.8")),
                 f"The run of `{path}` ({sim['strides']} strides) under PD + LQR towards "
@@ -239,8 +261,7 @@ def fig3_9(ctx):
     path = ctx.runs["basin"]
     b = _basin(ctx)
     if not b or not (path / "fig3_9.png").is_file():
-        return Skipped("Figure 3.9", f"no basin run at {path}; produce it with "
-                                     f"`tslip basin out={path}`")
+        return Skipped("Figure 3.9", missing_run("basin", path))
     paths = ctx.draw(copy_figure, path / "fig3_9", _stem(ctx, "3.9"))
     fr = ", ".join(f"({c}) {100 * v:.1f} %" for c, v in b["stable_fraction"].items())
     return _fig("3.9", "basins of attraction", paths,
@@ -395,8 +416,7 @@ def fig6_6(ctx):
 
     run6 = ctx.fig6_6
     if not _complete(run6, "sweep"):
-        return Skipped("Figure 6.6", f"no fig6_6 sweep at {run6}; produce it with "
-                                     f"`tslip sweep grid=fig6_6 out={run6}`")
+        return Skipped("Figure 6.6", missing_run("fig6_6_run", run6))
     cols = ["status", "alpha_rel", "theta_a", "num_td_thv",
             *[f"pe_{q}_{m}" for q in ("pdot_lo", "p_a") for m in METHODS]]
     frame = RunFolder(run6, "sweep").read(cols)
@@ -418,8 +438,7 @@ def fig6_7(ctx):
     emb = embedded_minima(ctx)
     path = ctx.runs["fixed_points_embedded"]
     if emb is None:
-        return Skipped("Figures 6.7-6.8", f"no embedded fixed-point run at {path}; produce it "
-                       f"with `tslip fixed-points model=embedded search=embedded out={path}`")
+        return Skipped("Figures 6.7-6.8", missing_run("fixed_points_embedded", path))
     M, fp = emb.shown()
     at = fp[np.isclose(fp.kv, KV_THESIS)]
     pull = int((at.pull_at_touchdown > 0.5).sum())

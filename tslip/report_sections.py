@@ -18,6 +18,7 @@ from .methods import METHODS
 from .prediction import LABELS as QUANTITY
 from .prediction import QUANTITIES, SWEEP_STATUS
 from .render import Figure, Skipped, Table, Text, article, count, from_stride, num, percent, signed
+from .runs import SIMULATE_RECORD
 from .settings import Interval, axis_values
 from .stats import BLOCKS, count_table, z_bands
 
@@ -33,6 +34,38 @@ def _complete(path: Path, kind: str) -> bool:
     from .runs import is_complete
 
     return is_complete(path, kind)
+
+
+#: Each sibling run the report reads: its kind (each command's ``KIND``), what the report
+#: calls it, and the command that makes it (its out= added), for the settings' checks and
+#: every message that names the run.
+SIBLINGS = {
+    "fixed_points_cpp": ("fixed-points", "fixed-point run", "tslip fixed-points"),
+    "fixed_points_embedded": ("fixed-points", "embedded fixed-point run",
+                              "tslip fixed-points model=embedded search=embedded"),
+    "simulate": ("simulate", "simulate run", "tslip simulate"),
+    "basin": ("basin", "basin run", "tslip basin"),
+    "mass_sweep": ("mass-sweep", "mass sweep", "tslip mass-sweep"),
+    "control": ("control", "control study", "tslip control"),
+    "fig6_6_run": ("sweep", "fig6_6 sweep", "tslip sweep grid=fig6_6"),
+}
+
+
+def make_command(name: str, path: Path, extra: str = "") -> str:
+    """The command that makes sibling run ``name`` at ``path`` (``extra``: more settings)."""
+    return " ".join(w for w in (SIBLINGS[name][2], extra, f"out={path}") if w)
+
+
+def missing_run(name: str, path: Path, extra: str = "") -> str:
+    """Why a section skips sibling run ``name`` at ``path``: there is none, or what is wrong
+    with the one there (incomplete, a damaged manifest, another kind of run)."""
+    from .runs import run_problem
+
+    kind, what, _ = SIBLINGS[name]
+    problem = run_problem(path, kind)
+    if problem in (None, "missing"):
+        return f"no {what} at {path}; produce it with `{make_command(name, path, extra)}`"
+    return f"the {what} at {path} is {problem}; rerun `{make_command(name, path, extra)}`"
 
 
 def fixed_points(ctx, name: str) -> pd.DataFrame | None:
@@ -55,6 +88,101 @@ def RunFolder_manifest(path: Path) -> dict:  # noqa: N802 - reads like the class
 
 def run_config(ctx, name: str) -> dict:
     return RunFolder_manifest(ctx.runs[name]).get("config") or {}
+
+
+#: The columns of ``tslip simulate``'s apexes.parquet the report reads (both controllers').
+APEX_COLUMNS = ("stride", "z", "xd", "theta", "thetadot", "error")
+
+
+def _recorded(folder: Path, relative: str, damaged) -> dict | None:
+    """The record (bytes, sha256) the run's manifest keeps of its file ``relative``
+    (``summary.extras.<stem>``, as ``tslip fixed-points`` writes it); None when the run records
+    no extras (``simulate``, ``control``). A run that records its extras but not this one, or
+    records it malformed, does not vouch for the file: ``damaged(why)``."""
+    from .runs import MANIFEST
+
+    rel = Path(relative)
+    if len(rel.parts) != 2 or rel.parts[0] != "extras":
+        return None
+    summary = RunFolder_manifest(folder).get("summary")
+    extras = summary.get("extras") if isinstance(summary, dict) else None
+    if not extras:
+        return None
+    record = extras.get(rel.stem) if isinstance(extras, dict) else None
+    if record is None and isinstance(extras, dict):
+        raise damaged(f"not recorded in {folder / MANIFEST}")
+    if not isinstance(record, dict) or not isinstance(record.get("sha256"), str):
+        raise damaged(f"its record in {folder / MANIFEST} is malformed")
+    return record
+
+
+def sibling_file(ctx, name: str, relative: str, columns=(), text=(), rows: bool = True,
+                 check=None):
+    """The file ``relative`` of sibling run ``name`` (``ctx.runs[name]``), read and checked:
+    a table (.parquet, .csv: a DataFrame) or a JSON object (a dict).
+
+    Where the run's manifest records the file's hash, the bytes must match it before they
+    are read. ``columns`` (numeric) and ``text`` (any dtype) must be there, with at least one
+    row unless ``rows`` is false; a JSON file must hold an object; ``check(obj)`` returns what
+    else is wrong (None: nothing). Anything wrong is a one-line ``ConfigError`` naming the
+    file and the command that writes it again. A missing file stays a ``FileNotFoundError``
+    (the caller's: a figure whose data is missing is skipped).
+    """
+    import io
+    import json
+
+    from . import store
+    from .model import ConfigError
+
+    folder = ctx.runs[name]
+    path = folder / relative
+
+    def damaged(why: str) -> ConfigError:
+        why = " ".join(str(why).split())
+        why = why if len(why) <= 160 else why[:157] + "..."
+        return ConfigError(f"{path} is damaged ({why}); rerun "
+                           f"`{make_command(name, folder)}`")
+
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        raise damaged(f"unreadable: {exc.strerror or exc}") from None
+    record = _recorded(folder, relative, damaged)
+    if record is not None:
+        if "bytes" in record and len(data) != record["bytes"]:
+            raise damaged(f"{len(data)} bytes, its run recorded {record['bytes']}")
+        if store.sha256(data) != record["sha256"]:
+            raise damaged("content hash does not match its run's manifest")
+    kind = {".parquet": "Parquet", ".csv": "CSV", ".json": "JSON"}[path.suffix]
+    try:
+        if kind == "Parquet":
+            got = pd.read_parquet(io.BytesIO(data))
+        elif kind == "CSV":
+            got = pd.read_csv(io.BytesIO(data))
+        else:
+            got = json.loads(data)
+    except Exception as exc:  # noqa: BLE001 - whatever the parser makes of damaged bytes
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise damaged(f"not readable as {kind}: {type(exc).__name__}"
+                      + (f": {first}" if first else "")) from None
+    if kind == "JSON":
+        if not isinstance(got, dict):
+            raise damaged(f"holds a JSON {type(got).__name__}, not an object")
+    else:
+        missing = [c for c in (*columns, *text) if c not in got.columns]
+        if missing:
+            raise damaged("no column " + ", ".join(missing))
+        if rows and got.empty:
+            raise damaged("no rows")
+        wrong = [c for c in columns if len(got) and not pd.api.types.is_numeric_dtype(got[c])]
+        if wrong:
+            raise damaged("column " + ", ".join(wrong) + " is not numeric")
+    why = check(got) if check is not None else None
+    if why:
+        raise damaged(why)
+    return got
 
 
 def _sweep_model(ctx, kv: float):
@@ -139,17 +267,26 @@ def _cpp_x_star(ctx) -> dict:
             "max_closed": float(fp.lambda_max_closed.max())}
 
 
-def _simulate(ctx) -> dict:
-    import json
+def _simulate_config(meta: dict) -> str | None:
+    """What is wrong with the parts of simulate.json the headline reads (None: nothing)."""
+    cfg = meta.get("config")
+    if cfg is not None and not isinstance(cfg, dict):
+        return "config is not an object"
+    x0 = (cfg or {}).get("x0")
+    if x0 is not None and not isinstance(x0, dict):
+        return "config.x0 is not an object"
+    return None
 
+
+def _simulate(ctx) -> dict:
     path = ctx.runs["simulate"]
     if not (path / "apexes.parquet").is_file():
         return {}
-    frame = pd.read_parquet(path / "apexes.parquet")
+    frame = sibling_file(ctx, "simulate", "apexes.parquet", APEX_COLUMNS)
     below = np.flatnonzero(frame.error.to_numpy() < 0.01)
-    meta = json.loads((path / "simulate.json").read_text()) if (
-        path / "simulate.json").is_file() else {}
-    x0 = (meta.get("config") or {}).get("x0", {})
+    meta = sibling_file(ctx, "simulate", SIMULATE_RECORD, check=_simulate_config) if (
+        path / SIMULATE_RECORD).is_file() else {}
+    x0 = (meta.get("config") or {}).get("x0") or {}
     return {"first_within_1pct": int(below[0]) if below.size else None,
             "final_error": float(frame.error.iloc[-1]), "strides": len(frame) - 1, "x0": x0}
 
@@ -474,8 +611,8 @@ def mass(ctx) -> list:
 
     fr = _mass_fractions(ctx)
     if fr is None:
-        return [Skipped("Figure R.1", f"no mass sweep at {ctx.runs['mass_sweep']}; produce "
-                        f"it with `tslip mass-sweep out={ctx.runs['mass_sweep']}`")]
+        path = ctx.runs["mass_sweep"]
+        return [Skipped("Figure R.1", missing_run("mass_sweep", path))]
     cfg = run_config(ctx, "mass_sweep")
     t = thesis.numbers()
     target = t["valid_simulations"] / t["total_simulations"]
@@ -807,9 +944,8 @@ def embedded(ctx) -> list:
     emb = embedded_minima(ctx)
     path = ctx.runs["fixed_points_embedded"]
     if emb is None:
-        return [Skipped("Embedded λ_max", f"no embedded fixed-point run at {path}; produce it "
-                        f"with `tslip fixed-points model=embedded search=embedded "
-                        f"threshold=1e-3 out={path}`")]
+        return [Skipped("Embedded λ_max", missing_run(
+            "fixed_points_embedded", path, "threshold=1e-3"))]
     t = thesis.numbers()["embedded_min_lambda_max"]
     tab = emb.table
     model = run_config(ctx, "fixed_points_embedded").get("model", {})
@@ -948,10 +1084,14 @@ def control(ctx) -> list:
 
     run = ctx.runs["control"]
     if not _complete(run, "control"):
-        return [Skipped("Model-based control", f"no control study at {run}; produce it with "
-                        f"`tslip control out={run}`")]
+        return [Skipped("Model-based control", missing_run("control", run))]
     from .control_study import report_section
 
+    if (run / "extras" / "approximation_pe.csv").exists():  # as report_section reads it
+        sibling_file(ctx, "control", "extras/approximation_pe.csv",
+                     ["switch", "points", *(f"{s}_{m}" for m in ("none", "saranli", "arslan")
+                                            for s in ("mean", "std", "max"))],
+                     ["quantity"], rows=False)
     md, figures = report_section(run)
     blocks = [Text("\n".join(line for line in md.splitlines() if not line.startswith("## ")))]
     for k, (png, caption) in enumerate(figures, start=1):

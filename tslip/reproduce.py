@@ -19,6 +19,7 @@ from fnmatch import fnmatchcase
 from pathlib import Path
 
 from . import store, tasks
+from .runs import refuse_foreign
 from .settings import (
     ConfigError,
     Spec,
@@ -73,9 +74,13 @@ def plan_stages(cfg) -> tuple[Path, dict[str, tasks.Plan]]:
     v = check_table("reproduce", plain(cfg), where="")
     preset = v["preset"]
     root = v["out"] if v["out"] is not None else Path("results") / preset["name"]
+    refuse_foreign("out", root)  # the stages' folders would nest inside another run
     checked = {}  # every stage's settings first, before any stage's module loads
     for name, stage in preset["stages"].items():
         command = stage["command"]
+        if any(o.lstrip("+~").startswith("out=") for o in stage["overrides"]):
+            raise ConfigError(f"stage {name}: out= is reproduce's (each stage writes "
+                              f"<out>/{name}); remove it from the stage's overrides")
         extra = [f"out={root / name}"]
         if "n_jobs" in tasks.settings_of(command) and not any(
                 o.startswith("n_jobs=") for o in stage["overrides"]):

@@ -98,16 +98,21 @@ class Check:
 
 
 def record_mismatch(pf, entry: dict, planned_rows: int | None = None,
-                    table=None) -> str | None:
+                    table=None, config_hash: str | None = None) -> str | None:
     """Why a chunk whose bytes match its hash still does not match its record: its footer's
-    row count against the record's (and the plan's), its ``idx`` column (if it has one)
-    against the recorded range [start, stop). None when it matches. ``table``: the chunk's
-    columns already read, whose ``idx`` is used instead of reading it again."""
+    row count against the record's (and the plan's), the config hash its footer records
+    against the run's ``config_hash`` (a chunk of another run, its record forged), its ``idx``
+    column (if it has one) against the recorded range [start, stop). None when it matches.
+    ``table``: the chunk's columns already read, whose ``idx`` is used instead of reading it
+    again."""
     import numpy as np
 
     rows = pf.metadata.num_rows
     if rows != entry.get("rows") or (planned_rows is not None and rows != planned_rows):
         return f"{rows} rows, recorded {entry.get('rows')}"
+    made = footer_meta(pf).get("config_hash")
+    if config_hash is not None and made is not None and made != config_hash:
+        return f"it was made by a run of config {made}, not this run's {config_hash}"
     if "start" not in entry or "idx" not in pf.schema_arrow.names:
         return None
     source = table if table is not None and "idx" in table.column_names \
@@ -160,6 +165,14 @@ class RunFolder:
             rows = e.get("rows")
             if rows is not None and not (whole_number(rows) and rows >= 0):
                 return f"chunk record {k} has rows = {rows!r}"
+            size = e.get("bytes")
+            if size is not None and not (whole_number(size) and size >= 0):
+                return f"chunk record {k} has bytes = {size!r}"
+            if "sha256" in e and not isinstance(e["sha256"], str):
+                return f"chunk record {k} has sha256 = {e['sha256']!r:.40}"
+        complete = manifest.get("complete")
+        if complete is not None and not isinstance(complete, bool):
+            return f"complete = {complete!r:.40} is not true or false"
         n = manifest.get("n_chunks")
         if n is not None and not whole_number(n):
             return f"n_chunks = {n!r} is not a whole number"
@@ -260,7 +273,8 @@ class RunFolder:
                     pf, why = None, "Parquet footer does not read"
                 if pf is not None:
                     why = record_mismatch(pf, entry, None if planned is None or k >= len(planned)
-                                          else planned[k].rows)
+                                          else planned[k].rows,
+                                          config_hash=manifest.get("config_hash"))
             if why is None:
                 # the tally the chunk's own (hashed) metadata holds, not the manifest's copy
                 check.trusted[k] = {**{key: v for key, v in entry.items() if key != TALLY},
@@ -327,10 +341,17 @@ class RunFolder:
                 else:
                     table = pq.read_table(pa.BufferReader(data), columns=columns,
                                           filters=filter)
-            except (pa.ArrowInvalid, KeyError) as exc:
-                raise ConfigError(f"{path}: {str(exc).splitlines()[0]}") from None
+            except (pa.ArrowInvalid, KeyError, OSError) as exc:
+                # bytes that match their hash but do not decode, or lack a column read here
+                why = (f"it lacks the column {exc.args[0]!r}" if isinstance(exc, KeyError)
+                       else f"it does not decode: {str(exc).splitlines()[0]}")
+                if partial:
+                    return skip(entry, why)
+                raise ConfigError(f"{path} is damaged ({why}); rerun the command that made "
+                                  "it to recompute it") from None
             # a filtered table has fewer rows than its range: read idx from the file then
-            why = record_mismatch(pf, entry, table=table if filter is None else None)
+            why = record_mismatch(pf, entry, table=table if filter is None else None,
+                                  config_hash=manifest.get("config_hash"))
             if why is not None:
                 if partial:
                     return skip(entry, why)
@@ -405,6 +426,26 @@ def is_complete(path: Path, kind: str | None = None, digest: str | None = None) 
                 and (digest is None or manifest.get("config_hash") == digest))
 
 
+def run_problem(path: Path, kind: str | None = None) -> str | None:
+    """Why ``path`` is not a complete run (of ``kind``): None when it is one, ``"missing"``
+    when it holds no run at all, else what is wrong ("incomplete", a damaged manifest, a run
+    of another kind), in words that follow "the run at <path> is"."""
+    path = Path(path)
+    if kind == "simulate":  # a simulation keeps a record, not a manifest
+        return None if (path / SIMULATE_RECORD).is_file() else "missing"
+    try:
+        manifest = RunFolder(path, kind or "run").manifest()
+    except ConfigError as exc:
+        return f"damaged ({exc})"
+    if manifest is None:
+        return "missing"
+    if kind is not None and manifest.get("kind", "sweep") != kind:
+        return f"a {manifest.get('kind', 'sweep')} run, not a {kind} run"
+    if not manifest.get("complete"):
+        return "incomplete"
+    return None
+
+
 @dataclass(frozen=True)
 class Backend:
     """Where chunks run: ``loky`` processes here, or a Dask cluster (``scheduler`` local or
@@ -447,6 +488,37 @@ class Backend:
                 cluster.close()
 
 
+#: The record ``tslip simulate`` writes in its out folder (``tslip.simulation``): a folder
+#: holding it is a simulation's.
+SIMULATE_RECORD = "simulate.json"
+
+
+def foreign_contents(path: Path, own: str | None = None) -> str | None:
+    """What folder ``path`` holds that belongs to a run, so that another command must not
+    write into it (a report's figures would replace, or remove, the run's own): a run's
+    manifest, a simulation's record (unless ``own`` names it, the command's own), or a run's
+    chunk folder; None if nothing."""
+    manifest = path / MANIFEST
+    if manifest.is_file():
+        try:
+            kind = json.loads(manifest.read_text()).get("kind", "sweep")
+        except (OSError, ValueError, AttributeError):
+            kind = None
+        return f"a {kind} run" if isinstance(kind, str) else "a run's manifest"
+    if own != SIMULATE_RECORD and (path / SIMULATE_RECORD).is_file():
+        return "a simulate run"
+    if (path.parent / MANIFEST).is_file() and path.name == DATA:
+        return "a run's chunks"
+    return None
+
+
+def refuse_foreign(where: str, path: Path, own: str | None = None) -> None:
+    """``ConfigError`` if ``path`` holds another command's run (``foreign_contents``)."""
+    what = foreign_contents(Path(path), own)
+    if what is not None:
+        raise ConfigError(f"{where}: {path} holds {what}; choose another folder")
+
+
 def check_target(folder: RunFolder, digest: str) -> dict | None:
     """Refuse an out= folder that holds something else; returns its manifest (None if new).
 
@@ -482,13 +554,19 @@ def _compute(work: Callable, chunk: Chunk, path: str, meta: dict,
                        TALLY: counts}
 
 
-def footer_tally(pf) -> dict:
-    """{TALLY: counts} from a chunk's Parquet metadata (``_compute``), or {} if it has none."""
+def footer_meta(pf) -> dict:
+    """The ``meta`` a chunk's Parquet metadata holds (``store.arrow_parquet_bytes``), or {}."""
     try:
         meta = json.loads((pf.schema_arrow.metadata or {})[b"tslip"])
-        return {TALLY: meta[TALLY]} if isinstance(meta, dict) and TALLY in meta else {}
     except (KeyError, ValueError, TypeError):
         return {}
+    return meta if isinstance(meta, dict) else {}
+
+
+def footer_tally(pf) -> dict:
+    """{TALLY: counts} from a chunk's Parquet metadata (``_compute``), or {} if it has none."""
+    meta = footer_meta(pf)
+    return {TALLY: meta[TALLY]} if TALLY in meta else {}
 
 
 def tally_total(manifest: dict) -> dict[str, int] | None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 import tempfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -227,7 +228,9 @@ def _range_count(start: float, stop: float, step: float) -> int:
     """Values of start:step:stop; a stop within round-off of a value counts it (the slack is
     the rounding error of stop - start, in steps)."""
     slack = 1e-9 + 8 * 2.0**-52 * max(abs(start), abs(stop)) / step
-    return math.floor((stop - start) / step + slack) + 1
+    steps = (stop - start) / step + slack
+    # a step so small that the count overflows a float has more values than any cap allows
+    return math.floor(steps) + 1 if math.isfinite(steps) else sys.maxsize
 
 
 def writable_folder(where: str, value) -> Path:
@@ -241,15 +244,25 @@ def writable_folder(where: str, value) -> Path:
                                                                                      "none"):
         raise ConfigError(f"{where} must name a folder, got {value!r}")
     path = Path(value)
+    try:
+        path.exists()
+    except OSError as exc:  # a name longer than the file system takes, say
+        raise ConfigError(f"{where}: {str(path)[:80]} cannot be a folder "
+                          f"({exc.strerror or exc})") from None
     if path.exists() and not path.is_dir():
         raise ConfigError(f"{where}: {path} exists and is not a folder")
-    probe = path
+    probe, below = path, []
     while not probe.exists():
+        if probe.is_symlink():  # a link to nothing: making the folder there would fail
+            raise ConfigError(f"{where}: {probe} is a link to {os.readlink(probe)}, which does "
+                              "not exist")
         if probe.parent == probe:
             break
+        below.append(probe.name)
         probe = probe.parent
     if probe.exists() and not probe.is_dir():
         raise ConfigError(f"{where}: {path} cannot be made, {probe} is a file")
+    _name_lengths(where, probe, below)
     try:
         os.rmdir(tempfile.mkdtemp(prefix=".tslip-probe-", dir=probe))
     except OSError as exc:
@@ -257,14 +270,35 @@ def writable_folder(where: str, value) -> Path:
     return path
 
 
+def _name_lengths(where: str, existing: Path, names: list[str]) -> None:
+    """Refuse folder names below ``existing`` that its file system cannot hold."""
+    try:
+        name_max = os.pathconf(existing, "PC_NAME_MAX")
+        path_max = os.pathconf(existing, "PC_PATH_MAX")
+    except (OSError, ValueError):
+        return
+    for name in names:
+        if len(os.fsencode(name)) > name_max:
+            raise ConfigError(f"{where}: the name {name[:40]}... is longer than the "
+                              f"{name_max} bytes a name may have there")
+    full = Path(os.path.abspath(existing), *reversed(names))
+    if len(os.fsencode(str(full))) >= path_max:
+        raise ConfigError(f"{where}: {str(full)[:60]}... is longer than the {path_max} bytes "
+                          "a path may have")
+
+
 def writable_file(where: str, value) -> Path:
     """An output file: not an existing folder, in a folder that exists or can be made."""
     if not isinstance(value, str) or not value.strip():
         raise ConfigError(f"{where} must name a file, got {value!r}")
     path = Path(value)
-    if path.is_dir():
-        raise ConfigError(f"{where}: {path} is a folder, not a file")
     writable_folder(where, str(path.parent))
+    try:
+        if path.is_dir():
+            raise ConfigError(f"{where}: {path} is a folder, not a file")
+    except OSError as exc:  # a name longer than the file system takes, say
+        raise ConfigError(f"{where}: {str(path)[:80]} cannot be a file "
+                          f"({exc.strerror or exc})") from None
     return path
 
 

@@ -33,6 +33,7 @@ from .controllers import (
 from .model import ConfigError, Model, Tolerances
 from .points import check_apex
 from .render import from_stride
+from .runs import SIMULATE_RECORD, refuse_foreign
 from .settings import check_table
 from .tables import MAX_STRIDES
 
@@ -123,7 +124,7 @@ def run_simulate(sim: Simulation) -> dict:
             "u_star": gait.u_star.tolist(), "completed": bool(alive[0])}
     store.write_table(frame, out / "apexes.parquet", meta)
     store.write_table(frame, out / "apexes.csv")
-    store.write_json(meta, out / "simulate.json")
+    store.write_json(meta, out / SIMULATE_RECORD)
     fig3_8(frame, gait.x_star, out / "fig3_8")
     below = np.where(frame.error < 0.01)[0]
     return {"out": out, "strides": len(frame) - 1, "completed": bool(alive[0]),
@@ -169,7 +170,7 @@ def run_embedded(sim: Simulation) -> dict:
             "completed": completed}
     store.write_table(frame, out / "apexes.parquet", meta)
     store.write_table(frame, out / "apexes.csv")
-    store.write_json(meta, out / "simulate.json")
+    store.write_json(meta, out / SIMULATE_RECORD)
     figure = run_figure(frame, cc.name, out / "control_run")
     below = np.where(frame.error < 0.01)[0]
     timed = 1e6 * loop.decision_s[np.isfinite(loop.decision_s)]  # a failed stride's too
@@ -188,9 +189,10 @@ def plan(cfg):
 
     sim = simulation_from(cfg)
     out, raw = sim.out, sim.resolved
+    refuse_foreign("out", out, own=SIMULATE_RECORD)
 
     def done():
-        path = out / "simulate.json"
+        path = out / SIMULATE_RECORD
         try:
             return json.loads(path.read_text()).get("config") == raw
         except (OSError, ValueError):
