@@ -13,20 +13,11 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+from studies import SMALL_CONTROL
 
 from tslip import report, store
 from tslip.model import ConfigError
 from tslip.render import Figure, Skipped
-
-CONTROL_SMALL = [
-    "controllers.deadbeat_approx_open=false", "controllers.deadbeat_numerical=false",
-    "controllers.mpc=false", "convergence.starts=6", "convergence.strides=8",
-    "basin.z.start=1.1", "basin.z.stop=1.5", "basin.z.step=0.2", "basin.xd.start=2.0",
-    "basin.xd.stop=6.0", "basin.xd.step=2.0", "basin.strides=8", "mismatch.starts=3",
-    "mismatch.strides=6", "timing.starts=1", "timing.strides=4",
-    "approximation.z.values=[1.3]", "approximation.xd.values=[3.0,4.0]",
-    "approximation.alpha_rel.values=[0.0]", "approximation.kv_d.values=[16000.0,20000.0]",
-    "approximation.kv.values=[20000.0]"]
 
 
 def tslip(*args):
@@ -44,7 +35,7 @@ def pristine(tmp_path_factory):
                   "search.alpha_deg.values=[109.8]", f"out={root / 'fixed_points_cpp'}",
                   "--no-progress"],
                  ["simulate", "strides=12", f"out={root / 'simulate'}"],
-                 ["control", *CONTROL_SMALL, f"out={root / 'control'}", "--no-progress"]):
+                 ["control", *SMALL_CONTROL, f"out={root / 'control'}", "--no-progress"]):
         res = tslip(*args)
         assert res.returncode == 0, res.stderr
     return root
