@@ -369,6 +369,8 @@ LONG = "a" * 300
 for words, needle in [(f"out={LONG}", "out"), (f"out=d/{LONG}", "out"),
                       ("grid.z.step=1e-308", "grid.z"), ("grid.xd.step=5e-324", "grid.xd")]:
     add(Case(f"sweep-{words[:40]}", ["sweep", *words.split(" ")], needle, {"d": None}))
+for words in ("+hydra.foo=1", "hydra.job.chdir=true", "hydra/launcher=basic"):
+    add(Case(f"sweep-{words}", ["sweep", "grid=smoke", words, "out=o"], "hydra"))
 add(batch("out-too-long", "--out", GOOD, out=f"{LONG}.csv"))
 add(batch("out-is-points", "--points", GOOD, out="in.csv"))
 add(Case("points-missing-many-jobs", ["stride", "--points", "nope.csv", "--out", "o.csv",

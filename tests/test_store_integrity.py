@@ -153,6 +153,33 @@ def test_partial_report_of_a_complete_store_with_a_damaged_chunk_says_so(referen
     assert "data/chunk-000001.parquet` (damaged)" in md
     summary = json.loads((run / "report" / "summary.json").read_text())
     assert sum(summary["counts"].values()) == 36
+    # the machine-readable outputs say so too
+    assert summary["store"]["complete"] is False
+    assert (summary["store"]["chunks_read"], summary["store"]["chunks"]) == (3, 4)
+    assert (summary["store"]["points_read"], summary["store"]["points"]) == (36, 48)
+    assert summary["store"]["skipped"] == [{"file": "data/chunk-000001.parquet",
+                                            "why": "damaged"}]
+    assert (run / "report" / "table6_2.md").read_text().startswith("**PARTIAL REPORT: 3 of 4")
+
+
+def test_a_whole_store_reports_itself_whole_in_summary_json(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    assert tslip("report", f"run={run}", "figures=[]", "n_jobs=0").returncode == 0
+    store = json.loads((run / "report" / "summary.json").read_text())["store"]
+    assert store == {"complete": True, "chunks": 4, "chunks_read": 4, "points_read": 48,
+                     "points": 48, "skipped": []}
+    assert "PARTIAL" not in (run / "report" / "table6_2.md").read_text()
+
+
+def test_an_unreadable_chunk_is_named_unreadable_not_missing(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    (run / "data" / "chunk-000002.parquet").unlink()
+    (run / "data" / "chunk-000002.parquet").mkdir()  # exists, and reading it fails
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0", "--partial")
+    assert res.returncode == 0, res.stderr
+    assert "data/chunk-000002.parquet` (unreadable: " in (run / "report" / "report.md").read_text()
+    full = tslip("report", f"run={run}", "figures=[]", "n_jobs=0", f"out={tmp_path / 'r2'}")
+    assert full.returncode == 2 and "chunk-000002.parquet is damaged (unreadable" in full.stderr
 
 
 def test_a_resume_never_mixes_two_versions_of_the_code(reference, tmp_path):

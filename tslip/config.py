@@ -35,6 +35,11 @@ def compose(name: str, overrides: list[str] | tuple[str, ...] = ()) -> DictConfi
         with initialize_config_dir(config_dir=str(config_dir()), version_base=None):
             return hydra_compose(config_name=name, overrides=overrides)
 
+    for override in overrides:  # Hydra's own settings are not tslip's: none would take effect
+        key = str(override).lstrip("+~").split("=", 1)[0]
+        if key == "hydra" or key.startswith(("hydra.", "hydra/")):
+            raise ConfigError(f"bad configuration: {override} sets Hydra itself, which tslip "
+                              "does not use; no setting of tslip is named hydra")
     try:
         cfg = hydra(list(overrides))
     except Exception as exc:  # hydra and omegaconf raise many types; all are config errors

@@ -230,7 +230,9 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
     write_text(render.html(md, out, TITLE), out / "report.html")
     both = rs.compare(ctx.stats.table6_2(validity))
     write_table(both, out / "table6_2.csv")
-    write_text(rs.table6_2_markdown(ctx) + "\n", out / "table6_2.md")
+    banner = ctx.summary.get("store", {}).get("banner")  # a partial store's, as report.md's
+    write_text((f"{banner}\n\n" if banner else "") + rs.table6_2_markdown(ctx) + "\n",
+               out / "table6_2.md")
     write_table(rs.status_frame(ctx.stats), out / "status.csv")
     write_json(json.loads(json.dumps(ctx.summary, default=float)), out / "summary.json")
     ctx.cache["sections"] = done

@@ -226,16 +226,24 @@ def preamble(ctx) -> list:
     m, s = ctx.manifest, ctx.stats
     total = s.rows
     blocks = []
-    if not m.get("complete") or s.skipped:
-        entries = m.get("chunks", [])
+    entries = m.get("chunks", [])
+    planned = m.get("points") or sum(e.get("rows") or 0 for e in entries)
+    whole = bool(m.get("complete")) and not s.skipped
+    # also in summary.json (and table6_2.md), so that no output of a partial report reads as
+    # a whole one
+    ctx.summary["store"] = {"complete": whole, "chunks": len(entries),
+                            "chunks_read": len(entries) - len(s.skipped),
+                            "points_read": total, "points": planned,
+                            "skipped": [{"file": f, "why": why} for f, why in s.skipped]}
+    if not whole:
         read = len(entries) - len(s.skipped)
         names = ", ".join(f"`{f}` ({why})" for f, why in s.skipped[:8])
         more = f" and {len(s.skipped) - 8} more" if len(s.skipped) > 8 else ""
-        blocks.append(Text(
+        ctx.summary["store"]["banner"] = (
             f"**PARTIAL REPORT: {read} of {len(entries)} chunks verified and read, {total:,} "
-            f"of {m.get('points') or sum(e.get('rows') or 0 for e in entries):,} points "
-            "recorded; every number below covers only those.** "
-            + (f"Not read: {names}{more}." if s.skipped else "")))
+            f"of {planned:,} points recorded; every number below covers only those.** "
+            + (f"Not read: {names}{more}." if s.skipped else ""))
+        blocks.append(Text(ctx.summary["store"]["banner"]))
     t = thesis.numbers()
     valid = s.by_reading[s.main]["valid"]
     made = ctx.summary.get("provenance", {})  # what renders this report

@@ -320,14 +320,19 @@ class RunFolder:
                 raise ConfigError(self.incomplete_message(manifest))
             path = self.path / entry["file"]
             try:
-                data = path.read_bytes()
-            except OSError:
+                data, why = path.read_bytes(), None
+            except OSError as exc:
                 data = None
-            if data is None or store.sha256(data) != entry["sha256"]:
+                why = "missing" if not path.exists() else f"unreadable: {exc.strerror or exc}"
+            if data is not None and store.sha256(data) != entry["sha256"]:
+                why = "damaged"
+            if why is not None:
                 if partial:
-                    return skip(entry, "missing" if data is None else "damaged")
-                raise ConfigError(f"{path} is damaged (its content does not match the "
-                                  "manifest's hash); rerun the command that made it to "
+                    return skip(entry, why)
+                state = "missing" if why == "missing" else "damaged (" + (
+                    "its content does not match the manifest's hash" if data is not None
+                    else why) + ")"
+                raise ConfigError(f"{path} is {state}; rerun the command that made it to "
                                   "recompute it")
             try:
                 pf = pq.ParquetFile(pa.BufferReader(data), read_dictionary=dictionary)
