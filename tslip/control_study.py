@@ -45,8 +45,17 @@ from .controllers import (
     schedule,
     speed_sequence,
 )
+from .methods import METHODS
 from .model import ConfigError, Model, Tolerances
-from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
+from .runs import (
+    Backend,
+    Chunk,
+    RunFolder,
+    check_target,
+    checked_file,
+    config_digest,
+    run_chunks,
+)
 from .settings import Interval, axis_values, check_table
 from .tables import SCIPY_TIMED, STUDY_CONTROLLERS
 
@@ -237,7 +246,6 @@ def approximation_pe(study: Study) -> pd.DataFrame:
     with the thesis' validity rules; the model has no PD (as Table 6.2)."""
     from .approximation import APPROX_STATUS, approximate_batch, field_index
     from .dynamics import C_ALPHA
-    from .methods import METHODS
     from .neutral import neutral_angles
     from .prediction import QUANTITIES, Validity, prediction_errors, sweep_status
     from .stride import FIELD, STATUS, apex_map_batch, control_rows
@@ -279,15 +287,19 @@ def approximation_pe(study: Study) -> pd.DataFrame:
     return out
 
 
+#: ``pe_table``'s file in a control run, and its numeric columns (besides ``quantity``).
+PE_TABLE = "extras/approximation_pe.csv"
+PE_TABLE_NUMBERS = ("switch", "points", *(f"{s}_{m}" for m in METHODS
+                                          for s in ("mean", "std", "max")))
+
+
 def pe_table(pe: pd.DataFrame) -> pd.DataFrame:
     """Mean, std and max PE of each quantity and method over the valid points, with and
     without the switch."""
-    from .methods import METHODS
     from .prediction import QUANTITIES
 
     valid = pe[pe.status == "valid"]
-    columns = ["switch", "quantity", "points", *(f"{s}_{m}" for m in METHODS
-                                                 for s in ("mean", "std", "max"))]
+    columns = ["switch", "quantity", *PE_TABLE_NUMBERS[1:]]
     rows = []
     for switch, g in valid.groupby("switch"):
         for q in QUANTITIES:
@@ -375,13 +387,22 @@ def headline(run_dir) -> dict:
         for k, v in m.items():
             if not k.startswith("decision_us"):  # times are not headline numbers
                 numbers[f"control.{name}.{k}"] = v
-    pe = run_dir / "extras" / "approximation_pe.csv"
-    if pe.exists():
-        t = pd.read_csv(pe)
+    t = read_pe_table(run_dir)
+    if t is not None:
         for _, r in t[(t.switch) & (t.quantity.isin(["pdot_lo", "p_a"]))].iterrows():
             for method in ("none", "saranli", "arslan"):
                 numbers[f"control.switch_pe_{r.quantity}.{method}"] = float(r[f"mean_{method}"])
     return numbers
+
+
+def read_pe_table(run_dir) -> pd.DataFrame | None:
+    """The run's ``PE_TABLE`` (``pe_table``), checked (``tslip.runs.checked_file``: a damaged
+    file is a one-line error); None when the run has none."""
+    try:
+        return checked_file(Path(run_dir), PE_TABLE, f"tslip control out={run_dir}",
+                            PE_TABLE_NUMBERS, ["quantity"], rows=False)
+    except FileNotFoundError:
+        return None
 
 
 def _absent(v) -> bool:
@@ -540,9 +561,8 @@ def report_section(run_dir, frame: pd.DataFrame | None = None
               "`scipy.optimize.least_squares`, `controller.solver.kind=scipy`); they depend "
               "on the machine's load.", ""]
     lines += [f"- {line}" for line in _observations(m, frame, names, tol)]
-    pe = run_dir / "extras" / "approximation_pe.csv"
-    if pe.exists():
-        t = pd.read_csv(pe)
+    t = read_pe_table(run_dir)
+    if t is not None:
         methods = ("none", "saranli", "arslan")
         if t.empty:
             lines += ["", "The extended approximate map against the numerical map: no point "
@@ -620,7 +640,7 @@ def run_study(study: Study, raw: dict, out: Path, n_jobs: int = 1, progress=None
                          extra={"chunk_plan": [list(c) for c in chunks]})
     pe = approximation_pe(study)
     store.write_table(pe, out / "extras" / "approximation_pe.parquet", meta)
-    store.write_table(pe_table(pe), out / "extras" / "approximation_pe.csv")
+    store.write_table(pe_table(pe), out / PE_TABLE)
     frame = _read(out)  # the store, read once for the figures, the section and the metrics
     figures = draw(study, out, frame)
     text, _ = report_section(out, frame)

@@ -18,7 +18,7 @@ from .methods import METHODS
 from .prediction import LABELS as QUANTITY
 from .prediction import QUANTITIES, SWEEP_STATUS
 from .render import Figure, Skipped, Table, Text, article, count, from_stride, num, percent, signed
-from .runs import SIMULATE_RECORD
+from .runs import SIMULATE_RECORD, checked_file, run_problem
 from .settings import Interval, axis_values
 from .stats import BLOCKS, count_table, z_bands
 
@@ -59,8 +59,6 @@ def make_command(name: str, path: Path, extra: str = "") -> str:
 def missing_run(name: str, path: Path, extra: str = "") -> str:
     """Why a section skips sibling run ``name`` at ``path``: there is none, or what is wrong
     with the one there (incomplete, a damaged manifest, another kind of run)."""
-    from .runs import run_problem
-
     kind, what, _ = SIBLINGS[name]
     problem = run_problem(path, kind)
     if problem in (None, "missing"):
@@ -94,95 +92,14 @@ def run_config(ctx, name: str) -> dict:
 APEX_COLUMNS = ("stride", "z", "xd", "theta", "thetadot", "error")
 
 
-def _recorded(folder: Path, relative: str, damaged) -> dict | None:
-    """The record (bytes, sha256) the run's manifest keeps of its file ``relative``
-    (``summary.extras.<stem>``, as ``tslip fixed-points`` writes it); None when the run records
-    no extras (``simulate``, ``control``). A run that records its extras but not this one, or
-    records it malformed, does not vouch for the file: ``damaged(why)``."""
-    from .runs import MANIFEST
-
-    rel = Path(relative)
-    if len(rel.parts) != 2 or rel.parts[0] != "extras":
-        return None
-    summary = RunFolder_manifest(folder).get("summary")
-    extras = summary.get("extras") if isinstance(summary, dict) else None
-    if not extras:
-        return None
-    record = extras.get(rel.stem) if isinstance(extras, dict) else None
-    if record is None and isinstance(extras, dict):
-        raise damaged(f"not recorded in {folder / MANIFEST}")
-    if not isinstance(record, dict) or not isinstance(record.get("sha256"), str):
-        raise damaged(f"its record in {folder / MANIFEST} is malformed")
-    return record
-
-
 def sibling_file(ctx, name: str, relative: str, columns=(), text=(), rows: bool = True,
                  check=None):
-    """The file ``relative`` of sibling run ``name`` (``ctx.runs[name]``), read and checked:
-    a table (.parquet, .csv: a DataFrame) or a JSON object (a dict).
-
-    Where the run's manifest records the file's hash, the bytes must match it before they
-    are read. ``columns`` (numeric) and ``text`` (any dtype) must be there, with at least one
-    row unless ``rows`` is false; a JSON file must hold an object; ``check(obj)`` returns what
-    else is wrong (None: nothing). Anything wrong is a one-line ``ConfigError`` naming the
-    file and the command that writes it again. A missing file stays a ``FileNotFoundError``
-    (the caller's: a figure whose data is missing is skipped).
-    """
-    import io
-    import json
-
-    from . import store
-    from .model import ConfigError
-
+    """The file ``relative`` of sibling run ``name`` (``ctx.runs[name]``), read and checked by
+    ``tslip.runs.checked_file`` (its arguments), whose messages name the command that makes
+    the run again."""
     folder = ctx.runs[name]
-    path = folder / relative
-
-    def damaged(why: str) -> ConfigError:
-        why = " ".join(str(why).split())
-        why = why if len(why) <= 160 else why[:157] + "..."
-        return ConfigError(f"{path} is damaged ({why}); rerun "
-                           f"`{make_command(name, folder)}`")
-
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise
-    except OSError as exc:
-        raise damaged(f"unreadable: {exc.strerror or exc}") from None
-    record = _recorded(folder, relative, damaged)
-    if record is not None:
-        if "bytes" in record and len(data) != record["bytes"]:
-            raise damaged(f"{len(data)} bytes, its run recorded {record['bytes']}")
-        if store.sha256(data) != record["sha256"]:
-            raise damaged("content hash does not match its run's manifest")
-    kind = {".parquet": "Parquet", ".csv": "CSV", ".json": "JSON"}[path.suffix]
-    try:
-        if kind == "Parquet":
-            got = pd.read_parquet(io.BytesIO(data))
-        elif kind == "CSV":
-            got = pd.read_csv(io.BytesIO(data))
-        else:
-            got = json.loads(data)
-    except Exception as exc:  # noqa: BLE001 - whatever the parser makes of damaged bytes
-        first = (str(exc).strip().splitlines() or [""])[0]
-        raise damaged(f"not readable as {kind}: {type(exc).__name__}"
-                      + (f": {first}" if first else "")) from None
-    if kind == "JSON":
-        if not isinstance(got, dict):
-            raise damaged(f"holds a JSON {type(got).__name__}, not an object")
-    else:
-        missing = [c for c in (*columns, *text) if c not in got.columns]
-        if missing:
-            raise damaged("no column " + ", ".join(missing))
-        if rows and got.empty:
-            raise damaged("no rows")
-        wrong = [c for c in columns if len(got) and not pd.api.types.is_numeric_dtype(got[c])]
-        if wrong:
-            raise damaged("column " + ", ".join(wrong) + " is not numeric")
-    why = check(got) if check is not None else None
-    if why:
-        raise damaged(why)
-    return got
+    return checked_file(folder, relative, make_command(name, folder), columns, text, rows,
+                        check)
 
 
 def _sweep_model(ctx, kv: float):
@@ -1095,11 +1012,6 @@ def control(ctx) -> list:
         return [Skipped("Model-based control", missing_run("control", run))]
     from .control_study import report_section
 
-    if (run / "extras" / "approximation_pe.csv").exists():  # as report_section reads it
-        sibling_file(ctx, "control", "extras/approximation_pe.csv",
-                     ["switch", "points", *(f"{s}_{m}" for m in ("none", "saranli", "arslan")
-                                            for s in ("mean", "std", "max"))],
-                     ["quantity"], rows=False)
     md, figures = report_section(run)
     blocks = [Text("\n".join(line for line in md.splitlines() if not line.startswith("## ")))]
     for k, (png, caption) in enumerate(figures, start=1):

@@ -422,13 +422,95 @@ class RunFolder:
 
 def is_complete(path: Path, kind: str | None = None, digest: str | None = None) -> bool:
     """Whether ``path`` holds a complete run (of ``kind``, with config hash ``digest``)."""
-    try:
-        manifest = RunFolder(path, kind or "run").manifest()
-    except ConfigError:
+    if run_problem(path, kind) is not None:
         return False
-    return bool(manifest and manifest.get("complete")
-                and (kind is None or manifest.get("kind", "sweep") == kind)
-                and (digest is None or manifest.get("config_hash") == digest))
+    return digest is None or RunFolder(path, kind or "run").manifest().get("config_hash") \
+        == digest
+
+
+def _recorded_extra(folder: Path, relative: str, damaged) -> dict | None:
+    """The record (bytes, sha256) the run's manifest keeps of its file ``relative``
+    (``summary.extras.<stem>``, as ``tslip fixed-points`` writes it); None when the run records
+    no extras (``simulate``, ``control``). A run that records its extras but not this one, or
+    records it malformed, does not vouch for the file: ``damaged(why)``."""
+    rel = Path(relative)
+    if len(rel.parts) != 2 or rel.parts[0] != "extras":
+        return None
+    summary = (RunFolder(folder, "run").manifest() or {}).get("summary")
+    extras = summary.get("extras") if isinstance(summary, dict) else None
+    if not extras:
+        return None
+    record = extras.get(rel.stem) if isinstance(extras, dict) else None
+    if record is None and isinstance(extras, dict):
+        raise damaged(f"not recorded in {folder / MANIFEST}")
+    if not isinstance(record, dict) or not isinstance(record.get("sha256"), str):
+        raise damaged(f"its record in {folder / MANIFEST} is malformed")
+    return record
+
+
+def checked_file(folder: Path, relative: str, remake: str, columns=(), text=(),
+                 rows: bool = True, check=None):
+    """The file ``relative`` of the run at ``folder`` that is not one of its chunks, read and
+    checked: a table (.parquet, .csv: a pandas DataFrame) or a JSON object (a dict).
+
+    Where the run's manifest records the file's hash, the bytes must match it before they
+    are read. ``columns`` (numeric) and ``text`` (any dtype) must be there, with at least one
+    row unless ``rows`` is false; a JSON file must hold an object; ``check(obj)`` returns what
+    else is wrong (None: nothing). Anything wrong is a one-line ``ConfigError`` naming the
+    file and ``remake``, the command that writes it again. A missing file stays a
+    ``FileNotFoundError`` (the caller's: a figure whose data is missing is skipped).
+    """
+    import io
+
+    import pandas as pd
+
+    path = Path(folder) / relative
+
+    def damaged(why: str) -> ConfigError:
+        why = " ".join(str(why).split())
+        why = why if len(why) <= 160 else why[:157] + "..."
+        return ConfigError(f"{path} is damaged ({why}); rerun `{remake}`")
+
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise
+    except OSError as exc:
+        raise damaged(f"unreadable: {exc.strerror or exc}") from None
+    record = _recorded_extra(Path(folder), relative, damaged)
+    if record is not None:
+        if "bytes" in record and len(data) != record["bytes"]:
+            raise damaged(f"{len(data)} bytes, its run recorded {record['bytes']}")
+        if store.sha256(data) != record["sha256"]:
+            raise damaged("content hash does not match its run's manifest")
+    kind = {".parquet": "Parquet", ".csv": "CSV", ".json": "JSON"}[path.suffix]
+    try:
+        if kind == "Parquet":
+            got = pd.read_parquet(io.BytesIO(data))
+        elif kind == "CSV":
+            got = pd.read_csv(io.BytesIO(data))
+        else:
+            got = json.loads(data)
+    except Exception as exc:  # noqa: BLE001 - whatever the parser makes of damaged bytes
+        first = (str(exc).strip().splitlines() or [""])[0]
+        raise damaged(f"not readable as {kind}: {type(exc).__name__}"
+                      + (f": {first}" if first else "")) from None
+    if kind == "JSON":
+        if not isinstance(got, dict):
+            raise damaged(f"holds a JSON {type(got).__name__}, not an object")
+    else:
+        missing = [c for c in (*columns, *text) if c not in got.columns]
+        if missing:
+            raise damaged("no column " + ", ".join(missing))
+        if rows and got.empty:
+            raise damaged("no rows")
+        wrong = [c for c in columns if len(got) and not pd.api.types.is_numeric_dtype(got[c])]
+        if wrong:
+            raise damaged("column " + ", ".join(wrong) + " is not numeric")
+    why = check(got) if check is not None else None
+    if why:
+        raise damaged(why)
+    return got
 
 
 def run_problem(path: Path, kind: str | None = None) -> str | None:
@@ -503,11 +585,10 @@ def foreign_contents(path: Path, own: str | None = None) -> str | None:
     write into it (a report's figures would replace, or remove, the run's own): a run's
     manifest, a simulation's record (unless ``own`` names it, the command's own), or a run's
     chunk folder; None if nothing."""
-    manifest = path / MANIFEST
-    if manifest.is_file():
+    if (path / MANIFEST).is_file():
         try:
-            kind = json.loads(manifest.read_text()).get("kind", "sweep")
-        except (OSError, ValueError, AttributeError):
+            kind = (RunFolder(path, "run").manifest() or {}).get("kind", "sweep")
+        except ConfigError:  # a damaged manifest still says a run is there
             kind = None
         return f"a {kind} run" if isinstance(kind, str) else "a run's manifest"
     if own != SIMULATE_RECORD and (path / SIMULATE_RECORD).is_file():

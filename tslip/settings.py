@@ -244,12 +244,7 @@ def writable_folder(where: str, value) -> Path:
                                                                                      "none"):
         raise ConfigError(f"{where} must name a folder, got {value!r}")
     path = Path(value)
-    try:
-        path.exists()
-    except OSError as exc:  # a name longer than the file system takes, say
-        raise ConfigError(f"{where}: {str(path)[:80]} cannot be a folder "
-                          f"({exc.strerror or exc})") from None
-    if path.exists() and not path.is_dir():
+    if _exists(where, path, "folder") and not path.is_dir():
         raise ConfigError(f"{where}: {path} exists and is not a folder")
     probe, below = path, []
     while not probe.exists():
@@ -268,6 +263,16 @@ def writable_folder(where: str, value) -> Path:
     except OSError as exc:
         raise ConfigError(f"{where}: {probe} is not writable ({exc.strerror or exc})") from None
     return path
+
+
+def _exists(where: str, path: Path, what: str) -> bool:
+    """Whether ``path`` exists; a path the file system cannot even look up (a name longer
+    than it takes, say) is a ``ConfigError``."""
+    try:
+        return path.exists()
+    except OSError as exc:
+        raise ConfigError(f"{where}: {str(path)[:80]} cannot be a {what} "
+                          f"({exc.strerror or exc})") from None
 
 
 def _name_lengths(where: str, existing: Path, names: list[str]) -> None:
@@ -293,12 +298,8 @@ def writable_file(where: str, value) -> Path:
         raise ConfigError(f"{where} must name a file, got {value!r}")
     path = Path(value)
     writable_folder(where, str(path.parent))
-    try:
-        if path.is_dir():
-            raise ConfigError(f"{where}: {path} is a folder, not a file")
-    except OSError as exc:  # a name longer than the file system takes, say
-        raise ConfigError(f"{where}: {str(path)[:80]} cannot be a file "
-                          f"({exc.strerror or exc})") from None
+    if _exists(where, path, "file") and path.is_dir():
+        raise ConfigError(f"{where}: {path} is a folder, not a file")
     return path
 
 
