@@ -218,6 +218,10 @@ SWEEP = [
     ("model.g=1e20", "model.g"), ("model.r0=0.01", "model.r0"),
     ("backend=foo", "backend"), ("backend=dask scheduler=foo", "scheduler"),
     ("scheduler=", "scheduler"), ("validity=nosuch", "validity"),
+    # nothing listens on port 1; a port out of range; no port
+    ("backend=dask scheduler=tcp://127.0.0.1:1", "nothing answers at tcp://127.0.0.1:1"),
+    ("backend=dask scheduler=tcp://127.0.0.1:99999", "scheduler"),
+    ("backend=dask scheduler=tcp://127.0.0.1", "scheduler"),
     ("validity.max_compression=2", "validity.max_compression"),
     ("validity.exclude_pull_at_touchdown=maybe", "validity.exclude_pull_at_touchdown"),
     ("neutral.definition=foo", "neutral.definition"),

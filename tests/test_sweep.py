@@ -309,6 +309,21 @@ def test_dask_local_cluster_gives_the_same_store(tmp_path):
     pd.testing.assert_frame_equal(load(a), load(b))
 
 
+def test_a_dask_scheduler_at_an_address_gives_the_same_store(tmp_path):
+    """scheduler=tcp://HOST:PORT: the address is reached before any write (the settings'
+    check), then the chunks run on that cluster's workers."""
+    distributed = pytest.importorskip("distributed")
+    a, b = tmp_path / "loky", tmp_path / "dask"
+    assert tslip("sweep", "grid=smoke", "chunk_size=12", f"out={a}", "--no-progress"
+                 ).returncode == 0
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  protocol="tcp", dashboard_address=None) as cluster:
+        res = tslip("sweep", "grid=smoke", "chunk_size=12", "backend=dask",
+                    f"scheduler={cluster.scheduler_address}", f"out={b}", "--no-progress")
+    assert res.returncode == 0, res.stderr
+    pd.testing.assert_frame_equal(load(a), load(b))
+
+
 def test_a_chunk_without_a_tally_is_counted_from_the_store(tmp_path):
     from tslip.runs import RunFolder, tally_total
     from tslip.sweep import summarize

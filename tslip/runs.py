@@ -533,6 +533,9 @@ def run_problem(path: Path, kind: str | None = None) -> str | None:
     return None
 
 
+DASK_EXTRA = "backend=dask needs the dask extra: pip install 'tslip[dask]'"
+
+
 @dataclass(frozen=True)
 class Backend:
     """Where chunks run: ``loky`` processes here, or a Dask cluster (``scheduler`` local or
@@ -541,6 +544,28 @@ class Backend:
     n_jobs: int = 1
     kind: str = "loky"
     scheduler: str = "local"
+
+    def check(self, timeout: float = 5.0) -> None:
+        """Refuse, before any work or write, a Dask backend that cannot run: the extra not
+        installed, or a scheduler address that is malformed or that nothing answers at (a
+        TCP connection, closed at once, within ``timeout`` seconds)."""
+        if self.kind != "dask":
+            return
+        import importlib.util
+        import socket
+
+        if importlib.util.find_spec("distributed") is None:
+            raise ConfigError(DASK_EXTRA)
+        if self.scheduler == "local":
+            return
+        host, _, port = self.scheduler.removeprefix("tcp://").rpartition(":")
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise ConfigError(f"scheduler must be tcp://HOST:PORT, got {self.scheduler!r}")
+        try:
+            socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+        except OSError as exc:
+            raise ConfigError(f"scheduler: nothing answers at {self.scheduler} "
+                              f"({exc.strerror or exc})") from None
 
     @contextlib.contextmanager
     def parallel(self, n_chunks: int):
@@ -556,8 +581,7 @@ class Backend:
         try:
             from distributed import Client, LocalCluster
         except ImportError:
-            raise ConfigError("backend=dask needs the dask extra: pip install 'tslip[dask]'") \
-                from None
+            raise ConfigError(DASK_EXTRA) from None
         cluster = None
         if self.scheduler == "local":
             cluster = LocalCluster(n_workers=max(1, min(self.n_jobs, n_chunks)),

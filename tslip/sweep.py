@@ -120,6 +120,7 @@ def settings_from(cfg) -> Settings:
     settings = Settings(science=science, out=v["out"], resolved=raw,
                         backend=Backend(v["n_jobs"], v["backend"], v["scheduler"]))
     check_target(RunFolder(settings.out, KIND), science.digest())
+    settings.backend.check()
     return settings
 
 
