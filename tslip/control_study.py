@@ -612,15 +612,15 @@ def study_from(cfg) -> tuple[Study, dict, dict]:
 
 
 def draw(study: Study, out: Path, frame: pd.DataFrame | None = None) -> list:
-    from .figures_control import basins_figure, convergence_figure, speed_figure
+    from .figures_control import FALLEN_ERROR, basins_figure, convergence_figure, speed_figure
 
     frame = _read(out) if frame is None else frame
     figs = []
     conv = frame[frame.part == "convergence"]
     if len(conv):
-        # a fallen start stays far from X* (the figure's 10) to the last stride, also where
+        # a fallen start stays far from X* (at FALLEN_ERROR) to the last stride, also where
         # every start of a controller fell before it (the figure's table would drop them)
-        conv = conv.assign(error_full=conv.error_full.fillna(10.0))
+        conv = conv.assign(error_full=conv.error_full.fillna(FALLEN_ERROR))
         figs += convergence_figure(conv, study.tolerance, out / "convergence")
     basin = frame[frame.part == "basin"]
     if len(basin):

@@ -51,23 +51,32 @@ def _label(name: str) -> str:
     return LABELS.get(name, name)
 
 
+#: The error a fallen start is drawn at in the convergence figure (its error is NaN from its
+#: fall on): far from X*, inside the axis, on the dotted line labelled "fallen".
+FALLEN_ERROR = 10.0
+
+
 def convergence_figure(conv: pd.DataFrame, tolerance: float, stem) -> list:
-    """Median (and 25-75 %) error to X* against stride from the random starts."""
+    """Median (and 25-75 %) error to X* against stride from the random starts; a fallen
+    start counts as ``FALLEN_ERROR`` from its fall on."""
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for name, g in conv.groupby("controller"):
         err = g.pivot_table(index="start", columns="stride", values="error_full")
-        err = err.fillna(10.0)  # a fallen start stays far from X*
+        err = err.fillna(FALLEN_ERROR)
         q = err.quantile([0.25, 0.5, 0.75]).to_numpy()
         strides = err.columns.to_numpy()
         colour = COLOURS.get(name)
         ax.semilogy(strides, np.maximum(q[1], 1e-16), "o-", ms=3, color=colour,
                     label=_label(name))
-        ax.fill_between(strides, np.maximum(q[0], 1e-16), np.minimum(q[2], 10.0),
+        ax.fill_between(strides, np.maximum(q[0], 1e-16), np.minimum(q[2], FALLEN_ERROR),
                         color=colour, alpha=0.15)
     ax.axhline(tolerance, color="k", ls=":", lw=0.8)
+    ax.axhline(FALLEN_ERROR, color="tab:red", ls=":", lw=0.8)
+    ax.annotate("fallen", (0.01, FALLEN_ERROR), xycoords=("axes fraction", "data"),
+                xytext=(0, 2), textcoords="offset points", fontsize=7, color="tab:red")
     ax.set_xlabel("stride")
     ax.set_ylabel("||X − X*|| / ||X*||")
-    ax.set_ylim(1e-12, 2.0)
+    ax.set_ylim(1e-12, 3 * FALLEN_ERROR)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title(f"Convergence from {conv.start.nunique()} random apex states (numerical plant)")
