@@ -6,7 +6,8 @@ baseline version of tslip, in the same run.
 The store has the exact columns of a real sweep chunk (computed on a few points), the grid
 inputs of `grid=table6_1` in ``idx`` order, 263 chunks of 20,000 rows, the statuses' columns
 filled so that every validity reading keeps a realistic share (about 9 % valid under the
-thesis' rules, as the real sweep's 8.6 %), no states for failed strides, log-normal PEs, and
+thesis' rules, as the real sweep's 8.6 %), no states for failed strides (NaN, not nulls, and
+non-nullable fields, as a sweep writes them), log-normal PEs, and
 a complete manifest with each chunk's rows and sha256, so every version's reader verifies it
 as a real one. ``--store DIR`` benchmarks an existing sweep store instead (e.g.
 results/full/sweep).
@@ -42,6 +43,16 @@ from _measure import run_measured
 
 ROOT = Path(__file__).resolve().parents[1]
 CHUNK = 20_000
+
+
+def sweep_like(frame: pd.DataFrame):
+    """``frame`` as the pyarrow Table a sweep writes: NaN kept as NaN (``from_pandas`` would
+    make them nulls, which a sweep's chunk never holds) and every field non-nullable."""
+    import pyarrow as pa
+
+    arrays = [pa.array(frame[c].to_numpy()) for c in frame.columns]
+    return pa.Table.from_arrays(arrays, schema=pa.schema(
+        [pa.field(c, a.type, nullable=False) for c, a in zip(frame.columns, arrays)]))
 
 
 def make_store(path: Path, scale: int = 1, seed: int = 0) -> int:
@@ -90,8 +101,8 @@ def make_store(path: Path, scale: int = 1, seed: int = 0) -> int:
                 cols[name] = np.round(rng.lognormal(0.7, 0.8, n), 4)
             elif not pd.api.types.is_numeric_dtype(dtype):
                 cols[name] = np.full(n, "ok")
-            else:
-                cols[name] = rng.random(n)
+            else:  # states: float32 mantissas, so that they compress about as a real
+                cols[name] = rng.random(n).astype(np.float32).astype(np.float64)  # store's
         frame = pd.DataFrame(cols)[list(template.columns)]
         from tslip.prediction import Validity, sweep_status
 
@@ -103,7 +114,7 @@ def make_store(path: Path, scale: int = 1, seed: int = 0) -> int:
         frame["status"] = sweep_status(frame, Validity())
         name = f"data/chunk-{k:06d}.parquet"
         entries.append({"file": name, "start": start, "stop": stop,
-                        **store.write_table(frame, path / name)})
+                        **store.write_table(sweep_like(frame), path / name)})
     for copy in range(1, scale):  # hard links: the same bytes, another chunk of the store
         for k, e in enumerate(entries[:len(chunks)]):
             name = f"data/chunk-{copy * len(chunks) + k:06d}.parquet"

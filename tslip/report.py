@@ -33,11 +33,14 @@ TITLE = "tslip report"
 @dataclass(frozen=True)
 class SectionSpec:
     """One section of the report: ``build(ctx)`` returns its blocks; ``runs`` names the
-    sibling run folders it reads."""
+    sibling run folders it reads. ``first``: built before the others (the figures, so that
+    the figure processes draw while the rest is built); the report keeps the order of
+    ``SECTIONS``."""
 
     title: str
     build: Callable
     runs: tuple[str, ...] = ()
+    first: bool = False
 
 
 #: The report, section by section (adding a study's section is one entry here).
@@ -53,7 +56,7 @@ SECTIONS: tuple[SectionSpec, ...] = (
     SectionSpec("Reproducibility: what moves the embedded λ_max", rs.embedded,
                 ("fixed_points_embedded",)),
     SectionSpec("Figures, in the thesis' order", rf.figures,
-                ("fixed_points_cpp", "fixed_points_embedded", "simulate", "basin")),
+                ("fixed_points_cpp", "fixed_points_embedded", "simulate", "basin"), first=True),
     SectionSpec("Model-based gait control beyond the thesis", rs.control, ("control",)),
     SectionSpec("Status counts", rs.statuses),
 )
@@ -152,11 +155,13 @@ def sweep_statistics(run: Path, manifest: dict, validity: str, partial: bool = F
 
 
 def figure_pool(n: int):
-    """``n`` processes that draw figures (started now, so that they import matplotlib while
-    the store streams); None for n = 0."""
+    """``n`` processes that draw figures, started now by a thread of their own (so that they
+    import matplotlib while the store streams and this thread prepares the first figures);
+    None for n = 0."""
     if n <= 0:
         return None
     import multiprocessing
+    import threading
     from concurrent.futures import ProcessPoolExecutor
 
     from .figures import warm
@@ -166,8 +171,15 @@ def figure_pool(n: int):
     context = multiprocessing.get_context("forkserver")
     context.set_forkserver_preload(["tslip.figures", "tslip.figures_gait"])
     pool = ProcessPoolExecutor(max_workers=n, mp_context=context)
-    for _ in range(n):
-        pool.submit(warm)
+
+    def start():  # a submit waits for the fork server; a later one waits for this one
+        try:
+            for _ in range(n):
+                pool.submit(warm)
+        except RuntimeError:  # the report stopped (the pool shut down) meanwhile
+            pass
+
+    threading.Thread(target=start, daemon=True, name="tslip-figure-pool").start()
     return pool
 
 
@@ -219,21 +231,25 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
                 ctx.stats = job.result()
         out.mkdir(parents=True, exist_ok=True)
         ctx.unstage()
-        done = [render.Section(spec.title, spec.build(ctx))
-                for spec in (sections or SECTIONS)]
+        specs = sections or SECTIONS
+        built = {k: specs[k].build(ctx)
+                 for k in sorted(range(len(specs)), key=lambda k: not specs[k].first)}
+        done = [render.Section(spec.title, built[k]) for k, spec in enumerate(specs)]
+        # the texts and tables are made while the last figures draw; written once they are
+        md = render.markdown(TITLE, rs.preamble(ctx), done)
+        both = rs.compare(ctx.stats.table6_2(validity))
+        banner = ctx.summary.get("store", {}).get("banner")  # a partial store's, as report.md's
+        table_md = (f"{banner}\n\n" if banner else "") + rs.table6_2_markdown(ctx) + "\n"
+        statuses = rs.status_frame(ctx.stats)
         ctx.finish()
     finally:
         ctx.finish(cancel=True)
         shutil.rmtree(staging, ignore_errors=True)
-    md = render.markdown(TITLE, rs.preamble(ctx), done)
     write_text(md, out / "report.md")
-    write_text(render.html(md, out, TITLE), out / "report.html")
-    both = rs.compare(ctx.stats.table6_2(validity))
+    write_text(render.html(md, out, TITLE), out / "report.html")  # embeds the figures' PNGs
     write_table(both, out / "table6_2.csv")
-    banner = ctx.summary.get("store", {}).get("banner")  # a partial store's, as report.md's
-    write_text((f"{banner}\n\n" if banner else "") + rs.table6_2_markdown(ctx) + "\n",
-               out / "table6_2.md")
-    write_table(rs.status_frame(ctx.stats), out / "status.csv")
+    write_text(table_md, out / "table6_2.md")
+    write_table(statuses, out / "status.csv")
     write_json(json.loads(json.dumps(ctx.summary, default=float)), out / "summary.json")
     ctx.cache["sections"] = done
     return ctx

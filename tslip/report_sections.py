@@ -611,13 +611,15 @@ def block_table(both: pd.DataFrame, block: str) -> Table:
     """One block of Table 6.2: ours, the thesis and the signed differences in their own
     columns (Δ = ours − thesis)."""
     part = both[both.block == block]
+    first = {}  # (quantity, method) -> its first row, as a dict
+    for r in part.to_dict("records"):
+        first.setdefault((r["quantity"], r["method"]), r)
     rows = []
     for q in QUANTITIES:
         for m in METHODS:
-            r = part[(part.quantity == q) & (part.method == m)]
-            if r.empty:
+            r = first.get((q, m))
+            if r is None:
                 continue
-            r = r.iloc[0]
             rows.append([QUANTITY[q], METHOD_LABEL[m], _pm(r["mean"], r["std"]),
                          _pm(r["mean_thesis"], r["std_thesis"]), signed(r["mean_diff"]),
                          signed(r["std_diff"]), num(r["max"]), num(r["max_thesis"]),

@@ -34,6 +34,7 @@ from .prediction import (
     SWEEP_STATUS,
     Labels,
     Validity,
+    approximation_rules,
     status_codes,
 )
 from .settings import ConfigError
@@ -337,11 +338,15 @@ def labels(column) -> Labels:
 
 
 def numbers(table, name: str) -> np.ndarray:
-    """A numeric (or boolean) Arrow column as a float64 numpy array (nulls as NaN)."""
+    """A numeric (or boolean) Arrow column as a float64 numpy array (nulls as NaN): a
+    read-only view of a float64 column without nulls (a sweep's states and PEs), else a
+    copy."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
     col = table.column(name)
+    if col.num_chunks == 1 and pa.types.is_float64(col.type) and col.null_count == 0:
+        return col.chunk(0).to_numpy()
     if not pa.types.is_floating(col.type):
         col = pc.cast(col, pa.float64())
     return np.asarray(col.to_numpy(), dtype=np.float64)  # nulls become NaN
@@ -452,14 +457,13 @@ def table_frame(frame: pd.DataFrame, blocks: dict) -> pd.DataFrame:
     rows = []
     for block in blocks:
         code = float(names.index(block))
+        got = frame.loc[code].to_dict() if not frame.empty and code in frame.index else {}
         for q in QUANTITIES:
             for m in METHODS:
                 c = f"pe_{q}_{m}"
-                have = not frame.empty and code in frame.index
-                get = (lambda s, c=c, code=code: frame.loc[code, (c, s)]) if have else \
-                    (lambda s: 0 if s == "n" else math.nan)
-                rows.append({"block": block, "quantity": q, "method": m, "n": int(get("n")),
-                             "mean": get("mean"), "std": get("std"), "max": get("max")})
+                rows.append({"block": block, "quantity": q, "method": m,
+                             "n": int(got.get((c, "n"), 0)),
+                             **{k: got.get((c, k), math.nan) for k in ("mean", "std", "max")}})
     return pd.DataFrame(rows)
 
 
@@ -548,8 +552,9 @@ def _fold(s: SweepStats, table, grid, model, tables_for) -> None:
     readings, main = s.readings, s.main
     s.rows += table.num_rows
     st_own = labels(table.column("status"))
-    for k, name in enumerate(st_own.names):
-        s.counts[name] = s.counts.get(name, 0) + int(np.count_nonzero(st_own.codes == k))
+    own = np.bincount(st_own.codes[st_own.codes >= 0], minlength=len(st_own.names))
+    for name, n in zip(st_own.names, own.tolist()):
+        s.counts[name] = s.counts.get(name, 0) + n
     cols = _status_inputs(table)
     axes = _axes(table, grid, model.m if model is not None else None)
     block = (column(axes, "thetadot_a") != 0.0).astype(np.float64)
@@ -698,9 +703,8 @@ def _alt_block(s: SweepStats, table, cols: dict, axes: dict, block: np.ndarray, 
     recomputed (``tslip.sweep.approximate_columns``) for the rows the numerical rules keep."""
     from .sweep import approximate_columns
 
-    numeric = [status_codes(cols, s.readings[r], approximation=False) == CODE["valid"]
-               for r in tables_for]
-    rows = (block != 0.0) & np.logical_or.reduce(numeric)
+    numeric = [status_codes(cols, s.readings[r], approximation=False) for r in tables_for]
+    rows = (block != 0.0) & np.logical_or.reduce([c == CODE["valid"] for c in numeric])
     if not rows.any():
         return
     inputs = {k: column(axes, k)[rows] for k in ("z_a", "xd_a", "theta_a", "thetadot_a", "kv")}
@@ -708,12 +712,11 @@ def _alt_block(s: SweepStats, table, cols: dict, axes: dict, block: np.ndarray, 
     num = {k[4:]: numbers(table, k)[rows] for k in ALT_INPUTS if k.startswith("num_")}
     num["apex_z"] = cols["num_apex_z"][rows]
     alt = approximate_columns(inputs, num, model, s.alt_pitch)
-    sub = {c: (v[rows] if isinstance(v, np.ndarray) else Labels(v.codes[rows], v.names))
-           for c, v in cols.items()}
-    sub["approx_status"] = Labels.of(alt["approx_status"])
+    approx = Labels.of(alt["approx_status"])
     tbits = np.zeros(int(rows.sum()), dtype=np.int64)
-    for k, r in enumerate(tables_for):
-        tbits |= (status_codes(sub, s.readings[r]) == CODE["valid"]).astype(np.int64) << k
+    for k, c in enumerate(numeric):
+        valid = approximation_rules(c[rows], approx) == CODE["valid"]
+        tbits |= valid.astype(np.int64) << k
     keep = tbits != 0
     pe = np.vstack([alt[c] for c in PE_COLUMNS])[:, keep]
     s.alt_table.add((np.ones(int(keep.sum())), (_BITS[len(tables_for)], tbits[keep])), pe)
