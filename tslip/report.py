@@ -86,7 +86,7 @@ class Context:
     def draw(self, fn: Callable, *args) -> list[Path]:
         """``fn(*args)`` draws a figure whose stem is its last argument; in the figure
         processes when there are any (the files exist once ``finish`` returns), into the
-        staging folder while there is one (moved to ``out`` by ``unstage``)."""
+        staging folder while there is one (moved to ``out`` by ``finish``)."""
         stem = Path(args[-1])
         final = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
         if self.staging is not None:
@@ -101,21 +101,22 @@ class Context:
         return final
 
     def unstage(self) -> None:
-        """Move the staged figures into ``out`` (waiting for each) and stop staging."""
-        for job, staged, stem in self.staged:
-            if job is not None:
-                job.result()
-            for suffix in (".png", ".pdf"):
-                shutil.move(staged.with_suffix(suffix), stem.with_suffix(suffix))
-        self.staged, self.staging = [], None
+        """Stop staging: the figures drawn from now on go to ``out`` directly; the staged ones
+        move there in ``finish``, once drawn (the figure processes go on drawing them while
+        the sections are built)."""
+        self.staging = None
 
     def finish(self, cancel: bool = False) -> None:
-        """Wait for every figure (re-raising a failed one; ``cancel``: drop them) and stop
-        the figure processes."""
+        """Wait for every figure (re-raising a failed one; ``cancel``: drop them), move the
+        staged ones into ``out`` and stop the figure processes."""
         try:
             if not cancel:
                 for job in self.drawing:
                     job.result()
+                for _, staged, stem in self.staged:
+                    for suffix in (".png", ".pdf"):
+                        shutil.move(staged.with_suffix(suffix), stem.with_suffix(suffix))
+                self.staged = []
         finally:
             if self.pool is not None:
                 self.pool.shutdown(wait=True, cancel_futures=True)
