@@ -17,6 +17,7 @@ names its case.
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
 import os
 import queue
@@ -57,6 +58,12 @@ class Case:
     files: dict[str, str | bytes | None] = field(default_factory=dict)  # None: a folder
     root_skips: bool = False  # needs permission bits that root ignores
     chmod: dict[str, int] = field(default_factory=dict)
+    needs: str | None = None  # a module of an optional extra the case needs
+
+
+def _missing(case: Case) -> bool:
+    """Whether the optional module the case needs is not installed."""
+    return case.needs is not None and importlib.util.find_spec(case.needs) is None
 
 
 def single(*extra: str, z="1.2", xd="3.0", alpha="110") -> list[str]:
@@ -218,10 +225,6 @@ SWEEP = [
     ("model.g=1e20", "model.g"), ("model.r0=0.01", "model.r0"),
     ("backend=foo", "backend"), ("backend=dask scheduler=foo", "scheduler"),
     ("scheduler=", "scheduler"), ("validity=nosuch", "validity"),
-    # nothing listens on port 1; a port out of range; no port
-    ("backend=dask scheduler=tcp://127.0.0.1:1", "nothing answers at tcp://127.0.0.1:1"),
-    ("backend=dask scheduler=tcp://127.0.0.1:99999", "scheduler"),
-    ("backend=dask scheduler=tcp://127.0.0.1", "scheduler"),
     ("validity.max_compression=2", "validity.max_compression"),
     ("validity.exclude_pull_at_touchdown=maybe", "validity.exclude_pull_at_touchdown"),
     ("neutral.definition=foo", "neutral.definition"),
@@ -233,6 +236,15 @@ SWEEP = [
 for words, needle in SWEEP:
     add(Case(f"sweep-{words}", ["sweep", *words.split(" "), "--no-progress"], needle,
              {"in.csv": GOOD, "d/notes.txt": "not a run"}))
+# scheduler addresses the dask extra's checks refuse: nothing listens on port 1; a port out of
+# range; no port; an IPv6 address without brackets; no host
+for words, needle in [
+    ("scheduler=tcp://127.0.0.1:1", "nothing answers at tcp://127.0.0.1:1"),
+    ("scheduler=tcp://127.0.0.1:99999", "scheduler"), ("scheduler=tcp://127.0.0.1", "scheduler"),
+    ("scheduler=tcp://::1:8786", "scheduler"), ("scheduler=tcp://:8786", "scheduler"),
+]:
+    add(Case(f"sweep-dask-{words}", ["sweep", "backend=dask", words, "--no-progress"], needle,
+             needs="distributed"))
 add(Case("sweep-out-read-only", ["sweep", "out=ro/run"], "ro", {"ro": None}, root_skips=True,
          chmod={"ro": 0o555}))
 add(Case("sweep-other-config", ["sweep", "out=run", "grid=smoke"], "run",
@@ -508,7 +520,7 @@ def _run(case: Case, where: Path, runner) -> dict:
     return {"code": code, "stderr": stderr, "before": before, "after": after}
 
 
-TODO = [c for c in CASES if not (c.root_skips and ROOT)]
+TODO = [c for c in CASES if not (c.root_skips and ROOT) and not _missing(c)]
 #: cases also run as a real ``python -m tslip`` subprocess, to show that the fork server runs
 #: a command line as the interpreter does: every 20th case and the command line's own errors
 SAMPLE = [c for i, c in enumerate(TODO) if i % 20 == 0 or c.name.startswith("cli-")]
@@ -553,6 +565,8 @@ def test_the_cases_have_distinct_names():
 def test_bad_input_is_one_line_exit_2_and_writes_nothing(case, results):
     if case.root_skips and ROOT:
         pytest.skip("running as root: permission bits do not stop the writes")
+    if _missing(case):
+        pytest.skip(f"needs {case.needs} (an optional extra)")
     r = results[case.name]
     lines = r["stderr"].strip().splitlines()
     assert "Traceback" not in r["stderr"]

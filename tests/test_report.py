@@ -406,3 +406,42 @@ def test_the_reading_setting_puts_table_6_2_under_that_reading(tmp_path, reading
     for block, rows in (("thetadot_zero", frame[frame.thetadot_a == 0]),
                         ("thetadot_nonzero", frame[frame.thetadot_a != 0])):
         assert (table[table.block == block].n == len(rows)).all()
+
+
+def test_a_report_that_fails_leaves_out_as_it_was_and_one_that_succeeds_only_its_files(
+        tmp_path):
+    """The report is made in a staging folder and published at the end: a section that
+    fails after the figures were drawn changes nothing in ``out``; a report that succeeds
+    removes the figure files of an earlier report that it does not draw (here Figure R.1,
+    which needs a mass sweep, and a stray fig9_9), and nothing else."""
+    from dataclasses import replace
+
+    from tslip import report
+    from tslip.settings import ConfigError
+
+    run, out = tmp_path / "smoke", tmp_path / "rep"
+    assert tslip("sweep", "grid=smoke", f"out={run}", "--no-progress").returncode == 0
+    out.mkdir()
+    earlier = {"fig6_1.png": b"old", "figR_1.png": b"old", "figR_1.pdf": b"old",
+               "fig9_9.pdf": b"old", "report.md": b"old", "notes.txt": b"mine"}
+    for name, data in earlier.items():
+        (out / name).write_bytes(data)
+
+    def boom(ctx):
+        raise ConfigError("a later section fails")
+
+    figures_first = [s for s in report.SECTIONS if s.first]
+    assert figures_first  # the figures' section is built first, so it has drawn already
+    with pytest.raises(ConfigError, match="a later section fails"):
+        report.build(run, out, n_jobs=2, sections=(*report.SECTIONS,
+                                                   replace(report.SECTIONS[0], build=boom)))
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == earlier
+
+    report.build(run, out, n_jobs=2)
+    names = {p.name for p in out.iterdir()}
+    assert not {"figR_1.png", "figR_1.pdf", "fig9_9.pdf"} & names
+    assert (out / "notes.txt").read_bytes() == b"mine"
+    assert {"fig6_1.png", "fig6_5.pdf", "report.md", "summary.json"} <= names
+    assert (out / "fig6_1.png").read_bytes()[:4] == b"\x89PNG"
+    md = (out / "report.md").read_text()
+    assert all(f"({p.name})" in md for p in out.glob("fig*.png"))

@@ -369,3 +369,19 @@ def test_a_tampered_tally_is_not_trusted_on_resume(tmp_path, tampered):
     assert got["chunks"][0]["tally"] == true_tally
     assert got["summary"]["status_counts"] == want["status_counts"]
     assert got["summary"]["computed_chunks"] == 0
+
+
+def test_a_complete_sweep_needs_no_scheduler(tmp_path):
+    """A run with nothing left to compute is not refused for a Dask scheduler that is gone
+    (``tslip reproduce`` skips such a stage); one with work left is, before any write."""
+    out = tmp_path / "s"
+    assert tslip("sweep", "grid=smoke", "chunk_size=12", f"out={out}", "--no-progress"
+                 ).returncode == 0
+    gone = ("backend=dask", "scheduler=tcp://127.0.0.1:1")
+    res = tslip("sweep", "grid=smoke", "chunk_size=12", *gone, f"out={out}", "--no-progress")
+    assert res.returncode == 0, res.stderr
+    assert "0 computed" in res.stdout
+    pytest.importorskip("distributed")
+    other = tmp_path / "t"
+    res = tslip("sweep", "grid=smoke", "chunk_size=12", *gone, f"out={other}", "--no-progress")
+    assert res.returncode == 2 and "nothing answers" in res.stderr and not other.exists()

@@ -12,6 +12,7 @@ that name).
 
 from __future__ import annotations
 
+import re
 import shutil
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -65,9 +66,18 @@ RUNS = tuple(dict.fromkeys(r for spec in SECTIONS for r in spec.runs))
 
 
 
+#: The report's figure files (``fig3_2.png``, ``figR_1.pdf``, ``figC_1.png``, ...): those of an
+#: earlier report in ``out`` that this one does not draw are removed when it is published.
+FIGURE_FILE = re.compile(r"fig[0-9A-Z]+_[0-9]+\.(png|pdf)")
+
+
 @dataclass
 class Context:
-    """What every section may read: the run, its stats, the sibling runs, the settings."""
+    """What every section may read: the run, its stats, the sibling runs, the settings.
+
+    The sections write the report's files into ``folder``: the staging folder while the report
+    is built, so that ``out`` changes only when the whole report has been made (``publish``).
+    """
 
     run: Path
     out: Path
@@ -80,47 +90,49 @@ class Context:
     cache: dict = field(default_factory=dict)     # data shared between sections
     pool: object | None = None                    # processes drawing the figures
     drawing: list = field(default_factory=list)   # their pending figures
-    staging: Path | None = None                   # where figures go before ``out`` exists
-    staged: list = field(default_factory=list)    # (drawing, staged stem, final stem)
+    staging: Path | None = None                   # where the report is made
+
+    @property
+    def folder(self) -> Path:
+        """Where the report's files go now: the staging folder, or ``out`` without one."""
+        return self.staging if self.staging is not None else self.out
 
     def draw(self, fn: Callable, *args) -> list[Path]:
-        """``fn(*args)`` draws a figure whose stem is its last argument; in the figure
-        processes when there are any (the files exist once ``finish`` returns), into the
-        staging folder while there is one (moved to ``out`` by ``finish``)."""
+        """``fn(*args)`` draws a figure whose stem (in ``folder``) is its last argument; in
+        the figure processes when there are any (the files exist once ``finish`` returns)."""
         stem = Path(args[-1])
-        final = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
-        if self.staging is not None:
-            args = (*args[:-1], self.staging / stem.name)
-        job = self.pool.submit(fn, *args) if self.pool is not None else None
-        if job is None:
-            fn(*args)
+        if self.pool is not None:
+            self.drawing.append(self.pool.submit(fn, *args))
         else:
-            self.drawing.append(job)
-        if self.staging is not None:
-            self.staged.append((job, Path(args[-1]), stem))
-        return final
-
-    def unstage(self) -> None:
-        """Stop staging: the figures drawn from now on go to ``out`` directly; the staged ones
-        move there in ``finish``, once drawn (the figure processes go on drawing them while
-        the sections are built)."""
-        self.staging = None
+            fn(*args)
+        return [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
 
     def finish(self, cancel: bool = False) -> None:
-        """Wait for every figure (re-raising a failed one; ``cancel``: drop them), move the
-        staged ones into ``out`` and stop the figure processes."""
+        """Wait for every figure (re-raising a failed one; ``cancel``: drop them) and stop
+        the figure processes."""
         try:
             if not cancel:
                 for job in self.drawing:
                     job.result()
-                for _, staged, stem in self.staged:
-                    for suffix in (".png", ".pdf"):
-                        shutil.move(staged.with_suffix(suffix), stem.with_suffix(suffix))
-                self.staged = []
         finally:
             if self.pool is not None:
                 self.pool.shutdown(wait=True, cancel_futures=True)
             self.pool, self.drawing = None, []
+
+    def publish(self) -> None:
+        """The finished report from the staging folder into ``out``, each file written
+        atomically; the figure files of an earlier report there that this one does not have
+        are removed (the folder holds what its report.md shows)."""
+        from .store import write_bytes
+
+        made = {p.name: p for p in sorted(self.staging.iterdir()) if p.is_file()}
+        self.out.mkdir(parents=True, exist_ok=True)
+        for old in self.out.iterdir():
+            if FIGURE_FILE.fullmatch(old.name) and old.name not in made and old.is_file():
+                old.unlink()
+        for name, path in made.items():
+            write_bytes(path.read_bytes(), self.out / name)
+        self.staging = None
 
     def once(self, key: str, make: Callable):
         """``make()`` computed once per report and shared between sections."""
@@ -191,8 +203,9 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
     """Write the whole report of sweep ``run`` into ``out`` (default ``<run>/report``).
 
     The sweep's store streams (and is verified) in a thread while the figures that do not
-    need it are prepared and drawn into a staging folder; nothing lands in ``out`` before the
-    store has been read in full. ``runs`` names the other run folders; a missing entry means
+    need it are prepared and drawn. The whole report is made in a staging folder and
+    published into ``out`` at the end (``Context.publish``): a report that fails on the way
+    leaves ``out`` as it was. ``runs`` names the other run folders; a missing entry means
     the sibling folder of that name. ``n_jobs`` processes draw the figures (0: this process);
     ``figures`` names the figures to draw (None: every one; the others are listed as not drawn).
     ``resolved`` (the report's own config) goes into ``summary.json`` with the version and git
@@ -230,8 +243,6 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
                 rf.early_figures(ctx)
             finally:
                 ctx.stats = job.result()
-        out.mkdir(parents=True, exist_ok=True)
-        ctx.unstage()
         specs = sections or SECTIONS
         built = {k: specs[k].build(ctx)
                  for k in sorted(range(len(specs)), key=lambda k: not specs[k].first)}
@@ -243,15 +254,16 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
         table_md = (f"{banner}\n\n" if banner else "") + rs.table6_2_markdown(ctx) + "\n"
         statuses = rs.status_frame(ctx.stats)
         ctx.finish()
+        write_text(md, staging / "report.md")
+        write_text(render.html(md, staging, TITLE), staging / "report.html")  # embeds PNGs
+        write_table(both, staging / "table6_2.csv")
+        write_text(table_md, staging / "table6_2.md")
+        write_table(statuses, staging / "status.csv")
+        write_json(json.loads(json.dumps(ctx.summary, default=float)), staging / "summary.json")
+        ctx.publish()
     finally:
         ctx.finish(cancel=True)
         shutil.rmtree(staging, ignore_errors=True)
-    write_text(md, out / "report.md")
-    write_text(render.html(md, out, TITLE), out / "report.html")  # embeds the figures' PNGs
-    write_table(both, out / "table6_2.csv")
-    write_text(table_md, out / "table6_2.md")
-    write_table(statuses, out / "status.csv")
-    write_json(json.loads(json.dumps(ctx.summary, default=float)), out / "summary.json")
     ctx.cache["sections"] = done
     return ctx
 

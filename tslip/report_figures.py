@@ -37,8 +37,8 @@ def _fig(number: str, title: str, paths, caption: str) -> Figure:
 
 
 def _stem(ctx, number: str):
-    """Where Figure ``number`` goes: ``<out>/fig<number with _ for .>`` (.png and .pdf)."""
-    return ctx.out / f"fig{number.replace('.', '_')}"
+    """Where Figure ``number`` goes: ``<folder>/fig<number with _ for .>`` (.png and .pdf)."""
+    return ctx.folder / f"fig{number.replace('.', '_')}"
 
 
 def _figure(ctx, number, draw) -> list:
@@ -62,20 +62,12 @@ def early_figures(ctx) -> None:
 
 
 def figures(ctx) -> list:
-    """Every figure the runs allow, in the thesis' order, each with its caption.
-
-    A figure this report does not draw (not asked for, or its data missing) leaves no file of
-    an earlier report in ``out`` behind: the folder holds what its report.md shows.
-    """
+    """Every figure the runs allow, in the thesis' order, each with its caption (a figure
+    this report does not draw leaves no file of an earlier report behind: ``publish``)."""
     early = ctx.cache.get("early", {})
     out = []
     for number, draw, _ in FIGURES:
-        blocks = early[number] if number in early else _figure(ctx, number, draw)
-        if not any(isinstance(b, Figure) for b in blocks):
-            stem = _stem(ctx, number)
-            for suffix in (".png", ".pdf"):
-                stem.with_suffix(suffix).unlink(missing_ok=True)
-        out.extend(blocks)
+        out.extend(early[number] if number in early else _figure(ctx, number, draw))
     return out
 
 

@@ -547,7 +547,7 @@ def mass(ctx) -> list:
 
     kvs = axis_values("grid.kv", kv_axis, Interval(0.0, 1e5)) if kv_axis else (8.0, 32.0)
     kv_range = (1000 * min(kvs), 1000 * max(kvs))
-    paths = ctx.draw(figures.valid_by_mass, fr, main, target, kv_range, ctx.out / "figR_1")
+    paths = ctx.draw(figures.valid_by_mass, fr, main, target, kv_range, ctx.folder / "figR_1")
     x = np.log(fr.index.to_numpy(dtype=float))
     y = fr[main].to_numpy()
     cross = None
@@ -1020,7 +1020,7 @@ def control(ctx) -> list:
         paths = []
         for suffix in (".png", ".pdf"):
             if png.with_suffix(suffix).exists():
-                paths.append(ctx.out / f"figC_{k}{suffix}")
+                paths.append(ctx.folder / f"figC_{k}{suffix}")
                 shutil.copyfile(png.with_suffix(suffix), paths[-1])
         blocks.append(Figure(f"C.{k}", caption, paths, f"{caption}; drawn by `tslip control` "
                              f"from its store in {run}"))

@@ -547,22 +547,31 @@ class Backend:
 
     def check(self, timeout: float = 5.0) -> None:
         """Refuse, before any work or write, a Dask backend that cannot run: the extra not
-        installed, or a scheduler address that is malformed or that nothing answers at (a
-        TCP connection, closed at once, within ``timeout`` seconds)."""
+        installed, or a scheduler address that distributed does not read as tcp://HOST:PORT
+        or that nothing answers at (a TCP connection, closed at once, within ``timeout``
+        seconds)."""
         if self.kind != "dask":
             return
         import importlib.util
-        import socket
 
         if importlib.util.find_spec("distributed") is None:
             raise ConfigError(DASK_EXTRA)
         if self.scheduler == "local":
             return
-        host, _, port = self.scheduler.removeprefix("tcp://").rpartition(":")
-        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+        import socket
+
+        from distributed.comm.addressing import parse_address, parse_host_port
+
+        try:
+            protocol, location = parse_address(self.scheduler, strict=True)
+            host, port = parse_host_port(location)
+        except (ValueError, TypeError) as exc:
+            raise ConfigError(f"scheduler must be tcp://HOST:PORT, got {self.scheduler!r} "
+                              f"({exc})") from None
+        if protocol != "tcp" or not host or not 0 < port < 65536:
             raise ConfigError(f"scheduler must be tcp://HOST:PORT, got {self.scheduler!r}")
         try:
-            socket.create_connection((host.strip("[]"), int(port)), timeout=timeout).close()
+            socket.create_connection((host, port), timeout=timeout).close()
         except OSError as exc:
             raise ConfigError(f"scheduler: nothing answers at {self.scheduler} "
                               f"({exc.strerror or exc})") from None

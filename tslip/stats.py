@@ -338,15 +338,11 @@ def labels(column) -> Labels:
 
 
 def numbers(table, name: str) -> np.ndarray:
-    """A numeric (or boolean) Arrow column as a float64 numpy array (nulls as NaN): a
-    read-only view of a float64 column without nulls (a sweep's states and PEs), else a
-    copy."""
+    """A numeric (or boolean) Arrow column as a float64 numpy array (nulls as NaN)."""
     import pyarrow as pa
     import pyarrow.compute as pc
 
     col = table.column(name)
-    if col.num_chunks == 1 and pa.types.is_float64(col.type) and col.null_count == 0:
-        return col.chunk(0).to_numpy()
     if not pa.types.is_floating(col.type):
         col = pc.cast(col, pa.float64())
     return np.asarray(col.to_numpy(), dtype=np.float64)  # nulls become NaN
@@ -558,7 +554,8 @@ def _fold(s: SweepStats, table, grid, model, tables_for) -> None:
     cols = _status_inputs(table)
     axes = _axes(table, grid, model.m if model is not None else None)
     block = (column(axes, "thetadot_a") != 0.0).astype(np.float64)
-    codes = {r: status_codes(cols, v) for r, v in readings.items()}
+    numeric = {r: status_codes(cols, v, approximation=False) for r, v in readings.items()}
+    codes = {r: approximation_rules(c.copy(), cols["approx_status"]) for r, c in numeric.items()}
     valid = {r: c == CODE["valid"] for r, c in codes.items()}
     bits = np.zeros(table.num_rows, dtype=np.int64)
     for k, r in enumerate(readings):
@@ -589,7 +586,7 @@ def _fold(s: SweepStats, table, grid, model, tables_for) -> None:
     for value, t in zip(u[present].tolist(), top[present].tolist()):
         s.passing_apex[value] = max(s.passing_apex.get(value, -np.inf), t)
     if s.alt_pitch:
-        _alt_block(s, table, cols, axes, block, tables_for, model)
+        _alt_block(s, table, cols, axes, block, [numeric[r] for r in tables_for], model)
 
 
 def _merge(a: SweepStats, b: SweepStats) -> SweepStats:
@@ -697,13 +694,13 @@ def sweep_stats(run: Path, readings: dict[str, Validity], main: str, model: dict
     return s
 
 
-def _alt_block(s: SweepStats, table, cols: dict, axes: dict, block: np.ndarray, tables_for,
+def _alt_block(s: SweepStats, table, cols: dict, axes: dict, block: np.ndarray, numeric,
                model) -> None:
     """Table 6.2's theta-dot != 0 block under the other touchdown reading: the approximation
-    recomputed (``tslip.sweep.approximate_columns``) for the rows the numerical rules keep."""
+    recomputed (``tslip.sweep.approximate_columns``) for the rows the numerical rules keep
+    (``numeric``: their codes under each of the tables' readings)."""
     from .sweep import approximate_columns
 
-    numeric = [status_codes(cols, s.readings[r], approximation=False) for r in tables_for]
     rows = (block != 0.0) & np.logical_or.reduce([c == CODE["valid"] for c in numeric])
     if not rows.any():
         return
@@ -719,7 +716,7 @@ def _alt_block(s: SweepStats, table, cols: dict, axes: dict, block: np.ndarray, 
         tbits |= valid.astype(np.int64) << k
     keep = tbits != 0
     pe = np.vstack([alt[c] for c in PE_COLUMNS])[:, keep]
-    s.alt_table.add((np.ones(int(keep.sum())), (_BITS[len(tables_for)], tbits[keep])), pe)
+    s.alt_table.add((np.ones(int(keep.sum())), (_BITS[len(numeric)], tbits[keep])), pe)
 
 
 def count_table(stats: SweepStats, reading: str, axis: str, bands=None) -> pd.DataFrame:

@@ -40,6 +40,7 @@ from .runs import (
     RunFolder,
     check_target,
     config_digest,
+    is_complete,
     run_chunks,
     tally_total,
 )
@@ -120,7 +121,8 @@ def settings_from(cfg) -> Settings:
     settings = Settings(science=science, out=v["out"], resolved=raw,
                         backend=Backend(v["n_jobs"], v["backend"], v["scheduler"]))
     check_target(RunFolder(settings.out, KIND), science.digest())
-    settings.backend.check()
+    if not is_complete(settings.out, KIND, science.digest()):  # a complete run needs no workers
+        settings.backend.check()
     return settings
 
 
