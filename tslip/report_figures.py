@@ -24,6 +24,7 @@ from .report_sections import (
     _simulate,
     embedded_minima,
     fixed_points,
+    make_command,
     missing_run,
     sibling_file,
     stance_at_x_star,
@@ -237,7 +238,7 @@ def fig3_8(ctx):
         return Skipped("Figure 3.8", f"the simulate run at {path} is of "
                                      f"controller={meta['controller']}, not the CPP gait "
                                      f"under PD + LQR; produce one with "
-                                     f"`tslip simulate out={path}`")
+                                     f"`{make_command('simulate', path)}`")
     x_star = meta["x_star"]
     sim = _simulate(ctx)
     return _fig("3.8", "a closed-loop run", ctx.draw(draw, frame, x_star, _stem(ctx, "3.8")),

@@ -153,11 +153,11 @@ def preamble(ctx) -> list:
                             "points_read": total, "points": planned,
                             "skipped": [{"file": f, "why": why} for f, why in s.skipped]}
     if not whole:
-        read = len(entries) - len(s.skipped)
         names = ", ".join(f"`{f}` ({why})" for f, why in s.skipped[:8])
         more = f" and {len(s.skipped) - 8} more" if len(s.skipped) > 8 else ""
         ctx.summary["store"]["banner"] = (
-            f"**PARTIAL REPORT: {read} of {len(entries)} chunks verified and read, {total:,} "
+            f"**PARTIAL REPORT: {ctx.summary['store']['chunks_read']} of {len(entries)} chunks "
+            f"verified and read, {total:,} "
             f"of {planned:,} points recorded; every number below covers only those.** "
             + (f"Not read: {names}{more}." if s.skipped else ""))
         blocks.append(Text(ctx.summary["store"]["banner"]))

@@ -329,9 +329,8 @@ class RunFolder:
             if why is not None:
                 if partial:
                     return skip(entry, why)
-                state = "missing" if why == "missing" else "damaged (" + (
-                    "its content does not match the manifest's hash" if data is not None
-                    else why) + ")"
+                state = {"missing": "missing", "damaged": "damaged (its content does not "
+                         "match the manifest's hash)"}.get(why, f"damaged ({why})")
                 raise ConfigError(f"{path} is {state}; rerun the command that made it to "
                                   "recompute it")
             try:

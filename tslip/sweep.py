@@ -40,7 +40,6 @@ from .runs import (
     RunFolder,
     check_target,
     config_digest,
-    is_complete,
     run_chunks,
     tally_total,
 )
@@ -120,8 +119,8 @@ def settings_from(cfg) -> Settings:
                       approximation=v["approximation"], chunk_size=v["chunk_size"])
     settings = Settings(science=science, out=v["out"], resolved=raw,
                         backend=Backend(v["n_jobs"], v["backend"], v["scheduler"]))
-    check_target(RunFolder(settings.out, KIND), science.digest())
-    if not is_complete(settings.out, KIND, science.digest()):  # a complete run needs no workers
+    old = check_target(RunFolder(settings.out, KIND), science.digest())  # same config, kind
+    if not (old or {}).get("complete"):  # a complete run needs no workers
         settings.backend.check()
     return settings
 
