@@ -121,17 +121,17 @@ def test_virtual_touchdown_state_matches_transform(embedded):
 
 @given(theta0=st.floats(-0.3, 0.3), d=st.floats(-0.06, 0.06), code=st.sampled_from([0, 1]))
 @settings(max_examples=300, deadline=None, derandomize=True)
-def test_linear_pitch_series_equals_sin_cos(embedded, cpp, theta0, d, code):
-    # Without PD torque the pitch is linear in time (dyn.PITCH_LINEAR): the kernels take sin and
-    # cos of theta at a step's start theta_0 and rotate them by the series of d = theta -
-    # theta_0 (|d| <= SERIES_MAX, beyond: sin and cos). The accelerations agree with those from
+def test_step_pitch_series_equals_sin_cos(embedded, cpp, theta0, d, code):
+    # In a stance (dyn.PITCH_STEP) the kernels take sin and cos of theta at a step's start
+    # theta_0 and rotate them by the series of d = theta - theta_0 (|d| <= SERIES_MAX, beyond:
+    # sin and cos), with the PD torque on or off. The accelerations agree with those from
     # sin and cos of theta itself to round-off (a wrong series term shows at ~1e-12).
     model = cpp if code == 0 else embedded
     ctrl = controls_for(model, ALPHA_EMB)
     y = np.array([-0.35, 0.92, theta0 + d, 4.0, -0.6, 0.3])
     free = dyn.param_vector(model.physical(), ctrl, r0v=1.0)
     linear = free.copy()
-    linear[dyn.P_PITCH] = dyn.PITCH_LINEAR
+    linear[dyn.P_PITCH] = dyn.PITCH_STEP
     linear[[dyn.P_SIN_TH, dyn.P_COS_TH, dyn.P_TH0]] = np.sin(theta0), np.cos(theta0), theta0
     a, b = _accel(y, free), _accel(y, linear)
     np.testing.assert_allclose(b, a, rtol=4e-15, atol=4e-15 * np.max(np.abs(a)))

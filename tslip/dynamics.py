@@ -41,15 +41,16 @@ MODEL_EMBEDDED = 1
 P_M, P_J, P_G, P_D, P_R0, P_K = range(6)
 P_DAMP, P_KP, P_KD, P_THREF, P_KV, P_KV_D, P_R0V, P_MODEL = range(6, 14)
 #: How the stance's right-hand side (``stance_terms``) takes sin and cos of the pitch, set
-#: at touchdown (``start_pitch``): P_PITCH is PITCH_FREE (at every stage), PITCH_FIXED (no PD
-#: torque and thetadot = 0: thetaddot is exactly 0, so every stage's theta is theta_td bit for
-#: bit; sin and cos of theta_td) or PITCH_LINEAR (no PD torque: thetaddot = 0, theta linear in
-#: time; sin and cos at the step's start theta_0, P_TH0, rotated by the stage's theta - theta_0).
+#: at touchdown (``start_pitch``): P_PITCH is PITCH_FREE (sin and cos at every stage: a
+#: parameter vector outside a stance, ``param_vector``), PITCH_FIXED (no PD torque and
+#: thetadot = 0: thetaddot is exactly 0, so every stage's theta is theta_td bit for bit; sin and
+#: cos of theta_td) or PITCH_STEP (every other stance: sin and cos at the step's start theta_0,
+#: P_TH0, rotated by the stage's theta - theta_0, ``step_pitch``).
 P_PITCH, P_SIN_TH, P_COS_TH, P_TH0 = range(14, 18)
 N_PARAMS = 18
-PITCH_FREE, PITCH_FIXED, PITCH_LINEAR = 0.0, 1.0, 2.0
-#: |theta - theta_0| up to which PITCH_LINEAR rotates by series (``rotated_sin_cos``, whose
-#: truncation is below 1e-18 here; a step moves theta by h thetadot, about 0.01 rad at
+PITCH_FREE, PITCH_FIXED, PITCH_STEP = 0.0, 1.0, 2.0
+#: |theta - theta_0| up to which PITCH_STEP rotates by series (``rotated_sin_cos``, whose
+#: truncation is below 1e-18 here; a step moves theta by about h thetadot, 0.01 rad at
 #: 15 deg/s); beyond, sin and cos.
 SERIES_MAX = 0.02
 
@@ -74,16 +75,21 @@ def load_params(p, phys, ctrl):
 @inline
 def start_pitch(p, theta, thetadot):
     """P_PITCH of the stance from touchdown pitch ``theta``, ``thetadot``: without the PD
-    torque of eq. 3.2, thetaddot = 0 (eq. 2.2 with Q_theta = tau_pd dpsi/dtheta = 0)."""
-    if p[P_KP] == 0.0 and p[P_KD] == 0.0:
-        p[P_PITCH] = PITCH_FIXED if thetadot == 0.0 else PITCH_LINEAR
-        _keep_pitch(p, theta)
+    torque of eq. 3.2 and with thetadot = 0, thetaddot = 0 (eq. 2.2 with Q_theta = tau_pd
+    dpsi/dtheta = 0) and the pitch stays theta; otherwise it moves, from step to step.
+
+    Rotating the step's sin and cos by series costs a few multiply-adds where sin and cos at
+    every stage cost about a quarter of a stride with the PD torque on
+    (``experiments/bench_stride.py``)."""
+    p[P_PITCH] = PITCH_FIXED if p[P_KP] == 0.0 and p[P_KD] == 0.0 and thetadot == 0.0 \
+        else PITCH_STEP
+    _keep_pitch(p, theta)
 
 
 @inline
 def step_pitch(p, theta):
-    """PITCH_LINEAR: the pitch ``theta`` at the start of a step, with its sin and cos."""
-    if p[P_PITCH] == PITCH_LINEAR:
+    """PITCH_STEP: the pitch ``theta`` at the start of a step, with its sin and cos."""
+    if p[P_PITCH] == PITCH_STEP:
         _keep_pitch(p, theta)
 
 
@@ -123,7 +129,7 @@ def stance_terms(x, z, th, xd, zd, thd, p):
     mode = p[P_PITCH]
     if mode == PITCH_FIXED:  # theta == theta_td
         s, c = p[P_SIN_TH], p[P_COS_TH]
-    elif mode == PITCH_LINEAR and abs(th - p[P_TH0]) <= SERIES_MAX:
+    elif mode == PITCH_STEP and abs(th - p[P_TH0]) <= SERIES_MAX:
         s, c = rotated_sin_cos(p[P_SIN_TH], p[P_COS_TH], th - p[P_TH0])
     else:
         s, c = np.sin(th), np.cos(th)
