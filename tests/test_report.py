@@ -445,3 +445,28 @@ def test_a_report_that_fails_leaves_out_as_it_was_and_one_that_succeeds_only_its
     assert (out / "fig6_1.png").read_bytes()[:4] == b"\x89PNG"
     md = (out / "report.md").read_text()
     assert all(f"({p.name})" in md for p in out.glob("fig*.png"))
+
+
+def test_the_report_hands_its_drawing_to_the_figure_processes_by_name(tmp_path):
+    """With figure processes, the report's own process never imports matplotlib (about 0.4 s
+    of CPU beside the streaming store): it names each drawing function (``render.Drawing``)
+    and the figure processes import it. Every figure is still drawn, as PNG and PDF."""
+    run, out = tmp_path / "smoke", tmp_path / "rep"
+    assert tslip("sweep", "grid=smoke", f"out={run}", "--no-progress").returncode == 0
+    code = textwrap.dedent(f"""
+        import sys
+        from pathlib import Path
+        from tslip import report
+        if __name__ == "__main__":
+            ctx = report.build(Path({str(run)!r}), Path({str(out)!r}), n_jobs=2)
+            print(sorted(sys.modules).count("matplotlib"))
+    """)
+    script = tmp_path / "build.py"
+    script.write_text(code)
+    res = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         timeout=900)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split()[-1] == "0"
+    for n in ("5_1", "6_1", "6_2", "6_3", "6_4", "6_5"):
+        assert (out / f"fig{n}.png").read_bytes()[:4] == b"\x89PNG"
+        assert (out / f"fig{n}.pdf").read_bytes()[:4] == b"%PDF"

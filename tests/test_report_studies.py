@@ -73,7 +73,7 @@ def test_valley_floor_of_fig3_3_has_one_zero_and_rises_linearly():
 
 
 def test_non_unit_eigenvalue_is_the_one_away_from_one():
-    from tslip.figures_gait import non_unit
+    from tslip.return_map import non_unit
 
     fp = pd.DataFrame({"eig_zx0_re": [1.0, 3.0, 0.999999], "eig_zx0_im": [0.0, 0.0, 0.0],
                        "eig_zx1_re": [0.5, 1.0000001, 0.02], "eig_zx1_im": [0.0, 0.0, 0.0]})

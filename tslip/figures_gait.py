@@ -14,14 +14,6 @@ from .figures import figure, plt, save
 LABEL_ZX = "λ_max of the (z, ẋ) block"
 
 
-def non_unit(fp: pd.DataFrame) -> np.ndarray:
-    """|λ| of the (z, ẋ) eigenvalue farther from 1 (the other is the unit eigenvalue along
-    the conserved energy of the open-loop CPP map)."""
-    m = np.column_stack([np.hypot(fp[f"eig_zx{i}_re"], fp[f"eig_zx{i}_im"]) for i in (0, 1)])
-    far = np.argmax(np.abs(np.log(m)), axis=1)
-    return m[np.arange(len(m)), far]
-
-
 def fig3_2(fp: pd.DataFrame, x_star: tuple, stem) -> list:
     """The CPP fixed-point curve at alpha = 109.8 deg with X* marked."""
     curve = fp[np.isclose(fp.alpha_deg, 109.8)].sort_values("z")
@@ -104,10 +96,10 @@ def _diverging_at_one(values: np.ndarray):
     return TwoSlopeNorm(vmin=lo, vcenter=0.0, vmax=hi)
 
 
-def fig3_6(fp: pd.DataFrame, stem) -> list:
-    """CPP fixed points coloured by the non-unit eigenvalue of the (z, xdot) block on a
-    diverging map centred on 1; the points below 1 are drawn on top, edged in black."""
-    lam = non_unit(fp)
+def fig3_6(fp: pd.DataFrame, lam: np.ndarray, stem) -> list:
+    """CPP fixed points coloured by ``lam``, the non-unit eigenvalue of the (z, xdot) block
+    (``tslip.return_map.non_unit``), on a diverging map centred on 1; the points below 1 are
+    drawn on top, edged in black."""
     fig, ax = figure(figsize=(6.6, 4.8))
     norm = _diverging_at_one(lam)
     below = lam < 1.0

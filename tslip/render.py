@@ -42,6 +42,22 @@ class Figure:
         return next((p for p in self.paths if p.suffix == ".png"), None)
 
 
+@dataclass(frozen=True)
+class Drawing:
+    """A figure's drawing function, named by its module (``figures``, ``figures_gait``) and
+    its name: the report's own process hands it to the figure processes (``Context.draw``)
+    without importing matplotlib, about 0.4 s of CPU it would spend beside the streaming
+    store; the process that draws imports the module."""
+
+    module: str
+    name: str
+
+    def __call__(self, *args):
+        from importlib import import_module
+
+        return getattr(import_module(f"tslip.{self.module}"), self.name)(*args)
+
+
 @dataclass
 class Skipped:
     title: str

@@ -97,9 +97,13 @@ class Context:
         """Where the report's files go now: the staging folder, or ``out`` without one."""
         return self.staging if self.staging is not None else self.out
 
-    def draw(self, fn: Callable, *args) -> list[Path]:
+    def draw(self, fn: Callable | str, *args) -> list[Path]:
         """``fn(*args)`` draws a figure whose stem (in ``folder``) is its last argument; in
-        the figure processes when there are any (the files exist once ``finish`` returns)."""
+        the figure processes when there are any (the files exist once ``finish`` returns).
+        ``fn`` is a callable or the name ``"<module>.<function>"`` of a drawing function of
+        tslip (``render.Drawing``: this process need not import it, nor matplotlib)."""
+        if isinstance(fn, str):
+            fn = render.Drawing(*fn.split("."))
         stem = Path(args[-1])
         if self.pool is not None:
             self.drawing.append(self.pool.submit(fn, *args))
@@ -177,8 +181,6 @@ def figure_pool(n: int):
     import threading
     from concurrent.futures import ProcessPoolExecutor
 
-    from .figures import warm
-
     # a fork server that has imported matplotlib once forks the figure processes (no thread
     # of this process is copied, and no process imports matplotlib again)
     context = multiprocessing.get_context("forkserver")
@@ -188,7 +190,7 @@ def figure_pool(n: int):
     def start():  # a submit waits for the fork server; a later one waits for this one
         try:
             for _ in range(n):
-                pool.submit(warm)
+                pool.submit(render.Drawing("figures", "warm"))
         except RuntimeError:  # the report stopped (the pool shut down) meanwhile
             pass
 

@@ -1,6 +1,7 @@
 """The figures of `tslip report`, in the thesis' order: each a function of the report's
 ``Context`` that prepares a figure's data from the runs, hands the drawing to
-``Context.draw`` (``tslip.figures``, ``tslip.figures_gait``) and returns the figure block
+``Context.draw`` by name (``"figures.fig6_1"``: a function of ``tslip.figures`` or
+``tslip.figures_gait``, which only the figure processes import) and returns the figure block
 with the caption the report prints under it, computed from the same data.
 """
 
@@ -78,14 +79,12 @@ def _missing_cpp(ctx, number):
 
 
 def fig3_2(ctx):
-    from .figures_gait import fig3_2 as draw
-
     fp = fixed_points(ctx, "fixed_points_cpp")
     if fp is None:
         return _missing_cpp(ctx, "3.2")
     c = _cpp_x_star(ctx)
     return _fig("3.2", "CPP fixed points at α = 109.8°",
-                ctx.draw(draw, fp, thesis.cpp_x_star(), _stem(ctx, "3.2")),
+                ctx.draw("figures_gait.fig3_2", fp, thesis.cpp_x_star(), _stem(ctx, "3.2")),
                 f"The fixed points of the CPP model at α = {c['alpha_deg']:g}° from "
                 f"`{ctx.runs['fixed_points_cpp']}`; at z = {c['z']:g} m ours has ẋ* = "
                 f"{c['xd']:.5f} m/s against the thesis' {c['thesis_xd']:g} m/s "
@@ -93,7 +92,6 @@ def fig3_2(ctx):
 
 
 def fig3_3(ctx):
-    from .figures_gait import fig3_3 as draw
     from .fixed_points import valley_resolution
 
     extras = ctx.runs["fixed_points_cpp"] / "extras"
@@ -126,7 +124,8 @@ def fig3_3(ctx):
                              "min_xd": float(best.xd), "slope_per_deg": slope,
                              "next_smallest": float(second)}
     return _fig("3.3", "the return error on z = 1.2 m",
-                ctx.draw(draw, plane, valley, thesis.cpp_x_star(), _stem(ctx, "3.3")),
+                ctx.draw("figures_gait.fig3_3", plane, valley, thesis.cpp_x_star(),
+                         _stem(ctx, "3.3")),
                 f"(a) log10 ‖X_k − X_k+1‖ over (ẋ, θ) at z = 1.2 m, α = 109.8° "
                 f"({len(plane):,} strides); the dashed line is the valley floor, the smallest "
                 f"error over ẋ at each of {len(valley)} θ values (refined to "
@@ -139,8 +138,6 @@ def fig3_3(ctx):
 
 
 def fig3_4(ctx):
-    from .figures_gait import fig3_4 as draw
-
     extras = ctx.runs["fixed_points_cpp"] / "extras"
     if fixed_points(ctx, "fixed_points_cpp") is None or not (extras / "steps.parquet").is_file():
         return _missing_cpp(ctx, "3.4")
@@ -149,7 +146,8 @@ def fig3_4(ctx):
     leans = ", ".join(f"{v:g}°" for v in sorted(steps.theta0_deg.unique()))
     spin = float(np.degrees(steps.thetadot.abs().max()))
     last = steps[steps.stride == steps.stride.max()].sort_values("theta0_deg")
-    return _fig("3.4", "open-loop strides from X*", ctx.draw(draw, steps, _stem(ctx, "3.4")),
+    return _fig("3.4", "open-loop strides from X*",
+                ctx.draw("figures_gait.fig3_4", steps, _stem(ctx, "3.4")),
                 f"Apex states of {int(steps.stride.max())} open-loop strides (d = Kp = Kd = 0) "
                 f"from X* leaning θ0 = {leans}: the largest apex |θ̇| is {spin:.2g}°/s (the "
                 "pitch keeps its lean), and after the last stride (θ, z, ẋ) is "
@@ -160,15 +158,13 @@ def fig3_4(ctx):
 def _cpp_scatter(ctx, number: str, title: str, color: str, label: str, caption) -> list:
     """A figure of the CPP fixed points in (xdot, z) coloured by column ``color``;
     ``caption(fp)`` says what it shows."""
-    from .figures_gait import scatter
-
     fp = fixed_points(ctx, "fixed_points_cpp")
     if fp is None:
         return _missing_cpp(ctx, number)
     if not fp[color].notna().any():
         return Skipped(f"Figure {number}", f"the fixed-point run has no {color}")
     stem = _stem(ctx, number)
-    return _fig(number, title, ctx.draw(scatter, fp, color, label,
+    return _fig(number, title, ctx.draw("figures_gait.scatter", fp, color, label,
                                         f"Fig. {number}: {title}", stem), caption(fp))
 
 
@@ -180,8 +176,7 @@ def fig3_5(ctx):
 
 
 def fig3_6(ctx):
-    from .figures_gait import fig3_6 as draw
-    from .figures_gait import non_unit
+    from .return_map import non_unit
 
     fp = fixed_points(ctx, "fixed_points_cpp")
     if fp is None:
@@ -192,7 +187,7 @@ def fig3_6(ctx):
     ctx.summary["fig3_6"] = {"below_one": int(below.sum()), "points": len(fp),
                              "min": float(lam[i])}
     return _fig("3.6", "open-loop stability of the CPP fixed points",
-                ctx.draw(draw, fp, _stem(ctx, "3.6")),
+                ctx.draw("figures_gait.fig3_6", fp, lam, _stem(ctx, "3.6")),
                 "Colour: the non-unit eigenvalue |λ| of the (z, ẋ) block of the open-loop "
                 "Jacobian on a diverging map centred on 1 (log scale). The other eigenvalue "
                 "is 1 along the conserved energy, so λ_max ≥ 1 everywhere; the full Jacobian "
@@ -227,8 +222,6 @@ def _x_star(meta: dict) -> str | None:
 
 
 def fig3_8(ctx):
-    from .figures_gait import fig3_8 as draw
-
     path = ctx.runs["simulate"]
     if not (path / "apexes.parquet").is_file():
         return Skipped("Figure 3.8", missing_run("simulate", path))
@@ -241,7 +234,8 @@ def fig3_8(ctx):
                                      f"`{make_command('simulate', path)}`")
     x_star = meta["x_star"]
     sim = _simulate(ctx)
-    return _fig("3.8", "a closed-loop run", ctx.draw(draw, frame, x_star, _stem(ctx, "3.8")),
+    return _fig("3.8", "a closed-loop run",
+                ctx.draw("figures_gait.fig3_8", frame, x_star, _stem(ctx, "3.8")),
                 f"The run of `{path}` ({sim['strides']} strides) under PD + LQR towards "
                 f"X* = ({', '.join(f'{v:.4f}' for v in x_star)}): within 1 % of X* from "
                 f"stride {sim['first_within_1pct']}, final error "
@@ -249,13 +243,11 @@ def fig3_8(ctx):
 
 
 def fig3_9(ctx):
-    from .figures import copy_figure
-
     path = ctx.runs["basin"]
     b = _basin(ctx)
     if not b or not (path / "fig3_9.png").is_file():
         return Skipped("Figure 3.9", missing_run("basin", path))
-    paths = ctx.draw(copy_figure, path / "fig3_9", _stem(ctx, "3.9"))
+    paths = ctx.draw("figures.copy_figure", path / "fig3_9", _stem(ctx, "3.9"))
     fr = ", ".join(f"({c}) {100 * v:.1f} %" for c, v in b["stable_fraction"].items())
     return _fig("3.9", "basins of attraction", paths,
                 f"Drawn by `tslip basin` from its store `{path}`: initial (ẋ, z) from which "
@@ -265,8 +257,6 @@ def fig3_9(ctx):
 
 
 def fig5_1(ctx):
-    from . import figures
-
     st = stance_at_x_star(ctx)
     if st is None:
         return Skipped("Figure 5.1", "the run's config has no model, or the stride at X* did "
@@ -291,7 +281,7 @@ def fig5_1(ctx):
     x_star = ", ".join(f"{v:g}" for v in st["x_star"])
     title = (f"Fig. 5.1: one stance at X* = ({x_star}), k_v = {st['model'].kv / 1000:g} kN/m, "
              "α = α_n")
-    paths = ctx.draw(figures.fig5_1, tw, rw, {"t": t, "r_v": cur["r_v"]}, thv_num, cur,
+    paths = ctx.draw("figures.fig5_1", tw, rw, {"t": t, "r_v": cur["r_v"]}, thv_num, cur,
                      events, marks, title, _stem(ctx, "5.1"))
     return _fig("5.1", "the virtual leg over one stance", paths,
                 f"The stride at X* = ({x_star}) with α_n = {math.degrees(st['alpha_n']):.4f}° "
@@ -312,7 +302,6 @@ def _zero_rows(ctx):
 
 
 def fig6_1(ctx):
-    from . import figures
 
     s = ctx.stats
     if _zero_rows(ctx) is None:
@@ -328,7 +317,7 @@ def fig6_1(ctx):
     n = int(tab["n"].iloc[0])
     below = {who: int((t["mean"] < t["std"]).sum()) for who, t in (("ours", tab), ("thesis", tt))}
     return _fig("6.1", "prediction errors of the valid strides",
-                ctx.draw(figures.fig6_1, tab, tt, _stem(ctx, "6.1")),
+                ctx.draw("figures.fig6_1", tab, tt, _stem(ctx, "6.1")),
                 f"The {n:,} valid strides with θ̇ = 0 (`{s.main}` reading): mean (hollow), "
                 "max (filled) and the 5–95 % quantile range (bars, from a histogram with "
                 f"{BINS_PER_DECADE} bins per decade, so never below 0) of each PE per "
@@ -346,13 +335,12 @@ def _bands(ctx, by: str):
 
 
 def fig6_2(ctx):
-    from . import figures
 
     if _zero_rows(ctx) is None:
         return Skipped("Figures 6.2-6.5", "no valid strides with θ̇ = 0 in this run")
     s = ctx.stats
     return _fig("6.2", "liftoff position and velocity against α_rel",
-                ctx.draw(figures.bands, _bands(ctx, "alpha_rel"), ("p_lo", "pdot_lo"),
+                ctx.draw("figures.bands", _bands(ctx, "alpha_rel"), ("p_lo", "pdot_lo"),
                          "α_rel [rad]", "Fig. 6.2: liftoff position and velocity, θ̇ = 0",
                          _stem(ctx, "6.2")),
                 f"Mean (lines) and ±σ (shaded, clipped at 0) of the PE of p_lo and ṗ_lo per "
@@ -360,24 +348,22 @@ def fig6_2(ctx):
 
 
 def fig6_3(ctx):
-    from . import figures
 
     if _zero_rows(ctx) is None:
         return []
     return _fig("6.3", "apex position and height against α_rel",
-                ctx.draw(figures.bands, _bands(ctx, "alpha_rel"), ("p_a", "z_a"), "α_rel [rad]",
+                ctx.draw("figures.bands", _bands(ctx, "alpha_rel"), ("p_a", "z_a"), "α_rel [rad]",
                               "Fig. 6.3: apex position and height, θ̇ = 0", _stem(ctx, "6.3")),
                 "Mean (lines) and ±σ (shaded, clipped at 0) of the PE of p_a and z_a per "
                 "α_rel, θ̇ = 0.")
 
 
 def fig6_4(ctx):
-    from . import figures
 
     if _zero_rows(ctx) is None:
         return []
     return _fig("6.4", "against the natural frequency",
-                ctx.draw(figures.bands, _bands(ctx, "omega0"), ("pdot_lo", "p_a"), "ω0 [rad/s]",
+                ctx.draw("figures.bands", _bands(ctx, "omega0"), ("pdot_lo", "p_a"), "ω0 [rad/s]",
                               "Fig. 6.4: against the natural frequency, θ̇ = 0",
                               _stem(ctx, "6.4")),
                 "Mean (lines) and ±σ (shaded, clipped at 0) of the PE of ṗ_lo and p_a per "
@@ -386,7 +372,6 @@ def fig6_4(ctx):
 
 
 def fig6_5(ctx):
-    from . import figures
 
     if _zero_rows(ctx) is None:
         return []
@@ -398,13 +383,12 @@ def fig6_5(ctx):
                          index=frame.index).astype(float)
         best[q] = pick.unstack("alpha_rel")
     return _fig("6.5", "the best correction over (α_rel, ω0)",
-                ctx.draw(figures.fig6_5, best, _stem(ctx, "6.5")),
+                ctx.draw("figures.fig6_5", best, _stem(ctx, "6.5")),
                 "The correction with the smallest mean PE of ṗ_lo and p_a in each "
                 "(α_rel, ω0) cell, θ̇ = 0 (white: no valid stride).")
 
 
 def fig6_6(ctx):
-    from . import figures
     from .runs import RunFolder
 
     run6 = ctx.fig6_6
@@ -419,15 +403,13 @@ def fig6_6(ctx):
     at_n = frame[(frame.alpha_rel.abs() < 1e-12) & (frame.theta_a.abs() < 1e-12)]
     thv_n = float(at_n.num_td_thv.iloc[0]) if len(at_n) else float(frame.num_td_thv.median())
     return _fig("6.6", "PE against the virtual touchdown angle",
-                ctx.draw(figures.fig6_6, frame, thv_n, thesis.embedded_x_star(),
+                ctx.draw("figures.fig6_6", frame, thv_n, thesis.embedded_x_star(),
                          _stem(ctx, "6.6")),
                 f"PE of ṗ_lo and p_a against θ_v around X* from `{run6}` ({len(frame):,} "
                 f"valid strides of its own status column); θ_v,n = {math.degrees(thv_n):.2f}°.")
 
 
 def fig6_7(ctx):
-    from .figures_gait import fig6_7 as draw
-
     emb = embedded_minima(ctx)
     path = ctx.runs["fixed_points_embedded"]
     if emb is None:
@@ -437,7 +419,7 @@ def fig6_7(ctx):
     pull = int((at.pull_at_touchdown > 0.5).sum())
     ctx.summary.setdefault("embedded", {})
     return _fig("6.7", "the embedded fixed-point manifold",
-                ctx.draw(draw, fp, KV_THESIS, _stem(ctx, "6.7")),
+                ctx.draw("figures_gait.fig6_7", fp, KV_THESIS, _stem(ctx, "6.7")),
                 f"Fixed points with ‖X − F(X)‖ < M = {M:g}. (a) "
                 f"k_v = {KV_THESIS / 1000:g} kN/m: {len(at)} points over (ẋ, θ, z) coloured "
                 f"by α; {pull} of them ({percent(pull, len(at), '.0f')}) need a pulling "
@@ -446,8 +428,6 @@ def fig6_7(ctx):
 
 
 def fig6_8(ctx):
-    from .figures_gait import fig6_8 as draw
-
     emb = embedded_minima(ctx)
     if emb is None:
         return []
@@ -455,7 +435,7 @@ def fig6_8(ctx):
     t = thesis.numbers()["embedded_min_lambda_max"]
     best = emb.best(M)
     return _fig("6.8", "λ_max of the embedded fixed points",
-                ctx.draw(draw, fp, emb.table, t, _stem(ctx, "6.8")),
+                ctx.draw("figures_gait.fig6_8", fp, emb.table, t, _stem(ctx, "6.8")),
                 f"(a) λ_max of the (z, ẋ) block of every fixed point with M = {M:g}, coloured "
                 f"by k_v (pulling hollow); all above 1, as in the thesis; the least unstable "
                 f"{best.min_zx:.4f} at k_v = {best.kv / 1000:g} kN/m ({best.at_zx}) against "

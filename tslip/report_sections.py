@@ -532,8 +532,6 @@ def _ratio_check(ctx) -> tuple[int, int, str] | None:
 
 
 def mass(ctx) -> list:
-    from . import figures
-
     fr = _mass_fractions(ctx)
     if fr is None:
         path = ctx.runs["mass_sweep"]
@@ -547,7 +545,7 @@ def mass(ctx) -> list:
 
     kvs = axis_values("grid.kv", kv_axis, Interval(0.0, 1e5)) if kv_axis else (8.0, 32.0)
     kv_range = (1000 * min(kvs), 1000 * max(kvs))
-    paths = ctx.draw(figures.valid_by_mass, fr, main, target, kv_range, ctx.folder / "figR_1")
+    paths = ctx.draw("figures.valid_by_mass", fr, main, target, kv_range, ctx.folder / "figR_1")
     x = np.log(fr.index.to_numpy(dtype=float))
     y = fr[main].to_numpy()
     cross = None

@@ -164,3 +164,11 @@ def input_names(inputs: Sequence[str]) -> tuple[str, ...]:
         raise ConfigError(f"unknown input(s) {', '.join(bad)}; inputs are columns of "
                           f"{', '.join(CONTROLS[1:])}")
     return tuple(inputs)
+
+
+def non_unit(fp) -> np.ndarray:
+    """|λ| of the (z, ẋ) eigenvalue farther from 1 (the other is the unit eigenvalue along
+    the conserved energy of the open-loop CPP map)."""
+    m = np.column_stack([np.hypot(fp[f"eig_zx{i}_re"], fp[f"eig_zx{i}_im"]) for i in (0, 1)])
+    far = np.argmax(np.abs(np.log(m)), axis=1)
+    return m[np.arange(len(m)), far]
