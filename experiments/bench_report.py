@@ -125,7 +125,8 @@ def make_store(path: Path, scale: int = 1, seed: int = 0) -> int:
             del e["start"], e["stop"]
     store.write_json({"kind": "sweep", "config_hash": "synthetic", "points": grid.size * scale,
                       "tslip_version": "bench", "git_revision": "bench",
-                      "config": settings.resolved, "complete": True, "chunks": entries},
+                      "config": settings.resolved, "complete": True,
+                      "n_chunks": len(entries), "chunks": entries},
                      path / "manifest.json")
     return grid.size * scale
 

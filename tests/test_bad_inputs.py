@@ -44,8 +44,10 @@ def csv(*rows: dict, header: list[str] | None = None) -> str:
 
 
 def manifest(**kw) -> str:
+    chunks = kw.get("chunks", [])
     return json.dumps({"kind": "sweep", "config_hash": "0" * 16, "chunks": [],
-                       "complete": True, **kw})
+                       "complete": True,
+                       "n_chunks": len(chunks) if isinstance(chunks, list) else 0, **kw})
 
 
 @dataclass
@@ -447,12 +449,13 @@ add(Case("cli-undecodable-byte", ["sweep", "out=\udcff/x"], "out="))  # a byte a
 
 
 def _tree(root: Path) -> dict:
-    """Every path below ``root`` with its size and content hash (folders: None)."""
-    tree = {}
+    """Every path below ``root`` with its content hash (folders, ``root`` too: their
+    modification time, which a probe or a temp file that is made and removed would move)."""
+    tree = {".": root.stat().st_mtime_ns}
     for p in sorted(root.rglob("*")):
         rel = str(p.relative_to(root))
         if p.is_dir():
-            tree[rel] = None
+            tree[rel] = p.stat().st_mtime_ns
         else:
             try:
                 tree[rel] = hashlib.sha256(p.read_bytes()).hexdigest()

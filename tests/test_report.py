@@ -32,7 +32,8 @@ def write_store(path, frame: pd.DataFrame, chunk: int, config: dict | None = Non
         record = store.write_table(part, path / name)
         entries.append({"file": name, "start": start, "stop": start + len(part), **record})
     store.write_json({"kind": "sweep", "config_hash": "x", "points": len(frame),
-                      "config": config or {}, "complete": True, "chunks": entries},
+                      "config": config or {}, "complete": True, "n_chunks": len(entries),
+                      "chunks": entries},
                      path / "manifest.json")
 
 

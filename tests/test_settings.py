@@ -33,7 +33,7 @@ def example(name, tmp_path):
             cfg[key] = str(tmp_path / "out")
     if name == "report":  # its run folder must hold a sweep's manifest
         (tmp_path / "manifest.json").write_text(
-            '{"kind": "sweep", "config_hash": "0", "chunks": [], "complete": true}')
+            '{"kind": "sweep", "config_hash": "0", "chunks": [], "complete": true, "n_chunks": 0}')
     return cfg
 
 

@@ -14,6 +14,7 @@ import sys
 import pandas as pd
 import pytest
 
+from tslip.runs import RunFolder
 from tslip.sweep import load
 
 ARGS = ["sweep", "grid=smoke", "chunk_size=12", "--no-progress"]  # 48 points, 4 chunks
@@ -201,7 +202,9 @@ def _edit_manifest(run, change):
     ("rows overstated", lambda m: m["chunks"][2].update(rows=999), "rows"),
     ("a record dropped", lambda m: m["chunks"].pop(), "planned"),
     ("a record dropped, no plan count", lambda m: (m["chunks"].pop(), m.pop("n_chunks")),
-     "of the run's 48 points"),
+     "n_chunks"),
+    ("a record dropped, no plan count, no point count",
+     lambda m: (m["chunks"].pop(), m.pop("n_chunks"), m.pop("points")), "n_chunks"),
     ("a record taken out of the middle", lambda m: m["chunks"].pop(1), "chunk record 1"),
     ("outside data/", lambda m: m["chunks"][2].update(file="../other/chunk-000002.parquet"),
      "chunk record 2"),
@@ -210,8 +213,11 @@ def _edit_manifest(run, change):
     ("a range removed from one record", lambda m: (m["chunks"][1].pop("start"),
                                                    m["chunks"][1].pop("stop")), "index range"),
     ("no ranges and a record dropped", lambda m: (
+        [(e.pop("start"), e.pop("stop")) for e in m["chunks"]], m["chunks"].pop()),
+     "planned"),
+    ("no ranges, no point count and a record dropped", lambda m: (
         [(e.pop("start"), e.pop("stop")) for e in m["chunks"]], m["chunks"].pop(),
-        m.pop("n_chunks")), "rows of the run's 48 points"),
+        m.pop("points")), "planned"),
 ])
 def test_a_manifest_that_lies_about_its_chunks_is_refused(reference, tmp_path, name, change,
                                                           needle):
@@ -235,7 +241,6 @@ def test_a_chunk_whose_rows_do_not_match_its_record_is_skipped_under_partial(ref
     def lie(m):  # a record of a study without ranges or a point count (as fixed-points')
         for e in m["chunks"]:
             e.pop("start"), e.pop("stop")
-        m.pop("n_chunks", None)
         m.pop("points")
         m["chunks"][2]["rows"] = 11
 
@@ -445,3 +450,14 @@ def test_an_out_that_is_a_link_to_nothing_is_refused(tmp_path):
     res = tslip(*ARGS, f"out={link}")
     assert res.returncode == 2 and "link to" in res.stderr, res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "nowhere").exists()
+
+
+@pytest.mark.parametrize("plan,refused", [(3, False), (2, True), (4, True), ("x", True)])
+def test_a_chunk_plan_must_list_every_recorded_chunk(plan, refused):
+    # the control study records its plan (part, controller, ...) chunk by chunk
+    entries = [{"file": f"data/chunk-{k:06d}.parquet"} for k in range(3)]
+    manifest = {"chunks": entries, "n_chunks": 3, "complete": True,
+                "chunk_plan": [["basin", "lqr", "nominal", k, k + 1] for k in range(plan)]
+                if isinstance(plan, int) else plan}
+    why = RunFolder.malformed(manifest)
+    assert (why is not None and "chunk plan" in why) if refused else why is None

@@ -155,7 +155,8 @@ class RunFolder:
     def malformed(manifest: dict) -> str | None:
         """What is wrong with the chunk list as a whole (None: nothing). Record k names
         ``data/chunk-k``, so no chunk is listed twice or outside ``data/``; the records are as
-        many as the run planned (``n_chunks``); index ranges, where recorded, tile
+        many as the run planned (``n_chunks``, which a complete run must record, and the
+        ``chunk_plan`` a study may record); index ranges, where recorded, tile
         [0, points) in order, each with as many rows as its range."""
         entries = manifest.get("chunks", [])
         for k, e in enumerate(entries):
@@ -178,6 +179,12 @@ class RunFolder:
             return f"n_chunks = {n!r} is not a whole number"
         if n is not None and n != len(entries):
             return f"it lists {len(entries)} chunks of the {n} the run planned"
+        if n is None and complete:  # every run records its plan: records dropped from the end
+            return "it is marked complete but does not record the chunks the run planned " \
+                   "(n_chunks)"
+        plan = manifest.get("chunk_plan")
+        if plan is not None and not (isinstance(plan, list) and len(plan) == len(entries)):
+            return f"its chunk plan does not list the {len(entries)} chunks it records"
         points = manifest.get("points")
         if points is not None and not (whole_number(points) and points >= 0):
             return f"points = {points!r} is not a whole number"
