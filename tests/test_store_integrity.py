@@ -133,6 +133,17 @@ def test_a_second_writer_is_refused_and_keeps_the_first_ones_temp_files(referenc
     assert res.returncode == 0 and not temp.exists()
 
 
+def test_a_second_writer_is_refused_when_the_lock_file_was_deleted(reference, tmp_path):
+    from tslip.runs import RunFolder
+
+    run = _copy(reference, tmp_path / "run")
+    with RunFolder(run, "sweep").lock():  # a run in progress ...
+        (run / ".tslip.lock").unlink()    # ... whose lock file someone deletes
+        res = tslip(*ARGS, f"out={run}")
+        assert res.returncode == 2 and "another tslip process" in res.stderr
+    assert tslip(*ARGS, f"out={run}").returncode == 0
+
+
 def test_files_follow_the_umask(tmp_path):
     out = tmp_path / "run"
     env = {**os.environ}

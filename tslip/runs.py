@@ -25,6 +25,7 @@ import contextlib
 import fcntl
 import hashlib
 import json
+import os
 import sys
 import threading
 import time
@@ -234,18 +235,25 @@ class RunFolder:
 
     @contextlib.contextmanager
     def lock(self):
-        """Hold the folder's writer lock; a second writer is refused."""
+        """Hold the folder's writer lock; a second writer is refused.
+
+        The lock is taken on the folder itself and on its lock file (the one earlier versions
+        take): deleting the lock file while a run holds it does not let a second writer in.
+        """
         self.path.mkdir(parents=True, exist_ok=True)
-        fh = open(self.path / LOCK, "a+")
+        folder = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY)
         try:
-            try:
-                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
-                raise ConfigError(f"{self.path} is being written by another tslip process; "
-                                  "wait for it to finish or choose another out=") from None
-            yield
+            with open(self.path / LOCK, "a+") as fh:
+                try:
+                    for fd in (folder, fh.fileno()):
+                        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                except BlockingIOError:
+                    raise ConfigError(f"{self.path} is being written by another tslip "
+                                      "process; wait for it to finish or choose another "
+                                      "out=") from None
+                yield
         finally:
-            fh.close()
+            os.close(folder)
 
     def verify(self, manifest: dict, planned: list[Chunk] | None = None) -> Check:
         """Check every recorded chunk against its record (hash, footer, rows)."""
