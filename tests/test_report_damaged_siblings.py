@@ -70,12 +70,21 @@ def blocks(ctx, title_prefix: str):
             or getattr(b, "title", "").startswith(title_prefix)]
 
 
-def drop_extras_records(fp):
-    """The fixed-point run as one that records no hashes of its extras."""
-    path = fp / "manifest.json"
+def drop_extras_records(run):
+    """The fixed-point or control run as one that records no hashes of its extras (as
+    earlier versions wrote them)."""
+    path = run / "manifest.json"
     manifest = json.loads(path.read_text())
     del manifest["summary"]["extras"]
     path.write_text(json.dumps(manifest))
+
+
+def drop_simulate_records(sib):
+    """The simulate run as one that records no hashes of its apex files."""
+    path = sib / "simulate" / "simulate.json"
+    meta = json.loads(path.read_text())
+    del meta["files"]
+    path.write_text(json.dumps(meta))
 
 
 # ------------------------------------------------------------------------ healthy siblings
@@ -175,9 +184,33 @@ def test_unrecorded_extras_that_are_not_parquet_are_refused(sib):
     assert "not readable as Parquet" in msg
 
 
-# ------------------------------------------------------------------ simulate (no hash)
+# ------------------------------------------------------------------------------ simulate
+
+@pytest.mark.parametrize("name", ["apexes.parquet", "apexes.csv"])
+def test_simulate_records_the_hash_of_its_apex_files(sib, name):
+    path = sib / "simulate" / name
+    meta = json.loads((sib / "simulate" / "simulate.json").read_text())
+    data = path.read_bytes()
+    assert meta["files"][name] == {"rows": len(pd.read_parquet(sib / "simulate" /
+                                                               "apexes.parquet")),
+                                   "bytes": len(data), "sha256": store.sha256(data)}
+
+
+def test_edited_apexes_with_a_recorded_hash_are_refused(sib):
+    """Valid Parquet with the right columns and one apex moved by 1 cm: only the hash that
+    simulate.json records tells it from the run's own."""
+    path = sib / "simulate" / "apexes.parquet"
+    frame = pd.read_parquet(path)
+    frame.loc[3, "z"] += 0.01
+    store.write_table(frame, path)
+    msg = refused(sib, [], path)
+    assert "content hash does not match" in msg or "bytes, its run recorded" in msg
+    drop_simulate_records(sib)  # an older run that records no hashes: read as it is
+    assert build(sib, [])
+
 
 def test_truncated_apexes_are_refused_even_without_figures(sib):
+    drop_simulate_records(sib)
     apexes = sib / "simulate" / "apexes.parquet"
     with open(apexes, "r+b") as fh:
         fh.truncate(500)
@@ -186,6 +219,7 @@ def test_truncated_apexes_are_refused_even_without_figures(sib):
 
 
 def test_apexes_without_the_error_column_are_refused(sib):
+    drop_simulate_records(sib)
     apexes = sib / "simulate" / "apexes.parquet"
     pd.read_parquet(apexes).drop(columns="error").to_parquet(apexes)
     msg = refused(sib, [], apexes)
@@ -219,7 +253,19 @@ def test_simulate_json_without_x_star_is_fine_where_x_star_is_not_read(sib):
     assert ctx.summary["headline"]["simulate"]["x0"] == meta["config"]["x0"]
 
 
-# ------------------------------------------------------------------- control (no hash)
+# ------------------------------------------------------------------------------- control
+
+def test_an_edited_approximation_pe_with_a_recorded_hash_is_refused(sib):
+    """One PE edited in the CSV (still the right columns and numbers): the control run's
+    manifest records the table's hash."""
+    path = sib / "control" / "extras" / "approximation_pe.csv"
+    t = pd.read_csv(path)
+    t.loc[0, "mean_none"] = t.mean_none[0] + 1.0
+    t.to_csv(path, index=False)
+    msg = refused(sib, [], path)
+    assert "content hash does not match" in msg or "bytes, its run recorded" in msg
+    assert "tslip control out=" in msg
+
 
 @pytest.mark.parametrize("content, reason", [
     (b"a,b\n1,2\n", "no column switch"),
@@ -227,6 +273,7 @@ def test_simulate_json_without_x_star_is_fine_where_x_star_is_not_read(sib):
     (None, "is not numeric"),
 ])
 def test_damaged_approximation_pe_is_refused(sib, content, reason):
+    drop_extras_records(sib / "control")  # an older run: its columns are still checked
     path = sib / "control" / "extras" / "approximation_pe.csv"
     if content is None:  # the right columns, a number edited into text
         t = pd.read_csv(path)

@@ -634,13 +634,18 @@ def draw(study: Study, out: Path, frame: pd.DataFrame | None = None) -> list:
 def run_study(study: Study, raw: dict, out: Path, n_jobs: int = 1, progress=None) -> dict:
     meta = {"config_hash": study.digest(), **store.provenance(raw)}
     chunks = study.chunks()
+
+    def summarize_with_extras(folder):
+        # the PE table the report reads, recorded (hashed) in the manifest it completes
+        pe = approximation_pe(study)
+        store.write_table(pe, out / "extras" / "approximation_pe.parquet", meta)
+        table = store.write_table(pe_table(pe), out / PE_TABLE)
+        return {**summarize(folder), "extras": {Path(PE_TABLE).stem: table}}
+
     summary = run_chunks(RunFolder(out, KIND), study.digest(), meta,
                          [Chunk(k) for k in range(len(chunks))], partial(_work, study),
-                         summarize, Backend(n_jobs), progress,
+                         summarize_with_extras, Backend(n_jobs), progress,
                          extra={"chunk_plan": [list(c) for c in chunks]})
-    pe = approximation_pe(study)
-    store.write_table(pe, out / "extras" / "approximation_pe.parquet", meta)
-    store.write_table(pe_table(pe), out / PE_TABLE)
     frame = _read(out)  # the store, read once for the figures, the section and the metrics
     figures = draw(study, out, frame)
     text, _ = report_section(out, frame)

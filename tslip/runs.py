@@ -442,23 +442,32 @@ def is_complete(path: Path, kind: str | None = None, digest: str | None = None) 
         == digest
 
 
-def _recorded_extra(folder: Path, relative: str, damaged) -> dict | None:
-    """The record (bytes, sha256) the run's manifest keeps of its file ``relative``
-    (``summary.extras.<stem>``, as ``tslip fixed-points`` writes it); None when the run records
-    no extras (``simulate``, ``control``). A run that records its extras but not this one, or
-    records it malformed, does not vouch for the file: ``damaged(why)``."""
+def _recorded_extra(folder: Path, relative: str, damaged, remake: str) -> dict | None:
+    """The record (bytes, sha256) the run keeps of its file ``relative``: in its manifest's
+    ``summary.extras.<stem>`` (``tslip fixed-points``, ``tslip control``), or in a
+    simulation's ``SIMULATE_RECORD`` under ``files.<relative>``; None when the run records no
+    files (older runs). A run that records its files but not this one, or records it
+    malformed, does not vouch for the file: ``damaged(why)``; a damaged record is refused as
+    itself (``checked_file``, ``remake``)."""
     rel = Path(relative)
-    if len(rel.parts) != 2 or rel.parts[0] != "extras":
+    if (folder / SIMULATE_RECORD).is_file() and relative != SIMULATE_RECORD:
+        where = folder / SIMULATE_RECORD
+        extras = checked_file(folder, SIMULATE_RECORD, remake).get("files")
+        key = relative
+    elif len(rel.parts) == 2 and rel.parts[0] == "extras":
+        where = folder / MANIFEST
+        summary = (RunFolder(folder, "run").manifest() or {}).get("summary")
+        extras = summary.get("extras") if isinstance(summary, dict) else None
+        key = rel.stem
+    else:
         return None
-    summary = (RunFolder(folder, "run").manifest() or {}).get("summary")
-    extras = summary.get("extras") if isinstance(summary, dict) else None
     if not extras:
         return None
-    record = extras.get(rel.stem) if isinstance(extras, dict) else None
+    record = extras.get(key) if isinstance(extras, dict) else None
     if record is None and isinstance(extras, dict):
-        raise damaged(f"not recorded in {folder / MANIFEST}")
+        raise damaged(f"not recorded in {where}")
     if not isinstance(record, dict) or not isinstance(record.get("sha256"), str):
-        raise damaged(f"its record in {folder / MANIFEST} is malformed")
+        raise damaged(f"its record in {where} is malformed")
     return record
 
 
@@ -491,7 +500,7 @@ def checked_file(folder: Path, relative: str, remake: str, columns=(), text=(),
         raise
     except OSError as exc:
         raise damaged(f"unreadable: {exc.strerror or exc}") from None
-    record = _recorded_extra(Path(folder), relative, damaged)
+    record = _recorded_extra(Path(folder), relative, damaged, remake)
     if record is not None:
         if "bytes" in record and len(data) != record["bytes"]:
             raise damaged(f"{len(data)} bytes, its run recorded {record['bytes']}")

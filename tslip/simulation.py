@@ -102,6 +102,16 @@ def simulation_from(cfg) -> Simulation:
                       raw, cc, targets, design)
 
 
+def write_apexes(frame: pd.DataFrame, meta: dict, out: Path) -> None:
+    """The apexes (Parquet, with ``meta``, and CSV), then ``SIMULATE_RECORD``: ``meta`` and
+    the record (rows, bytes, sha256) of each apex file, which the report checks before it
+    trusts the file (``tslip.runs.checked_file``)."""
+    files = {name: store.write_table(frame, out / name, meta if name.endswith(".parquet")
+                                     else None)
+             for name in ("apexes.parquet", "apexes.csv")}
+    store.write_json({**meta, "files": files}, out / SIMULATE_RECORD)
+
+
 def run_simulate(sim: Simulation) -> dict:
     """Run the controller and write apexes (Parquet and CSV) and its figure."""
     if sim.controller is not None and sim.controller.name != "cpp_lqr":
@@ -122,9 +132,7 @@ def run_simulate(sim: Simulation) -> dict:
                           "error": relative_error(h, gait.x_star)})
     meta = {**store.provenance(raw), "x_star": gait.x_star.tolist(), "K": gait.K.tolist(),
             "u_star": gait.u_star.tolist(), "completed": bool(alive[0])}
-    store.write_table(frame, out / "apexes.parquet", meta)
-    store.write_table(frame, out / "apexes.csv")
-    store.write_json(meta, out / SIMULATE_RECORD)
+    write_apexes(frame, meta, out)
     fig3_8(frame, gait.x_star, out / "fig3_8")
     below = np.where(frame.error < 0.01)[0]
     return {"out": out, "strides": len(frame) - 1, "completed": bool(alive[0]),
@@ -168,9 +176,7 @@ def run_embedded(sim: Simulation) -> dict:
             "u_star": {f"{z:g},{xd:g}": u.tolist()
                        for (z, xd), u in controller.centers.items()},
             "completed": completed}
-    store.write_table(frame, out / "apexes.parquet", meta)
-    store.write_table(frame, out / "apexes.csv")
-    store.write_json(meta, out / SIMULATE_RECORD)
+    write_apexes(frame, meta, out)
     figure = run_figure(frame, cc.name, out / "control_run")
     below = np.where(frame.error < 0.01)[0]
     timed = 1e6 * loop.decision_s[np.isfinite(loop.decision_s)]  # a failed stride's too
