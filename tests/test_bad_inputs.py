@@ -449,13 +449,12 @@ add(Case("cli-undecodable-byte", ["sweep", "out=\udcff/x"], "out="))  # a byte a
 
 
 def _tree(root: Path) -> dict:
-    """Every path below ``root`` with its content hash (folders, ``root`` too: their
-    modification time, which a probe or a temp file that is made and removed would move)."""
-    tree = {".": root.stat().st_mtime_ns}
+    """Every path below ``root`` with its size and content hash (folders: None)."""
+    tree = {}
     for p in sorted(root.rglob("*")):
         rel = str(p.relative_to(root))
         if p.is_dir():
-            tree[rel] = p.stat().st_mtime_ns
+            tree[rel] = None
         else:
             try:
                 tree[rel] = hashlib.sha256(p.read_bytes()).hexdigest()

@@ -209,6 +209,26 @@ def test_edited_apexes_with_a_recorded_hash_are_refused(sib):
     assert build(sib, [])
 
 
+@pytest.mark.parametrize("files, reason", [
+    ({}, "not recorded in"), ([], "are malformed"), (0, "are malformed"),
+    (None, "are malformed")])
+def test_simulate_records_that_vouch_for_nothing_are_refused(sib, files, reason):
+    path = sib / "simulate" / "simulate.json"
+    meta = json.loads(path.read_text())
+    meta["files"] = files
+    path.write_text(json.dumps(meta))
+    assert reason in refused(sib, [], sib / "simulate" / "apexes.parquet")
+
+
+def test_the_control_study_records_its_extras_by_file_name(sib):
+    from tslip.runs import checked_file
+
+    extras = json.loads((sib / "control" / "manifest.json").read_text())["summary"]["extras"]
+    assert set(extras) == {"approximation_pe.parquet", "approximation_pe.csv"}
+    for name in extras:  # both verify against their own record, despite the shared stem
+        checked_file(sib / "control", f"extras/{name}", "tslip control")
+
+
 def test_truncated_apexes_are_refused_even_without_figures(sib):
     drop_simulate_records(sib)
     apexes = sib / "simulate" / "apexes.parquet"

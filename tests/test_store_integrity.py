@@ -144,6 +144,19 @@ def test_a_second_writer_is_refused_when_the_lock_file_was_deleted(reference, tm
     assert tslip(*ARGS, f"out={run}").returncode == 0
 
 
+def test_a_lock_on_the_run_folder_itself_is_not_a_second_writer(tmp_path):
+    # `flock RUN tslip ... out=RUN`, a common way to serialise jobs
+    run = tmp_path / "run"
+    run.mkdir()
+    fd = os.open(run, os.O_RDONLY | os.O_DIRECTORY)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        res = tslip(*ARGS, f"out={run}")
+    finally:
+        os.close(fd)
+    assert res.returncode == 0, res.stderr
+
+
 def test_files_follow_the_umask(tmp_path):
     out = tmp_path / "run"
     env = {**os.environ}
@@ -213,9 +226,11 @@ def _edit_manifest(run, change):
     ("rows overstated", lambda m: m["chunks"][2].update(rows=999), "rows"),
     ("a record dropped", lambda m: m["chunks"].pop(), "planned"),
     ("a record dropped, no plan count", lambda m: (m["chunks"].pop(), m.pop("n_chunks")),
-     "n_chunks"),
+     "of the run's 48 points"),
+    # nothing left to count the records against: read as incomplete
     ("a record dropped, no plan count, no point count",
-     lambda m: (m["chunks"].pop(), m.pop("n_chunks"), m.pop("points")), "n_chunks"),
+     lambda m: (m["chunks"].pop(), m.pop("n_chunks"), m.pop("points")),
+     "not how many its run planned (n_chunks)"),
     ("a record taken out of the middle", lambda m: m["chunks"].pop(1), "chunk record 1"),
     ("outside data/", lambda m: m["chunks"][2].update(file="../other/chunk-000002.parquet"),
      "chunk record 2"),
@@ -241,6 +256,32 @@ def test_a_manifest_that_lies_about_its_chunks_is_refused(reference, tmp_path, n
     assert res.returncode == 2 and needle in res.stderr, res.stderr
     assert len(res.stderr.strip().splitlines()) == 1 and "Traceback" not in res.stderr
     assert sorted(p.name for p in run.rglob("*")) == before
+
+
+def test_a_complete_store_of_an_earlier_version_without_a_chunk_count_is_read(reference,
+                                                                              tmp_path):
+    # runs made before n_chunks was recorded: a sweep's point count and ranges vouch for it
+    run = _copy(reference, tmp_path / "run")
+    _edit_manifest(run, lambda m: m.pop("n_chunks"))
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0", f"out={tmp_path / 'rep'}")
+    assert res.returncode == 0, res.stderr
+    assert tslip(*ARGS, f"out={run}").returncode == 0  # and resumed as complete
+    assert load(run).equals(load(reference))
+
+
+def test_a_store_with_nothing_to_count_its_records_against_is_finished_by_a_rerun(reference,
+                                                                                 tmp_path):
+    # the last record dropped with n_chunks and points: incomplete, and a rerun computes the
+    # missing chunk again, equal to the uninterrupted run
+    run = _copy(reference, tmp_path / "run")
+    _edit_manifest(run, lambda m: (m["chunks"].pop(), m.pop("n_chunks"), m.pop("points")))
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0", f"out={tmp_path / 'rep'}")
+    assert res.returncode == 2 and "is incomplete: 3 chunks recorded" in res.stderr
+    res = tslip(*ARGS, f"out={run}")
+    assert res.returncode == 0, res.stderr
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert manifest["complete"] and manifest["n_chunks"] == 4 and "unplanned" not in manifest
+    assert load(run).equals(load(reference))
 
 
 def test_a_chunk_whose_rows_do_not_match_its_record_is_skipped_under_partial(reference,

@@ -638,9 +638,10 @@ def run_study(study: Study, raw: dict, out: Path, n_jobs: int = 1, progress=None
     def summarize_with_extras(folder):
         # the PE table the report reads, recorded (hashed) in the manifest it completes
         pe = approximation_pe(study)
-        store.write_table(pe, out / "extras" / "approximation_pe.parquet", meta)
-        table = store.write_table(pe_table(pe), out / PE_TABLE)
-        return {**summarize(folder), "extras": {Path(PE_TABLE).stem: table}}
+        extras = {"approximation_pe.parquet": store.write_table(
+            pe, out / "extras" / "approximation_pe.parquet", meta),
+            Path(PE_TABLE).name: store.write_table(pe_table(pe), out / PE_TABLE)}
+        return {**summarize(folder), "extras": extras}
 
     summary = run_chunks(RunFolder(out, KIND), study.digest(), meta,
                          [Chunk(k) for k in range(len(chunks))], partial(_work, study),

@@ -124,6 +124,17 @@ def record_mismatch(pf, entry: dict, planned_rows: int | None = None,
     return None
 
 
+def _lock_if_supported(fd: int) -> None:
+    """flock(fd) exclusively, at once: ``BlockingIOError`` if another process holds it; a
+    file system that does not lock folders is let be."""
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        raise
+    except OSError:
+        pass
+
+
 class RunFolder:
     """One run folder of kind ``kind`` (sweep, fixed-points, basin, ...)."""
 
@@ -150,14 +161,18 @@ class RunFolder:
         why = self.malformed(manifest)
         if why:
             raise ConfigError(f"{path} is malformed: {why}")
+        if manifest.get("complete") and "n_chunks" not in manifest and "points" not in manifest:
+            # nothing to count its records against (older runs, or records dropped from the
+            # end with their counts): read as incomplete, which a rerun checks and finishes
+            manifest.update(complete=False, unplanned=True)
         return manifest
 
     @staticmethod
     def malformed(manifest: dict) -> str | None:
         """What is wrong with the chunk list as a whole (None: nothing). Record k names
         ``data/chunk-k``, so no chunk is listed twice or outside ``data/``; the records are as
-        many as the run planned (``n_chunks``, which a complete run must record, and the
-        ``chunk_plan`` a study may record); index ranges, where recorded, tile
+        many as the run planned (``n_chunks``, and the ``chunk_plan`` a study may record);
+        index ranges, where recorded, tile
         [0, points) in order, each with as many rows as its range."""
         entries = manifest.get("chunks", [])
         for k, e in enumerate(entries):
@@ -180,9 +195,6 @@ class RunFolder:
             return f"n_chunks = {n!r} is not a whole number"
         if n is not None and n != len(entries):
             return f"it lists {len(entries)} chunks of the {n} the run planned"
-        if n is None and complete:  # every run records its plan: records dropped from the end
-            return "it is marked complete but does not record the chunks the run planned " \
-                   "(n_chunks)"
         plan = manifest.get("chunk_plan")
         if plan is not None and not (isinstance(plan, list) and len(plan) == len(entries)):
             return f"its chunk plan does not list the {len(entries)} chunks it records"
@@ -237,23 +249,34 @@ class RunFolder:
     def lock(self):
         """Hold the folder's writer lock; a second writer is refused.
 
-        The lock is taken on the folder itself and on its lock file (the one earlier versions
-        take): deleting the lock file while a run holds it does not let a second writer in.
+        The lock is taken on its lock file (the one earlier versions take) and on the run's
+        ``data/`` folder, so that deleting the lock file while a run holds it does not let a
+        second writer in (``data/``, not the run folder: ``flock RUN tslip ... out=RUN`` must
+        not refuse itself). Where ``data/`` cannot be locked (not a folder yet: the run refuses
+        it next; a file system without locks on folders), the lock file alone holds.
         """
         self.path.mkdir(parents=True, exist_ok=True)
-        folder = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY)
+        data = self.path / DATA
+        with contextlib.suppress(FileExistsError):
+            data.mkdir()
+        try:
+            folder = os.open(data, os.O_RDONLY | os.O_DIRECTORY)
+        except OSError:
+            folder = None
         try:
             with open(self.path / LOCK, "a+") as fh:
                 try:
-                    for fd in (folder, fh.fileno()):
-                        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    if folder is not None:
+                        _lock_if_supported(folder)
                 except BlockingIOError:
                     raise ConfigError(f"{self.path} is being written by another tslip "
                                       "process; wait for it to finish or choose another "
                                       "out=") from None
                 yield
         finally:
-            os.close(folder)
+            if folder is not None:
+                os.close(folder)
 
     def verify(self, manifest: dict, planned: list[Chunk] | None = None) -> Check:
         """Check every recorded chunk against its record (hash, footer, rows)."""
@@ -410,9 +433,10 @@ class RunFolder:
     def incomplete_message(self, manifest: dict) -> str:
         entries = manifest.get("chunks", [])
         done = sum("sha256" in e for e in entries)
-        return (f"{self.path} is incomplete: {done} of {len(entries)} chunks written; rerun "
-                f"the command that made it to finish it (or pass --partial to report what "
-                f"exists)")
+        what = (f"{done} chunks recorded, but not how many its run planned (n_chunks)"
+                if manifest.get("unplanned") else f"{done} of {len(entries)} chunks written")
+        return (f"{self.path} is incomplete: {what}; rerun the command that made it to finish "
+                f"it (or pass --partial to report what exists)")
 
     def read(self, columns: list[str] | None = None, order: str | None = "idx",
              partial: bool = False, incomplete_ok: bool = False, each=None):
@@ -452,19 +476,20 @@ def _recorded_extra(folder: Path, relative: str, damaged, remake: str) -> dict |
     rel = Path(relative)
     if (folder / SIMULATE_RECORD).is_file() and relative != SIMULATE_RECORD:
         where = folder / SIMULATE_RECORD
-        extras = checked_file(folder, SIMULATE_RECORD, remake).get("files")
-        key = relative
+        holder, key = checked_file(folder, SIMULATE_RECORD, remake), "files"
     elif len(rel.parts) == 2 and rel.parts[0] == "extras":
         where = folder / MANIFEST
-        summary = (RunFolder(folder, "run").manifest() or {}).get("summary")
-        extras = summary.get("extras") if isinstance(summary, dict) else None
-        key = rel.stem
+        holder, key = (RunFolder(folder, "run").manifest() or {}).get("summary"), "extras"
     else:
         return None
-    if not extras:
-        return None
-    record = extras.get(key) if isinstance(extras, dict) else None
-    if record is None and isinstance(extras, dict):
+    if not isinstance(holder, dict) or key not in holder:
+        return None  # a run that records no files
+    extras = holder[key]
+    if not isinstance(extras, dict):
+        raise damaged(f"its run's records in {where} are malformed")
+    # by file name; the fixed-point extras of earlier versions by stem
+    record = extras.get(rel.name, extras.get(rel.stem))
+    if record is None:
         raise damaged(f"not recorded in {where}")
     if not isinstance(record, dict) or not isinstance(record.get("sha256"), str):
         raise damaged(f"its record in {where} is malformed")
@@ -670,8 +695,11 @@ def check_target(folder: RunFolder, digest: str) -> dict | None:
         raise ConfigError(f"{folder.path} exists and is not a folder")
     old = folder.manifest()
     if old is None:
-        if folder.path.is_dir() and any(p.name != LOCK and not store.is_temp(p)
-                                        for p in folder.path.iterdir()):
+        def ours(p):  # the lock, a killed writer's temp files, the empty data/ a lock makes
+            return p.name == LOCK or store.is_temp(p) or (
+                p.name == DATA and p.is_dir() and not any(p.iterdir()))
+
+        if folder.path.is_dir() and not all(ours(p) for p in folder.path.iterdir()):
             raise ConfigError(f"{folder.path} exists and is not a tslip run folder")
         return None
     if old.get("config_hash") != digest or old.get("kind", "sweep") != folder.kind:

@@ -12,7 +12,6 @@ wrong type, NaN or infinity, a value outside its interval, an unknown choice, an
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import sys
@@ -240,7 +239,6 @@ def writable_folder(where: str, value) -> Path:
     The check makes (and removes at once) a probe folder in the nearest existing ancestor, so
     that what stops a write (permissions, a read-only or special file system, a full inode
     table) is found before any work, whoever runs it (root passes every permission check).
-    The ancestor's times are set back afterwards: a run refused later leaves no trace.
     """
     if not isinstance(value, str) or not value.strip() or value.strip().lower() in ("null",
                                                                                      "none"):
@@ -260,13 +258,10 @@ def writable_folder(where: str, value) -> Path:
     if probe.exists() and not probe.is_dir():
         raise ConfigError(f"{where}: {path} cannot be made, {probe} is a file")
     _name_lengths(where, probe, below)
-    before = probe.stat()
     try:
         os.rmdir(tempfile.mkdtemp(prefix=".tslip-probe-", dir=probe))
     except OSError as exc:
         raise ConfigError(f"{where}: {probe} is not writable ({exc.strerror or exc})") from None
-    with contextlib.suppress(OSError):
-        os.utime(probe, ns=(before.st_atime_ns, before.st_mtime_ns))
     return path
 
 
