@@ -306,6 +306,30 @@ def test_damaged_approximation_pe_is_refused(sib, content, reason):
     assert reason in msg and "tslip control out=" in msg
 
 
+# ------------------------------------------------------------- reproduce's "done" stages
+
+def test_a_stage_whose_recorded_files_are_damaged_is_not_done(sib, tmp_path):
+    """``tslip reproduce`` skips a stage whose plan is done: a simulate or control run whose
+    recorded files no longer match is run again, and is done afterwards."""
+    from tslip.tasks import plan
+
+    sim = plan("simulate", ["strides=3", f"out={tmp_path / 'sim'}"])
+    sim.run()
+    assert sim.done()
+    apexes = tmp_path / "sim" / "apexes.csv"
+    apexes.write_text(apexes.read_text().replace("0.", "1.", 1))
+    assert not sim.done()
+    sim.run()
+    assert sim.done()
+    control = plan("control", [*SMALL_CONTROL, f"out={sib / 'control'}"])
+    assert control.done()  # the study's digest leaves out= out: the copy is the same run
+    pe = sib / "control" / "extras" / "approximation_pe.csv"
+    pe.write_bytes(pe.read_bytes() + b"\n")
+    assert not control.done()
+    (sib / "control" / "extras" / "approximation_pe.csv").unlink()
+    assert not control.done()
+
+
 # ------------------------------------------------------------------- the command line
 
 @pytest.mark.parametrize("damage, figures", [

@@ -657,10 +657,17 @@ def run_study(study: Study, raw: dict, out: Path, n_jobs: int = 1, progress=None
 def plan(cfg):
     """`tslip control` as a task (``tslip.tasks``)."""
     from .plan import Plan
-    from .runs import is_complete
+    from .runs import is_complete, records_hold
 
     study, raw, v = study_from(cfg)
     out = v["out"]
+
+    def done():  # complete, its section written, and the extras it records intact
+        if not (is_complete(out, KIND, study.digest()) and (out / "control.md").exists()):
+            return False
+        summary = RunFolder(out, KIND).manifest().get("summary")
+        return isinstance(summary, dict) and (
+            "extras" not in summary or records_hold(out / "extras", summary["extras"]))
 
     def lines(res):
         rows = []
@@ -679,5 +686,4 @@ def plan(cfg):
 
     return Plan("control", out, lambda progress=None: run_study(study, raw, out, v["n_jobs"],
                                                                 progress),
-                lambda: is_complete(out, KIND, study.digest()) and (out / "control.md").exists(),
-                lines, resolved=raw)
+                done, lines, resolved=raw)

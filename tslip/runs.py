@@ -496,6 +496,33 @@ def _recorded_extra(folder: Path, relative: str, damaged, remake: str) -> dict |
     return record
 
 
+def records_hold(folder: Path, records) -> bool:
+    """Whether every file that ``records`` (name -> {bytes, sha256}, as ``store.write_table``
+    returns them) names below ``folder`` is there with those bytes: a run whose recorded files
+    are damaged or gone is not done (``tslip reproduce`` runs its stage again)."""
+    if not isinstance(records, dict) or not records:
+        return False
+    for name, record in records.items():
+        try:
+            data = (Path(folder) / name).read_bytes()
+        except OSError:
+            return False
+        if not isinstance(record, dict) or "bytes" not in record \
+                or _differs(data, record) is not None:
+            return False
+    return True
+
+
+def _differs(data: bytes, record: dict) -> str | None:
+    """Why ``data`` are not the bytes of the file that ``record`` (bytes, sha256) describes;
+    None when they are."""
+    if "bytes" in record and len(data) != record["bytes"]:
+        return f"{len(data)} bytes, its run recorded {record['bytes']}"
+    if store.sha256(data) != record.get("sha256"):
+        return "content hash does not match its run's record"
+    return None
+
+
 def checked_file(folder: Path, relative: str, remake: str, columns=(), text=(),
                  rows: bool = True, check=None):
     """The file ``relative`` of the run at ``folder`` that is not one of its chunks, read and
@@ -526,11 +553,9 @@ def checked_file(folder: Path, relative: str, remake: str, columns=(), text=(),
     except OSError as exc:
         raise damaged(f"unreadable: {exc.strerror or exc}") from None
     record = _recorded_extra(Path(folder), relative, damaged, remake)
-    if record is not None:
-        if "bytes" in record and len(data) != record["bytes"]:
-            raise damaged(f"{len(data)} bytes, its run recorded {record['bytes']}")
-        if store.sha256(data) != record["sha256"]:
-            raise damaged("content hash does not match its run's manifest")
+    why = _differs(data, record) if record is not None else None
+    if why is not None:
+        raise damaged(why)
     kind = {".parquet": "Parquet", ".csv": "CSV", ".json": "JSON"}[path.suffix]
     try:
         if kind == "Parquet":

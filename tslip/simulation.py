@@ -33,7 +33,7 @@ from .controllers import (
 from .model import ConfigError, Model, Tolerances
 from .points import check_apex
 from .render import from_stride
-from .runs import SIMULATE_RECORD, refuse_foreign
+from .runs import SIMULATE_RECORD, records_hold, refuse_foreign
 from .settings import check_table
 from .tables import MAX_STRIDES
 
@@ -197,12 +197,14 @@ def plan(cfg):
     out, raw = sim.out, sim.resolved
     refuse_foreign("out", out, own=SIMULATE_RECORD)
 
-    def done():
+    def done():  # the same config, and the apex files it records intact
         path = out / SIMULATE_RECORD
         try:
-            return json.loads(path.read_text()).get("config") == raw
-        except (OSError, ValueError):
+            meta = json.loads(path.read_text())
+        except (OSError, ValueError, UnicodeDecodeError):
             return False
+        return isinstance(meta, dict) and meta.get("config") == raw \
+            and records_hold(out, meta.get("files"))
 
     def lines(res):
         xs = ", ".join(f"{x:.4f}" for x in res["x_star"])
