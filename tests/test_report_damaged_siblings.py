@@ -25,14 +25,17 @@ def tslip(*args):
                           text=True, timeout=900)
 
 
+SMALL_FIXED_POINTS = ["search.z.start=1.15", "search.z.stop=1.25",
+                      "search.alpha_deg.values=[109.8]"]
+
+
 @pytest.fixture(scope="module")
 def pristine(tmp_path_factory):
     """A smoke sweep with small real sibling runs next to it (fixed_points_cpp with its
     extras, simulate, control); the other siblings are missing."""
     root = tmp_path_factory.mktemp("sib")
     for args in (["sweep", "grid=smoke", f"out={root / 'sweep'}", "--no-progress"],
-                 ["fixed-points", "search.z.start=1.15", "search.z.stop=1.25",
-                  "search.alpha_deg.values=[109.8]", f"out={root / 'fixed_points_cpp'}",
+                 ["fixed-points", *SMALL_FIXED_POINTS, f"out={root / 'fixed_points_cpp'}",
                   "--no-progress"],
                  ["simulate", "strides=12", f"out={root / 'simulate'}"],
                  ["control", *SMALL_CONTROL, f"out={root / 'control'}", "--no-progress"]):
@@ -328,6 +331,12 @@ def test_a_stage_whose_recorded_files_are_damaged_is_not_done(sib, tmp_path):
     assert not control.done()
     (sib / "control" / "extras" / "approximation_pe.csv").unlink()
     assert not control.done()
+    fp = plan("fixed-points", [*SMALL_FIXED_POINTS, f"out={sib / 'fixed_points_cpp'}"])
+    assert fp.done()
+    valley = sib / "fixed_points_cpp" / "extras" / "valley.parquet"
+    with open(valley, "r+b") as fh:
+        fh.truncate(100)
+    assert not fp.done()
 
 
 # ------------------------------------------------------------------- the command line

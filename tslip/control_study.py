@@ -657,17 +657,14 @@ def run_study(study: Study, raw: dict, out: Path, n_jobs: int = 1, progress=None
 def plan(cfg):
     """`tslip control` as a task (``tslip.tasks``)."""
     from .plan import Plan
-    from .runs import is_complete, records_hold
+    from .runs import extras_hold, is_complete
 
     study, raw, v = study_from(cfg)
     out = v["out"]
 
     def done():  # complete, its section written, and the extras it records intact
-        if not (is_complete(out, KIND, study.digest()) and (out / "control.md").exists()):
-            return False
-        summary = RunFolder(out, KIND).manifest().get("summary")
-        return isinstance(summary, dict) and (
-            "extras" not in summary or records_hold(out / "extras", summary["extras"]))
+        return is_complete(out, KIND, study.digest()) and (out / "control.md").exists() \
+            and extras_hold(out)
 
     def lines(res):
         rows = []

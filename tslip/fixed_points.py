@@ -266,7 +266,7 @@ def load(out, partial: bool = False) -> pd.DataFrame:
 def plan(cfg):
     """`tslip fixed-points` as a task (``tslip.tasks``)."""
     from .plan import Plan
-    from .runs import is_complete
+    from .runs import extras_hold, is_complete
 
     search, raw, v = search_from(cfg)
     out, n_jobs = v["out"], v["n_jobs"]
@@ -278,5 +278,6 @@ def plan(cfg):
 
     return Plan("fixed-points", out,
                 lambda progress=None: run_search(search, raw, out, n_jobs, progress),
-                lambda: is_complete(out, KIND, search.digest()), lines, meter="alpha",
+                lambda: is_complete(out, KIND, search.digest()) and extras_hold(out), lines,
+                meter="alpha",
                 resolved=raw)

@@ -513,6 +513,22 @@ def records_hold(folder: Path, records) -> bool:
     return True
 
 
+def extras_hold(folder: Path) -> bool:
+    """Whether the files in ``extras/`` that a run's manifest records (``summary.extras``: by
+    file name, or by stem for the fixed-point tables, all Parquet) are intact; a run that
+    records none holds."""
+    summary = (RunFolder(folder, "run").manifest() or {}).get("summary")
+    if not isinstance(summary, dict):
+        return False
+    extras = summary.get("extras")
+    if extras is None or extras == {}:
+        return True
+    if not isinstance(extras, dict):
+        return False
+    return records_hold(Path(folder) / "extras", {
+        (k if Path(k).suffix else f"{k}.parquet"): r for k, r in extras.items()})
+
+
 def _differs(data: bytes, record: dict) -> str | None:
     """Why ``data`` are not the bytes of the file that ``record`` (bytes, sha256) describes;
     None when they are."""
