@@ -324,6 +324,50 @@ def test_a_dask_scheduler_at_an_address_gives_the_same_store(tmp_path):
     pd.testing.assert_frame_equal(load(a), load(b))
 
 
+@pytest.mark.parametrize("server", ["silent", "http", "worker"])
+def test_a_port_that_is_not_a_dask_scheduler_is_refused_before_any_write(tmp_path, server):
+    """A listener that takes TCP connections but is no scheduler (a dashboard, a worker, a
+    port that says nothing): one line and exit 2 within the check's timeout, nothing
+    written, where a plain TCP connection used to pass and the run failed after writing."""
+    import socket
+    import threading
+
+    distributed = pytest.importorskip("distributed")
+    out = tmp_path / "s"
+
+    def run(address):
+        return tslip("sweep", "grid=smoke", "chunk_size=12", "backend=dask",
+                     f"scheduler={address}", f"out={out}", "--no-progress")
+
+    if server == "worker":
+        with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                      protocol="tcp", dashboard_address=None) as cluster:
+            res = run(next(iter(cluster.workers.values())).address)
+    else:
+        listener = socket.create_server(("127.0.0.1", 0))
+
+        def serve():
+            while True:
+                try:
+                    conn, _ = listener.accept()
+                except OSError:
+                    return
+                if server == "http":
+                    conn.recv(100)
+                    conn.sendall(b"HTTP/1.1 400 Bad Request\r\n\r\n")
+                    conn.close()
+
+        threading.Thread(target=serve, daemon=True).start()
+        try:
+            res = run(f"tcp://127.0.0.1:{listener.getsockname()[1]}")
+        finally:
+            listener.close()
+    lines = res.stderr.strip().splitlines()
+    assert res.returncode == 2 and len(lines) == 1, res.stderr
+    assert "not as a Dask scheduler" in lines[0] and "Traceback" not in res.stderr
+    assert not out.exists()
+
+
 def test_a_chunk_without_a_tally_is_counted_from_the_store(tmp_path):
     from tslip.runs import RunFolder, tally_total
     from tslip.sweep import summarize

@@ -625,6 +625,34 @@ def run_problem(path: Path, kind: str | None = None) -> str | None:
 DASK_EXTRA = "backend=dask needs the dask extra: pip install 'tslip[dask]'"
 
 
+def _identity(address: str, timeout: float) -> str:
+    """The ``type`` a Dask server at ``address`` gives for itself (``Scheduler``, ``Worker``),
+    or why it gives none: distributed's ``identity`` call, in a thread of its own (so that a
+    caller inside an event loop can make it too)."""
+    import asyncio
+    from concurrent.futures import ThreadPoolExecutor
+
+    async def ask():
+        from distributed.core import rpc
+
+        server = rpc(address, timeout=timeout)
+        try:
+            return await asyncio.wait_for(server.identity(), timeout)
+        finally:
+            await server.close_rpc()
+
+    def run() -> str:
+        try:
+            info = asyncio.run(ask())
+        except Exception as exc:  # noqa: BLE001 - whatever a non-Dask server's bytes give
+            return f"{type(exc).__name__}: {str(exc)[:80]}".rstrip(": ")
+        kind = info.get("type") if isinstance(info, dict) else None
+        return kind if isinstance(kind, str) else f"identity {str(info)[:80]}"
+
+    with ThreadPoolExecutor(1) as pool:
+        return pool.submit(run).result()
+
+
 @dataclass(frozen=True)
 class Backend:
     """Where chunks run: ``loky`` processes here, or a Dask cluster (``scheduler`` local or
@@ -637,8 +665,9 @@ class Backend:
     def check(self, timeout: float = 5.0) -> None:
         """Refuse, before any work or write, a Dask backend that cannot run: the extra not
         installed, or a scheduler address that distributed does not read as tcp://HOST:PORT
-        or that nothing answers at (a TCP connection, closed at once, within ``timeout``
-        seconds)."""
+        or at which no Dask scheduler answers within ``timeout`` seconds (distributed's own
+        ``identity`` call: a port that takes TCP connections, a dashboard's or a worker's, is
+        not a scheduler)."""
         if self.kind != "dask":
             return
         import importlib.util
@@ -664,6 +693,10 @@ class Backend:
         except OSError as exc:
             raise ConfigError(f"scheduler: nothing answers at {self.scheduler} "
                               f"({exc.strerror or exc})") from None
+        answer = _identity(self.scheduler, timeout)
+        if answer != "Scheduler":
+            raise ConfigError(f"scheduler: {self.scheduler} answers, but not as a Dask "
+                              f"scheduler ({answer})")
 
     @contextlib.contextmanager
     def parallel(self, n_chunks: int):
