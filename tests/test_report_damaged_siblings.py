@@ -331,6 +331,14 @@ def test_a_stage_whose_recorded_files_are_damaged_is_not_done(sib, tmp_path):
     assert not control.done()
     (sib / "control" / "extras" / "approximation_pe.csv").unlink()
     assert not control.done()
+    manifest = json.loads((sib / "control" / "manifest.json").read_text())
+    manifest["summary"]["extras"]["a\u0000b.csv"] = {"bytes": 1, "sha256": "x"}
+    (sib / "control" / "manifest.json").write_text(json.dumps(manifest))
+    assert not control.done()  # a name that is no file name: not done, no traceback
+    meta = json.loads((tmp_path / "sim" / "simulate.json").read_text())
+    del meta["files"]  # a run of an earlier version, which records no files
+    (tmp_path / "sim" / "simulate.json").write_text(json.dumps(meta))
+    assert sim.done()
     fp = plan("fixed-points", [*SMALL_FIXED_POINTS, f"out={sib / 'fixed_points_cpp'}"])
     assert fp.done()
     valley = sib / "fixed_points_cpp" / "extras" / "valley.parquet"

@@ -364,7 +364,8 @@ def test_a_port_that_is_not_a_dask_scheduler_is_refused_before_any_write(tmp_pat
             listener.close()
     lines = res.stderr.strip().splitlines()
     assert res.returncode == 2 and len(lines) == 1, res.stderr
-    assert "not as a Dask scheduler" in lines[0] and "Traceback" not in res.stderr
+    assert ("no Dask scheduler answered" if server == "silent" else "not as a Dask scheduler") \
+        in lines[0] and "Traceback" not in res.stderr
     assert not out.exists()
 
 

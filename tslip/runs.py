@@ -497,18 +497,24 @@ def _recorded_extra(folder: Path, relative: str, damaged, remake: str) -> dict |
 
 
 def records_hold(folder: Path, records) -> bool:
-    """Whether every file that ``records`` (name -> {bytes, sha256}, as ``store.write_table``
-    returns them) names below ``folder`` is there with those bytes: a run whose recorded files
-    are damaged or gone is not done (``tslip reproduce`` runs its stage again)."""
+    """Whether every file that ``records`` (file name -> {bytes, sha256}, as
+    ``store.write_table`` returns them) names in ``folder`` is there with those bytes: a run
+    whose recorded files are damaged or gone is not done (``tslip reproduce`` runs its stage
+    again). None: the run records no files (an earlier version's), which holds, as
+    ``checked_file`` reads such files on their columns."""
+    if records is None:
+        return True
     if not isinstance(records, dict) or not records:
         return False
     for name, record in records.items():
+        if not (isinstance(name, str) and name and "\0" not in name
+                and Path(name).name == name and isinstance(record, dict)):
+            return False
         try:
             data = (Path(folder) / name).read_bytes()
-        except OSError:
+        except (OSError, ValueError):
             return False
-        if not isinstance(record, dict) or "bytes" not in record \
-                or _differs(data, record) is not None:
+        if _differs(data, record) is not None:
             return False
     return True
 
@@ -518,6 +524,8 @@ def extras_hold(folder: Path) -> bool:
     file name, or by stem for the fixed-point tables, all Parquet) are intact; a run that
     records none holds."""
     summary = (RunFolder(folder, "run").manifest() or {}).get("summary")
+    if summary is None:
+        return True
     if not isinstance(summary, dict):
         return False
     extras = summary.get("extras")
@@ -625,12 +633,17 @@ def run_problem(path: Path, kind: str | None = None) -> str | None:
 DASK_EXTRA = "backend=dask needs the dask extra: pip install 'tslip[dask]'"
 
 
+#: What ``_identity`` returns when no answer came in time.
+NO_ANSWER = "no answer"
+
+
 def _identity(address: str, timeout: float) -> str:
     """The ``type`` a Dask server at ``address`` gives for itself (``Scheduler``, ``Worker``),
-    or why it gives none: distributed's ``identity`` call, in a thread of its own (so that a
-    caller inside an event loop can make it too)."""
+    ``NO_ANSWER`` after ``timeout`` seconds, or why it gives none: distributed's ``identity``
+    call, in a daemon thread of its own (so that a caller inside an event loop can make it too,
+    and a name lookup that hangs does not hold the caller past ``timeout``)."""
     import asyncio
-    from concurrent.futures import ThreadPoolExecutor
+    import threading
 
     async def ask():
         from distributed.core import rpc
@@ -641,16 +654,23 @@ def _identity(address: str, timeout: float) -> str:
         finally:
             await server.close_rpc()
 
-    def run() -> str:
+    answer = [NO_ANSWER]
+
+    def run() -> None:
         try:
             info = asyncio.run(ask())
+        except (TimeoutError, asyncio.TimeoutError):
+            return
         except Exception as exc:  # noqa: BLE001 - whatever a non-Dask server's bytes give
-            return f"{type(exc).__name__}: {str(exc)[:80]}".rstrip(": ")
+            answer[0] = f"{type(exc).__name__}: {str(exc)[:80]}".rstrip(": ")
+            return
         kind = info.get("type") if isinstance(info, dict) else None
-        return kind if isinstance(kind, str) else f"identity {str(info)[:80]}"
+        answer[0] = kind if isinstance(kind, str) else f"identity {str(info)[:80]}"
 
-    with ThreadPoolExecutor(1) as pool:
-        return pool.submit(run).result()
+    thread = threading.Thread(target=run, name="tslip-dask-identity", daemon=True)
+    thread.start()
+    thread.join(timeout)
+    return answer[0]
 
 
 @dataclass(frozen=True)
@@ -688,12 +708,16 @@ class Backend:
                               f"({exc})") from None
         if protocol != "tcp" or not host or not 0 < port < 65536:
             raise ConfigError(f"scheduler must be tcp://HOST:PORT, got {self.scheduler!r}")
+        deadline = time.monotonic() + timeout  # one deadline for both checks
         try:
             socket.create_connection((host, port), timeout=timeout).close()
         except OSError as exc:
             raise ConfigError(f"scheduler: nothing answers at {self.scheduler} "
                               f"({exc.strerror or exc})") from None
-        answer = _identity(self.scheduler, timeout)
+        answer = _identity(self.scheduler, max(deadline - time.monotonic(), 0.1))
+        if answer == NO_ANSWER:
+            raise ConfigError(f"scheduler: no Dask scheduler answered at {self.scheduler} "
+                              f"within {timeout:g} s")
         if answer != "Scheduler":
             raise ConfigError(f"scheduler: {self.scheduler} answers, but not as a Dask "
                               f"scheduler ({answer})")
