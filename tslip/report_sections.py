@@ -96,10 +96,13 @@ def sibling_file(ctx, name: str, relative: str, columns=(), text=(), rows: bool 
                  check=None):
     """The file ``relative`` of sibling run ``name`` (``ctx.runs[name]``), read and checked by
     ``tslip.runs.checked_file`` (its arguments), whose messages name the command that makes
-    the run again."""
+    the run again; read once per report for each set of arguments (a section and a figure
+    may both need it)."""
     folder = ctx.runs[name]
-    return checked_file(folder, relative, make_command(name, folder), columns, text, rows,
-                        check)
+    key = (f"sibling_file:{name}:{relative}:{columns}:{text}:{rows}:"
+           f"{getattr(check, '__name__', check)}")
+    return ctx.once(key, lambda: checked_file(folder, relative, make_command(name, folder),
+                                              columns, text, rows, check))
 
 
 def _sweep_model(ctx, kv: float):

@@ -172,8 +172,8 @@ class RunFolder:
         """What is wrong with the chunk list as a whole (None: nothing). Record k names
         ``data/chunk-k``, so no chunk is listed twice or outside ``data/``; the records are as
         many as the run planned (``n_chunks``, and the ``chunk_plan`` a study may record);
-        index ranges, where recorded, tile
-        [0, points) in order, each with as many rows as its range."""
+        index ranges, where recorded, tile [0, points) in order, each with as many rows as
+        its range."""
         entries = manifest.get("chunks", [])
         for k, e in enumerate(entries):
             want = f"{DATA}/chunk-{k:06d}.parquet"
@@ -468,7 +468,8 @@ def is_complete(path: Path, kind: str | None = None, digest: str | None = None) 
 
 def _recorded_extra(folder: Path, relative: str, damaged, remake: str) -> dict | None:
     """The record (bytes, sha256) the run keeps of its file ``relative``: in its manifest's
-    ``summary.extras.<stem>`` (``tslip fixed-points``, ``tslip control``), or in a
+    ``summary.extras`` by file name (``_by_file_name``; ``tslip fixed-points``, ``tslip
+    control``), or in a
     simulation's ``SIMULATE_RECORD`` under ``files.<relative>``; None when the run records no
     files (older runs). A run that records its files but not this one, or records it
     malformed, does not vouch for the file: ``damaged(why)``; a damaged record is refused as
@@ -487,8 +488,7 @@ def _recorded_extra(folder: Path, relative: str, damaged, remake: str) -> dict |
     extras = holder[key]
     if not isinstance(extras, dict):
         raise damaged(f"its run's records in {where} are malformed")
-    # by file name; the fixed-point extras of earlier versions by stem
-    record = extras.get(rel.name, extras.get(rel.stem))
+    record = _by_file_name(extras).get(rel.name)
     if record is None:
         raise damaged(f"not recorded in {where}")
     if not isinstance(record, dict) or not isinstance(record.get("sha256"), str):
@@ -533,8 +533,13 @@ def extras_hold(folder: Path) -> bool:
         return True
     if not isinstance(extras, dict):
         return False
-    return records_hold(Path(folder) / "extras", {
-        (k if Path(k).suffix else f"{k}.parquet"): r for k, r in extras.items()})
+    return records_hold(Path(folder) / "extras", _by_file_name(extras))
+
+
+def _by_file_name(records: dict) -> dict:
+    """A run's file records keyed by file name: the fixed-point tables of earlier versions
+    are keyed by stem (all Parquet)."""
+    return {(k if Path(k).suffix else f"{k}.parquet"): r for k, r in records.items()}
 
 
 def _differs(data: bytes, record: dict) -> str | None:
