@@ -17,8 +17,8 @@ ALPHA_EMB = np.deg2rad(113.0)
 
 
 def _stance_samples(model, apex, alpha, n=25, **ctrl):
-    """States along an integrated stance (touchdown .. liftoff, scipy DOP853 at rtol 1e-11
-    from the map's touchdown state) with their parameters."""
+    """States along an integrated stance (touchdown .. liftoff, the compiled DOP853 at rtol
+    1e-11 from the map's touchdown state) with their parameters."""
     status, ts, ys, f = stance_samples(model, apex, alpha, n=n, **ctrl)
     assert status == "ok"
     p = dyn.param_vector(model.physical(), controls_for(model, alpha, **ctrl), r0v=f["td_rv"])
@@ -29,6 +29,37 @@ def _accel(y, p):
     K = np.empty((1, 6))
     dyn.stance_rhs(0.0, y, p, K, 0)
     return K[0]
+
+
+@pytest.mark.parametrize("model_name,apex,alpha_deg,ctrl", [
+    ("embedded", [1.25, 4.0, 0.08, 0.2], 113.0, {"kp": 300.0, "kd": 30.0}),
+    ("embedded", [1.25, 4.0, 0.08, 0.2], 113.0, {"kv": 20000.0, "kv_d": 26000.0}),  # switch
+    ("cpp", [1.2, 3.7, 0.05, 0.1], 109.8, {}),
+])
+def test_stance_samples_agree_with_solve_ivp(embedded, cpp, model_name, apex, alpha_deg, ctrl):
+    # the sampled stance (its own steps and dense output, in two legs around the bottom where
+    # k_v switches) against scipy's DOP853 at rtol 1e-12 on the same equations and legs
+    model = embedded if model_name == "embedded" else cpp
+    alpha = np.deg2rad(alpha_deg)
+    ts, ys, p, f = _stance_samples(model, apex, alpha, n=120, **ctrl)
+    y = np.array([f["td_x"] - f["x_toe"], f["td_z"], f["td_theta"], f["td_xd"], f["td_zd"],
+                  f["td_thetadot"]])
+    kv_d = ctrl.get("kv_d", p[dyn.P_KV])
+    t_b = f["t_bottom"] if kv_d != p[dyn.P_KV] else ts[-1]
+    ref = np.empty_like(ys)
+    for t0, t1, kv in ((0.0, t_b, p[dyn.P_KV]), (t_b, ts[-1], kv_d)):
+        if t1 <= t0:
+            continue
+        pk = p.copy()
+        pk[dyn.P_KV] = kv
+        sol = solve_ivp(lambda t, u, pk=pk: _accel(u, pk), (t0, t1), y, method="DOP853",
+                        rtol=1e-12, atol=1e-14, dense_output=True)
+        at = (ts >= t0) & (ts <= t1)
+        ref[at] = sol.sol(ts[at]).T
+        y = sol.y[:, -1]
+    assert np.abs(ys - ref).max() < 1e-9
+    # and it ends at the map's liftoff state
+    assert abs(ys[-1, 1] - f["lo_z"]) < 1e-9 and abs(ys[-1, 4] - f["lo_zd"]) < 1e-8
 
 
 @pytest.mark.parametrize("kp,kd", [(0.0, 0.0), (800.0, 60.0)])

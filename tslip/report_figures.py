@@ -92,8 +92,6 @@ def fig3_2(ctx):
 
 
 def fig3_3(ctx):
-    from .fixed_points import valley_resolution
-
     extras = ctx.runs["fixed_points_cpp"] / "extras"
     if fixed_points(ctx, "fixed_points_cpp") is None:
         return _missing_cpp(ctx, "3.3")
@@ -119,6 +117,8 @@ def fig3_3(ctx):
         verdict = (f"The floor's smallest error lies at θ = {math.degrees(best.theta):.2f}° and "
                    f"the next is within a factor {second / best.error:.0f} of it: this scan "
                    "does not single out one zero.")
+    from .fixed_points import valley_resolution  # (the search's module: after the checks)
+
     ctx.summary["fig3_3"] = {"min_error": float(best.error),
                              "min_theta_deg": math.degrees(best.theta),
                              "min_xd": float(best.xd), "slope_per_deg": slope,

@@ -68,11 +68,11 @@ def missing_run(name: str, path: Path, extra: str = "") -> str:
 
 def fixed_points(ctx, name: str) -> pd.DataFrame | None:
     """The fixed points of run ``name`` (None when it is missing or incomplete)."""
-    def load():
-        from .fixed_points import load as load_fp
+    def load():  # ``tslip.fixed_points.load``, without importing the search (scipy.linalg)
+        from .runs import RunFolder
 
-        path = ctx.runs[name]
-        return load_fp(path) if _complete(path, "fixed-points") else None
+        path, kind = ctx.runs[name], SIBLINGS[name][0]
+        return RunFolder(path, kind).read() if _complete(path, kind) else None
 
     return ctx.once(f"fp:{name}", load)
 

@@ -449,6 +449,50 @@ def apex_map(model, apex, alpha, tol: Tolerances = Tolerances(), **controls):
     return STATUS[int(status[0])], dict(zip(FIELDS, out[0].tolist()))
 
 
+@jit
+def _stance_states(y, p, t0, times, rtol, atol, Y):
+    """The stance from state ``y`` (toe frame) at ``t0``, at ``times`` (sorted, from t0) into
+    the rows of ``Y``: the stance kernel's steps (``rk_step``, the pitch kept by
+    ``dyn.step_pitch`` as ``_stance`` keeps it) with their 7th-order dense output. Returns
+    False when a step fails or the steps run out."""
+    K, F, tmp = workspace(_N, dyn.N_AUX)
+    rhs = dyn.stance_rhs_events
+    y = y.copy()
+    y_new = np.empty(_N)
+    f = np.empty(_N)
+    rhs(t0, y, p, K, 0)
+    f[:] = K[0, :_N]
+    t, t_end, k = t0, times[-1], 0
+    h = (t_end - t0) / 20.0
+    rejected = False
+    for _ in range(MAX_STEPS):
+        while k < times.size and times[k] <= t:
+            Y[k] = y
+            k += 1
+        if k == times.size:
+            return True
+        h = min(h, t_end - t)
+        rk_step(rhs, t, y, f, h, p, K, y_new, tmp, _N)
+        err = error_norm(K, h, y, y_new, rtol, atol, _N)
+        fac = step_factor(err, rejected)
+        rejected = not err < 1.0
+        if not rejected:
+            dense_build(rhs, t, y, y_new, h, p, K, F, tmp, _N)
+            last = h >= t_end - t
+            while k < times.size and (last or times[k] < t + h):
+                dense_eval(F, y, min((times[k] - t) / h, 1.0), tmp, _N)
+                Y[k] = tmp
+                k += 1
+            t = t_end if last else t + h
+            y[:] = y_new
+            f[:] = K[N_STAGES, :_N]
+            dyn.step_pitch(p, y[2])
+        h *= fac
+        if h < 1e-15:
+            return False
+    return False
+
+
 def stance_samples(model, apex, alpha, n=200, tol: Tolerances = Tolerances(), **controls):
     """States along the integrated stance of one stride, touchdown to liftoff.
 
@@ -456,15 +500,12 @@ def stance_samples(model, apex, alpha, n=200, tol: Tolerances = Tolerances(), **
     toe frame (x, z, theta, xdot, zdot, thetadot), and the stride's ``apex_map`` fields.
 
     The stride's events come from the compiled map (``apex_map``, with ``tol``); the states in
-    between are integrated again from its touchdown state with scipy's DOP853 (rtol 1e-11,
-    atol 1e-13) on the compiled stance equations, in two legs around the bottom event, where a
-    stiffness switch (kv_d != kv) acts. scipy, and not ``tslip.integrator.solve``, because numba
-    cannot cache a kernel that takes a right-hand side as an argument: it would compile again,
-    for about 30 s, in every process.
+    between are integrated again from its touchdown state by the same steps and dense output
+    (``_stance_states``, rtol 1e-11, atol 1e-13), in two legs around the bottom event, where a
+    stiffness switch (kv_d != kv) acts. (Compiled, and not scipy's ``solve_ivp`` on the
+    compiled equations: importing ``scipy.integrate`` alone costs a report about 0.5 s.)
     """
-    from scipy.integrate import solve_ivp
-
-    from .dynamics import C_KV_D, P_KV, param_vector, stance_rhs
+    from .dynamics import C_KV_D, P_KV, param_vector
 
     status, f = apex_map(model, apex, alpha, tol, **controls)
     if not np.isfinite(f["t_stance"]):
@@ -473,9 +514,8 @@ def stance_samples(model, apex, alpha, n=200, tol: Tolerances = Tolerances(), **
     y = np.array([f["td_x"] - f["x_toe"], f["td_z"], f["td_theta"], f["td_xd"], f["td_zd"],
                   f["td_thetadot"]])
     p = param_vector(model.physical(), ctrl, r0v=f["td_rv"])
-    buf = np.empty((1, 6))
     t = np.linspace(0.0, f["t_stance"], n)
-    Y = np.empty((n, 6))
+    Y = np.full((n, 6), np.nan)
     if n == 0:
         return status, t, Y, f
     switched = model.name == "embedded" and ctrl[C_KV_D] != p[P_KV]
@@ -486,13 +526,11 @@ def stance_samples(model, apex, alpha, n=200, tol: Tolerances = Tolerances(), **
         p_d[P_KV] = ctrl[C_KV_D]
         legs.append((t_b, t[-1], p_d))
     for t0, t1, pk in legs:
-        def rhs(_t, yy, pk=pk):
-            stance_rhs(_t, yy, pk, buf, 0)
-            return buf[0].copy()
-
-        sol = solve_ivp(rhs, (t0, t1), y, method="DOP853", rtol=1e-11, atol=1e-13,
-                        dense_output=True)
-        at = (t >= t0) & (t <= t1)
-        Y[at] = sol.sol(t[at]).T
-        y = sol.y[:, -1]
+        at = np.flatnonzero((t >= t0) & (t <= t1))
+        times = np.concatenate([t[at], [t1]]) if len(at) == 0 or t[at[-1]] < t1 else t[at]
+        out = np.full((len(times), 6), np.nan)  # NaN where a step failed
+        dyn.start_pitch(pk, y[2], y[5])
+        _stance_states(y, pk, t0, times, 1e-11, 1e-13, out)
+        Y[at] = out[:len(at)]
+        y = out[-1]
     return status, t, Y, f
