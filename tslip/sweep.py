@@ -14,9 +14,9 @@ import math
 from dataclasses import asdict, dataclass
 from functools import cache, partial
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pandas as pd
 
 from .approximation import APPROX_STATUS, approximate_batch, field_index
 from .dynamics import C_ALPHA
@@ -46,6 +46,9 @@ from .runs import (
 from .settings import ConfigError, check_table
 from .store import provenance
 from .stride import FIELD, N_FIELDS, STATUS, apex_map_batch, control_rows
+
+if TYPE_CHECKING:  # (pandas costs a sweep's parent process 0.3 s, and it needs none)
+    import pandas as pd
 
 KIND = "sweep"
 NUM_STATES = ("lo_x", "lo_z", "lo_xd", "lo_zd", "lo_theta", "lo_thetadot", "apex_x", "apex_z",
