@@ -185,6 +185,9 @@ def test_partial_report_of_a_complete_store_with_a_damaged_chunk_says_so(referen
     assert summary["store"]["skipped"] == [{"file": "data/chunk-000001.parquet",
                                             "why": "damaged"}]
     assert (run / "report" / "table6_2.md").read_text().startswith("**PARTIAL REPORT: 3 of 4")
+    for name in ("table6_2.csv", "status.csv"):  # each CSV, read on its own
+        assert set(pd.read_csv(run / "report" / name)["store"]) == {
+            "partial: 3 of 4 chunks, 36 of 48 points"}
 
 
 def test_a_whole_store_reports_itself_whole_in_summary_json(reference, tmp_path):
@@ -194,6 +197,8 @@ def test_a_whole_store_reports_itself_whole_in_summary_json(reference, tmp_path)
     assert store == {"complete": True, "chunks": 4, "chunks_read": 4, "points_read": 48,
                      "points": 48, "skipped": []}
     assert "PARTIAL" not in (run / "report" / "table6_2.md").read_text()
+    for name in ("table6_2.csv", "status.csv"):
+        assert set(pd.read_csv(run / "report" / name)["store"]) == {"complete"}
 
 
 def test_an_unreadable_chunk_is_named_unreadable_not_missing(reference, tmp_path):
@@ -305,6 +310,10 @@ def test_a_chunk_whose_rows_do_not_match_its_record_is_skipped_under_partial(ref
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "chunk-000002.parquet" in md and "12 rows, recorded 11" in md
     assert "36 of 47 points recorded" in md  # the records' rows, as there is no point count
+    # and its CSVs, read on their own, say what they cover
+    for name in ("table6_2.csv", "status.csv"):
+        marks = set(pd.read_csv(tmp_path / "rep" / name)["store"])
+        assert marks == {"partial: 3 of 4 chunks, 36 of 47 points"}, (name, marks)
 
 
 def test_report_warns_about_foreign_files(reference, tmp_path):

@@ -251,10 +251,10 @@ def build(run: Path, out: Path | None = None, fig6_6_run: Path | None = None,
         done = [render.Section(spec.title, built[k]) for k, spec in enumerate(specs)]
         # the texts and tables are made while the last figures draw; written once they are
         md = render.markdown(TITLE, rs.preamble(ctx), done)
-        both = rs.compare(ctx.stats.table6_2(validity))
+        both = rs.with_store(ctx, rs.compare(ctx.stats.table6_2(validity)))
         banner = ctx.summary.get("store", {}).get("banner")  # a partial store's, as report.md's
         table_md = (f"{banner}\n\n" if banner else "") + rs.table6_2_markdown(ctx) + "\n"
-        statuses = rs.status_frame(ctx.stats)
+        statuses = rs.with_store(ctx, rs.status_frame(ctx.stats))
         ctx.finish()
         write_text(md, staging / "report.md")
         write_text(render.html(md, staging, TITLE), staging / "report.html")  # embeds PNGs

@@ -954,6 +954,17 @@ def embedded(ctx) -> list:
 
 # ---------------------------------------------------------------- status counts
 
+def with_store(ctx, frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` (a CSV of the report) with the column ``store``: ``complete``, or what of a
+    partial store its numbers cover, so that a CSV read on its own does not pass for a whole
+    store's (report.md, table6_2.md and summary.json carry the banner)."""
+    st = ctx.summary["store"]
+    mark = "complete" if st["complete"] else (
+        f"partial: {st['chunks_read']} of {st['chunks']} chunks, {st['points_read']} of "
+        f"{st['points']} points")
+    return frame.assign(store=mark)
+
+
 def status_frame(stats) -> pd.DataFrame:
     """status.csv: the store's own status counts, then each reading's."""
     total = stats.rows
