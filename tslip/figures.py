@@ -42,17 +42,6 @@ def warm() -> None:
     first figure arrives."""
 
 
-def copy_figure(source: Path, stem: Path) -> list[Path]:
-    """A figure another command drew (``source``: its stem), copied to ``stem``."""
-    import shutil
-
-    stem = Path(stem)
-    paths = [stem.with_suffix(".png"), stem.with_suffix(".pdf")]
-    for suffix, path in zip((".png", ".pdf"), paths):
-        shutil.copyfile(Path(source).with_suffix(suffix), path)
-    return paths
-
-
 def save(fig, stem: Path) -> list[Path]:
     """Write PNG and vector PDF; returns both paths."""
     stem = Path(stem)

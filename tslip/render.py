@@ -58,6 +58,19 @@ class Drawing:
         return getattr(import_module(f"tslip.{self.module}"), self.name)(*args)
 
 
+def copy_figure(source: Path, stem: Path) -> list[Path]:
+    """A figure another command drew (``source``: its stem) copied to ``stem``: its PNG and
+    PDF, those of them that exist; returns the copies' paths."""
+    import shutil
+
+    paths = []
+    for suffix in (".png", ".pdf"):
+        if Path(source).with_suffix(suffix).is_file():
+            paths.append(Path(stem).with_suffix(suffix))
+            shutil.copyfile(Path(source).with_suffix(suffix), paths[-1])
+    return paths
+
+
 @dataclass
 class Skipped:
     title: str

@@ -15,7 +15,7 @@ import pandas as pd
 from . import thesis
 from .methods import LABELS as METHOD_LABEL
 from .methods import METHODS
-from .render import Figure, Skipped, percent, signed
+from .render import Figure, Skipped, copy_figure, percent, signed
 from .report_sections import (
     APEX_COLUMNS,
     KV_THESIS,
@@ -247,7 +247,7 @@ def fig3_9(ctx):
     b = _basin(ctx)
     if not b or not (path / "fig3_9.png").is_file():
         return Skipped("Figure 3.9", missing_run("basin", path))
-    paths = ctx.draw("figures.copy_figure", path / "fig3_9", _stem(ctx, "3.9"))
+    paths = copy_figure(path / "fig3_9", _stem(ctx, "3.9"))
     fr = ", ".join(f"({c}) {100 * v:.1f} %" for c, v in b["stable_fraction"].items())
     return _fig("3.9", "basins of attraction", paths,
                 f"Drawn by `tslip basin` from its store `{path}`: initial (ẋ, z) from which "

@@ -17,7 +17,19 @@ from .methods import LABELS as METHOD_LABEL
 from .methods import METHODS
 from .prediction import LABELS as QUANTITY
 from .prediction import QUANTITIES, SWEEP_STATUS
-from .render import Figure, Skipped, Table, Text, article, count, from_stride, num, percent, signed
+from .render import (
+    Figure,
+    Skipped,
+    Table,
+    Text,
+    article,
+    copy_figure,
+    count,
+    from_stride,
+    num,
+    percent,
+    signed,
+)
 from .runs import SIMULATE_RECORD, checked_file, run_problem
 from .settings import Interval, axis_values
 from .stats import BLOCKS, count_table, z_bands
@@ -1019,8 +1031,6 @@ def no_neutral_angle(ctx) -> list:
 def control(ctx) -> list:
     """The embedded controllers beside the LQR, from the ``tslip control`` run: its table and
     figures (``tslip.control_study.report_section``), the figures copied into the report."""
-    import shutil
-
     run = ctx.runs["control"]
     if not _complete(run, "control"):
         return [Skipped("Model-based control", missing_run("control", run))]
@@ -1029,11 +1039,7 @@ def control(ctx) -> list:
     md, figures = report_section(run)
     blocks = [Text("\n".join(line for line in md.splitlines() if not line.startswith("## ")))]
     for k, (png, caption) in enumerate(figures, start=1):
-        paths = []
-        for suffix in (".png", ".pdf"):
-            if png.with_suffix(suffix).exists():
-                paths.append(ctx.folder / f"figC_{k}{suffix}")
-                shutil.copyfile(png.with_suffix(suffix), paths[-1])
+        paths = copy_figure(png, ctx.folder / f"figC_{k}")
         blocks.append(Figure(f"C.{k}", caption, paths, f"{caption}; drawn by `tslip control` "
                              f"from its store in {run}"))
     return blocks
