@@ -471,3 +471,20 @@ def test_the_report_hands_its_drawing_to_the_figure_processes_by_name(tmp_path):
     for n in ("5_1", "6_1", "6_2", "6_3", "6_4", "6_5"):
         assert (out / f"fig{n}.png").read_bytes()[:4] == b"\x89PNG"
         assert (out / f"fig{n}.pdf").read_bytes()[:4] == b"%PDF"
+
+
+def test_copy_figure_copies_the_files_that_exist(tmp_path):
+    # another command's figure into the report (Fig. 3.9, the control study's): PNG and
+    # PDF byte for byte, and only those that exist
+    from tslip.render import copy_figure
+
+    (tmp_path / "a.png").write_bytes(b"\x89PNG one")
+    (tmp_path / "a.pdf").write_bytes(b"%PDF two")
+    (tmp_path / "b.png").write_bytes(b"\x89PNG three")
+    (tmp_path / "out").mkdir()
+    got = copy_figure(tmp_path / "a", tmp_path / "out" / "figC_1")
+    assert [p.name for p in got] == ["figC_1.png", "figC_1.pdf"]
+    assert [p.read_bytes() for p in got] == [b"\x89PNG one", b"%PDF two"]
+    got = copy_figure(tmp_path / "b", tmp_path / "out" / "figC_2")
+    assert [p.name for p in got] == ["figC_2.png"] and got[0].read_bytes() == b"\x89PNG three"
+    assert not (tmp_path / "out" / "figC_2.pdf").exists()
