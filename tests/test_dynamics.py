@@ -211,3 +211,28 @@ def test_generalized_force_is_the_leg_force_and_the_hip_torque(embedded, cpp, x,
     dyn.stance_rhs_events(0.0, y, p, K, 12)
     assert K[12, dyn.AUX_R] == pytest.approx(r, rel=1e-14)
     assert K[12, dyn.AUX_RDOT] == pytest.approx(rdot, rel=1e-12, abs=1e-12)
+
+
+def test_stance_samples_read_kv_d_as_the_map_does(embedded):
+    # a non-positive or NaN k_v,d is the single stiffness, in the map and in the samples
+    apex, alpha = [1.25, 4.0, 0.08, 0.2], np.deg2rad(113.0)
+    _, ys, _, f = _stance_samples(embedded, apex, alpha, n=40, kv=20000.0)
+    for kv_d in (0.0, -1.0, float("nan")):
+        _, ys_d, _, f_d = _stance_samples(embedded, apex, alpha, n=40, kv=20000.0, kv_d=kv_d)
+        assert f_d["lo_z"] == f["lo_z"]
+        np.testing.assert_array_equal(ys_d, ys)
+        assert abs(ys_d[-1, 1] - f["lo_z"]) < 1e-9
+
+
+@pytest.mark.parametrize("span", [1e-9, 1e-14, 1e-16])
+def test_stance_states_over_a_tiny_span(embedded, span):
+    # a leg of a few femtoseconds (a bottom event next to touchdown) still ends where it should
+    from tslip.stride import _stance_states
+
+    _, _, p, f = _stance_samples(embedded, [1.25, 4.0, 0.08, 0.2], np.deg2rad(113.0), n=3)
+    y = np.array([f["td_x"] - f["x_toe"], f["td_z"], f["td_theta"], f["td_xd"], f["td_zd"],
+                  f["td_thetadot"]])
+    dyn.start_pitch(p, y[2], y[5])
+    out = np.full((2, 6), np.nan)
+    assert _stance_states(y, p, 0.0, np.array([0.0, span]), 1e-11, 1e-13, out)
+    np.testing.assert_allclose(out[1], y + span * _accel(y, p), rtol=0, atol=1e-12)

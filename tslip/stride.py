@@ -452,9 +452,10 @@ def apex_map(model, apex, alpha, tol: Tolerances = Tolerances(), **controls):
 @jit
 def _stance_states(y, p, t0, times, rtol, atol, Y):
     """The stance from state ``y`` (toe frame) at ``t0``, at ``times`` (sorted, from t0) into
-    the rows of ``Y``: the stance kernel's steps (``rk_step``, the pitch kept by
-    ``dyn.step_pitch`` as ``_stance`` keeps it) with their 7th-order dense output. Returns
-    False when a step fails or the steps run out."""
+    the rows of ``Y``: the stance kernel's method (``rk_step``, its step control, the pitch
+    kept by ``dyn.step_pitch`` as ``_stance`` keeps it) with its 7th-order dense output, from
+    its own first step. Returns False when a step fails or the steps run out (the rows not
+    reached are left as they were)."""
     K, F, tmp = workspace(_N, dyn.N_AUX)
     rhs = dyn.stance_rhs_events
     y = y.copy()
@@ -476,20 +477,22 @@ def _stance_states(y, p, t0, times, rtol, atol, Y):
         err = error_norm(K, h, y, y_new, rtol, atol, _N)
         fac = step_factor(err, rejected)
         rejected = not err < 1.0
-        if not rejected:
-            dense_build(rhs, t, y, y_new, h, p, K, F, tmp, _N)
-            last = h >= t_end - t
-            while k < times.size and (last or times[k] < t + h):
-                dense_eval(F, y, min((times[k] - t) / h, 1.0), tmp, _N)
-                Y[k] = tmp
-                k += 1
-            t = t_end if last else t + h
-            y[:] = y_new
-            f[:] = K[N_STAGES, :_N]
-            dyn.step_pitch(p, y[2])
+        if rejected:  # a NaN error norm is a failed step too
+            h *= fac
+            if h < 1e-15:
+                return False
+            continue
+        dense_build(rhs, t, y, y_new, h, p, K, F, tmp, _N)
+        last = h >= t_end - t
+        while k < times.size and (last or times[k] < t + h):
+            dense_eval(F, y, min((times[k] - t) / h, 1.0), tmp, _N)
+            Y[k] = tmp
+            k += 1
+        t = t_end if last else t + h
+        y[:] = y_new
+        f[:] = K[N_STAGES, :_N]
+        dyn.step_pitch(p, y[2])
         h *= fac
-        if h < 1e-15:
-            return False
     return False
 
 
@@ -505,7 +508,7 @@ def stance_samples(model, apex, alpha, n=200, tol: Tolerances = Tolerances(), **
     stiffness switch (kv_d != kv) acts. (Compiled, and not scipy's ``solve_ivp`` on the
     compiled equations: importing ``scipy.integrate`` alone costs a report about 0.5 s.)
     """
-    from .dynamics import C_KV_D, P_KV, param_vector
+    from .dynamics import P_KV, P_KV_D, param_vector
 
     status, f = apex_map(model, apex, alpha, tol, **controls)
     if not np.isfinite(f["t_stance"]):
@@ -518,12 +521,14 @@ def stance_samples(model, apex, alpha, n=200, tol: Tolerances = Tolerances(), **
     Y = np.full((n, 6), np.nan)
     if n == 0:
         return status, t, Y, f
-    switched = model.name == "embedded" and ctrl[C_KV_D] != p[P_KV]
+    # k_v,c -> k_v,d at the bottom, as the map reads kv_d (``load_params``: a non-positive or
+    # NaN kv_d is no switch)
+    switched = model.name == "embedded" and p[P_KV_D] != p[P_KV]
     t_b = f["t_bottom"] if switched else t[-1]
     legs = [(0.0, t_b, p)]
     if t_b < t[-1]:
         p_d = p.copy()
-        p_d[P_KV] = ctrl[C_KV_D]
+        p_d[P_KV] = p[P_KV_D]
         legs.append((t_b, t[-1], p_d))
     for t0, t1, pk in legs:
         at = np.flatnonzero((t >= t0) & (t <= t1))
