@@ -70,3 +70,28 @@ def test_basin_axes_given_as_values(tmp_path):
     assert len(basin) == 2 * 3 * 2
     assert "basins on a 3 × 2 grid of (z, ẋ) with z 1.1–1.5 m, ẋ 2–6 m/s" in \
         (out / "control.md").read_text()
+
+
+def test_speeds_written_with_commas_are_the_same_speeds(tmp_path):
+    # "3,4,5,4" is read as "3 4 5 4" everywhere: the check, the stride cap and the report's
+    # setup paragraph (with commas, the cap counted one speed, and the study's end crashed)
+    from omegaconf import OmegaConf
+
+    from tslip.config import compose
+    from tslip.control_study import _setup
+    from tslip.settings import check_table
+    from tslip.tables import _control_strides
+
+    def checked(seq):
+        cfg = OmegaConf.to_container(compose("control", [f"speed.xd_sequence='{seq}'"]),
+                                     resolve=True)
+        return cfg, check_table("control", cfg)
+
+    (cfg_c, v_c), (cfg_s, v_s) = checked("3,4,5,4"), checked("3 4 5 4")
+    assert _control_strides(v_c) == _control_strides(v_s)
+    assert "3 → 4 → 5 → 4" in _setup(cfg_c) and _setup(cfg_c) == _setup(cfg_s)
+    many = ",".join(["3"] * 1000)
+    res = tslip("control", f"speed.xd_sequence='{many}'", "speed.hold=10000",
+                f"out={tmp_path / 'x'}")
+    assert res.returncode == 2 and "more than the 50,000,000 allowed" in res.stderr, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and not (tmp_path / "x").exists()

@@ -43,7 +43,6 @@ from .controllers import (
     make,
     run,
     schedule,
-    speed_sequence,
 )
 from .methods import METHODS
 from .model import ConfigError, Model, Tolerances
@@ -56,7 +55,7 @@ from .runs import (
     config_digest,
     run_chunks,
 )
-from .settings import Interval, axis_values, check_table
+from .settings import Interval, axis_values, check_table, speed_sequence
 from .tables import SCIPY_TIMED, STUDY_CONTROLLERS
 
 KIND = "control"
@@ -437,7 +436,7 @@ def _setup(cfg: dict) -> str:
     cv, mm, sp, ctl = cfg["convergence"], cfg["mismatch"], cfg["speed"], cfg["controller"]
     zs, xds = (axis_values(f"basin.{a}", cfg["basin"][a], Interval()) for a in ("z", "xd"))
     push = mm["push"]
-    seq = " → ".join(f"{float(v):g}" for v in str(sp["xd_sequence"]).split())
+    seq = " → ".join(f"{v:g}" for v in speed_sequence("speed.xd_sequence", sp["xd_sequence"]))
     return (
         f"Setup (the study's config): {cv['starts']:,} random starts with z "
         f"{_range(cv['z'], 'm')}, ẋ {_range(cv['xd'], 'm/s')}, θ "

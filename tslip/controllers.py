@@ -78,7 +78,6 @@ Choices (NOTES style; also in the README section "Model-based control"):
 from __future__ import annotations
 
 import math
-import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -418,19 +417,6 @@ class Bounds:
                 f"{math.degrees(self.hi[I_ALPHA]):.1f}] deg, kv in "
                 f"[{self.lo[I_KV] / 1e3:g}, {self.hi[I_KV] / 1e3:g}] kN/m, kv_d in "
                 f"[{self.lo[I_KV_D] / 1e3:g}, {self.hi[I_KV_D] / 1e3:g}] kN/m")
-
-
-def speed_sequence(where: str, value: str) -> np.ndarray:
-    """Speeds (m/s) written as "3 4 5 4" or "3,4,5,4": finite, in (0, 50], at most 1000."""
-    parts = [p for p in re.split(r"[,\s]+", value.strip()) if p]
-    try:
-        speeds = np.array([float(p) for p in parts])
-    except ValueError:
-        raise ConfigError(f"{where} must be speeds in m/s like \"3 4 5 4\", got {value!r}") \
-            from None
-    if not 1 <= len(speeds) <= 1000 or not np.all((speeds > 0.0) & (speeds <= 50.0)):
-        raise ConfigError(f"{where} must hold 1 to 1000 speeds in (0, 50] m/s, got {value!r}")
-    return speeds
 
 
 def tracking_error(X, targets) -> np.ndarray:

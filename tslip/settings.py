@@ -233,6 +233,22 @@ def _range_count(start: float, stop: float, step: float) -> int:
     return math.floor(steps) + 1 if math.isfinite(steps) else sys.maxsize
 
 
+def speed_sequence(where: str, value) -> tuple[float, ...]:
+    """Speeds (m/s) written as "3 4 5 4" or "3,4,5,4": finite, in (0, 50], at most 1000 (the
+    one reading of ``xd_sequence``, for its checks, its stride counts and its runs)."""
+    import re
+
+    parts = [p for p in re.split(r"[,\s]+", str(value).strip()) if p]
+    try:
+        speeds = tuple(float(p) for p in parts)
+    except ValueError:
+        raise ConfigError(f"{where} must be speeds in m/s like \"3 4 5 4\", got {value!r}") \
+            from None
+    if not 1 <= len(speeds) <= 1000 or not all(0.0 < v <= 50.0 for v in speeds):
+        raise ConfigError(f"{where} must hold 1 to 1000 speeds in (0, 50] m/s, got {value!r}")
+    return speeds
+
+
 def writable_folder(where: str, value) -> Path:
     """An output folder that exists as a folder, or that can be created; checked before work.
 

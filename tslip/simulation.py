@@ -27,14 +27,13 @@ from .controllers import (
     make,
     run,
     schedule,
-    speed_sequence,
     tracking_error,
 )
 from .model import ConfigError, Model, Tolerances
 from .points import check_apex
 from .render import from_stride
 from .runs import SIMULATE_RECORD, records_hold, refuse_foreign
-from .settings import check_table
+from .settings import check_table, speed_sequence
 from .tables import MAX_STRIDES
 
 

@@ -26,6 +26,7 @@ from .settings import (
     positive,
     real,
     register,
+    speed_sequence,
     subset,
     text,
     vector,
@@ -317,7 +318,8 @@ MAX_APPROXIMATION_POINTS = 100_000
 def _control_strides(v: dict) -> int:
     """The plant strides of a control study (``tslip.control_study.Study.chunks``)."""
     cv, mm, tm = v["convergence"], v["mismatch"], v["timing"]
-    speed = len(v["speed"]["xd_sequence"].split()) * v["speed"]["hold"] - 1
+    speed = len(speed_sequence("speed.xd_sequence", v["speed"]["xd_sequence"])) \
+        * v["speed"]["hold"] - 1
     each = (cv["starts"] * cv["strides"]
             + len(v["basin"]["z"]) * len(v["basin"]["xd"]) * v["basin"]["strides"]
             + speed + (len(mm["mass"]) + 1) * mm["starts"] * mm["strides"])
