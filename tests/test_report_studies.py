@@ -50,11 +50,17 @@ def test_mass_sweep_depends_on_the_mass_only_through_kv_over_m(tmp_path):
 
 
 @pytest.mark.parametrize("bad", ["masses.values=[0.0]", "masses.values=[nan]",
-                                 "masses.values=[1e9]", "n_jobs=abc", "max_points=10"])
+                                 "masses.values=[1e9]", "n_jobs=abc", "max_points=10",
+                                 # each mass valid, but its J (scaled with m) is not: refused
+                                 # before the first mass is computed
+                                 "masses.values=[80.0,10000.0] model.J=1000",
+                                 "masses.values=[0.01] model.J=1e-6"])
 def test_mass_sweep_bad_settings_exit_2(tmp_path, bad):
-    res = tslip("mass-sweep", bad, f"out={tmp_path / 'm'}")
-    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1
-    assert not (tmp_path / "m").exists()
+    res = tslip("mass-sweep", "grid=smoke", *bad.split(), f"out={tmp_path / 'm'}")
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert "Traceback" not in res.stderr and not (tmp_path / "m").exists()
+    if "model.J" in bad:
+        assert "(J scales with m) is outside its allowed range" in res.stderr
 
 
 def test_valley_floor_of_fig3_3_has_one_zero_and_rises_linearly():

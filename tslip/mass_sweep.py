@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .grid import Grid, grid_size
+from .model import at_mass
 from .prediction import STATUS_COLUMNS, SWEEP_STATUS
 from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
 from .settings import (
@@ -56,9 +57,7 @@ class MassSweep:
 
     def science(self, mass: float) -> Science:
         """The sweep science of one mass (J scaled with m)."""
-        model = self.base.model
-        return replace(self.base, model={**model, "m": mass,
-                                         "J": model["J"] * mass / model["m"]})
+        return replace(self.base, model=at_mass(self.base.model, mass))
 
     def chunks(self) -> list[tuple[int, int, int]]:
         """(mass index, first grid index, end grid index) of every chunk."""

@@ -117,6 +117,12 @@ class Model:
         return cls(**check(cfg, MODEL_SETTINGS, "model"))
 
 
+def at_mass(model: Mapping, mass: float) -> dict:
+    """Model settings ``model`` for a body of mass ``mass``: J scaled with m (the body keeps
+    its shape; ``tslip mass-sweep``)."""
+    return {**model, "m": mass, "J": model["J"] * mass / model["m"]}
+
+
 def validate(params: Mapping) -> None:
     """Check every declared constraint; raise ``ConfigError`` with a one-line message."""
     from .settings import check_table

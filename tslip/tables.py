@@ -14,7 +14,7 @@ import math
 
 from .grid import AXES, GRID_SETTINGS
 from .methods import METHODS, TOUCHDOWN_PITCH
-from .model import MODEL_SETTINGS, MODELS, TOLERANCE_SETTINGS
+from .model import MODEL_SETTINGS, MODELS, TOLERANCE_SETTINGS, at_mass
 from .settings import (
     POSITIVE,
     Interval,
@@ -416,6 +416,19 @@ REPORT_SETTINGS = register("report", {
 }, config="report", cross=(_sweep_run,))
 
 # --- tslip mass-sweep ------------------------------------------------------------------------
+def _masses_physical(v: dict) -> str | None:
+    """Every mass's model (``model.at_mass``: J scaled with m) within the model's ranges, so
+    that no mass fails once the others are computed."""
+    for mass in v["masses"]:
+        model = at_mass(v["model"], mass)
+        for key in ("m", "J"):
+            allowed = MODEL_SETTINGS[key].interval
+            if not allowed.contains(model[key]):
+                return (f"masses: at {mass:g} kg, model.{key} = {model[key]:g} (J scales with "
+                        f"m) is outside its allowed range {allowed.describe()}")
+    return None
+
+
 #: The sweep's own settings but its backend, and the masses (``tslip.mass_sweep``).
 MASS_SWEEP_SETTINGS = register("mass_sweep", {
     **{k: SWEEP_SETTINGS[k] for k in ("model", "integrator", "grid", "validity",
@@ -426,4 +439,5 @@ MASS_SWEEP_SETTINGS = register("mass_sweep", {
 }, config="mass_sweep", cross=(
     lambda v: None if v["model"]["name"] == "embedded" else
     "the mass sweep runs the embedded model: use model=embedded",
+    _masses_physical,
 ))
