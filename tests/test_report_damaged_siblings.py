@@ -347,6 +347,33 @@ def test_a_stage_whose_recorded_files_are_damaged_is_not_done(sib, tmp_path):
     assert not fp.done()
 
 
+@pytest.mark.parametrize("relative, figures", [
+    ("simulate/apexes.parquet", ["3.8"]), ("simulate/apexes.parquet", []),  # (the headline)
+    ("fixed_points_cpp/extras/plane.parquet", ["3.3"]),
+    ("fixed_points_cpp/extras/valley.parquet", ["3.3"]),
+    ("fixed_points_cpp/extras/steps.parquet", ["3.4"])])
+def test_a_missing_file_its_run_records_is_damage(sib, relative, figures):
+    # the run vouches for the file: gone, it is refused as damaged (it was a skipped figure,
+    # or "no simulate run", for a run named on purpose)
+    (sib / relative).unlink()
+    msg = refused(sib, figures, sib / relative)
+    assert "missing, though its run records it" in msg
+
+
+@pytest.mark.parametrize("relative, figure", [
+    ("simulate/apexes.parquet", "3.8"), ("fixed_points_cpp/extras/plane.parquet", "3.3"),
+    ("fixed_points_cpp/extras/valley.parquet", "3.3"),
+    ("fixed_points_cpp/extras/steps.parquet", "3.4")])
+def test_a_missing_file_of_a_run_without_records_is_a_skipped_figure(sib, relative, figure):
+    # runs of earlier versions record no files: a missing one skips its figure, as before
+    drop_simulate_records(sib)
+    drop_extras_records(sib / "fixed_points_cpp")
+    (sib / relative).unlink()
+    ctx = build(sib, [figure])
+    assert [b for b in blocks(ctx, f"Figure {figure}") if isinstance(b, Skipped)]
+    assert (sib.parent / "rep" / "report.md").exists()
+
+
 # ------------------------------------------------------------------- the command line
 
 @pytest.mark.parametrize("damage, figures", [

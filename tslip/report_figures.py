@@ -95,14 +95,15 @@ def fig3_3(ctx):
     extras = ctx.runs["fixed_points_cpp"] / "extras"
     if fixed_points(ctx, "fixed_points_cpp") is None:
         return _missing_cpp(ctx, "3.3")
-    if not (extras / "valley.parquet").is_file():
+    plane = sibling_file(ctx, "fixed_points_cpp", "extras/plane.parquet",
+                         ("z", "xd", "theta", "error"))
+    try:  # (missing where the run records it: damage, from sibling_file)
+        valley = sibling_file(ctx, "fixed_points_cpp", "extras/valley.parquet",
+                              ("theta", "xd", "error")).sort_values("theta")
+    except FileNotFoundError:
         return Skipped("Figure 3.3", f"{extras} has no valley.parquet (a fixed-point run "
                        "from before the fine scan): rerun `tslip fixed-points` into a new "
                        "folder")
-    plane = sibling_file(ctx, "fixed_points_cpp", "extras/plane.parquet",
-                         ("z", "xd", "theta", "error"))
-    valley = sibling_file(ctx, "fixed_points_cpp", "extras/valley.parquet",
-                          ("theta", "xd", "error")).sort_values("theta")
     best = valley.loc[valley.error.idxmin()]
     off = valley[valley.theta.abs() > 1e-12]
     slope = float(np.polyfit(np.rad2deg(off.theta.abs()), off.error, 1)[0]) if len(off) > 1 \
@@ -138,8 +139,7 @@ def fig3_3(ctx):
 
 
 def fig3_4(ctx):
-    extras = ctx.runs["fixed_points_cpp"] / "extras"
-    if fixed_points(ctx, "fixed_points_cpp") is None or not (extras / "steps.parquet").is_file():
+    if fixed_points(ctx, "fixed_points_cpp") is None:
         return _missing_cpp(ctx, "3.4")
     steps = sibling_file(ctx, "fixed_points_cpp", "extras/steps.parquet",
                          ("theta0_deg", "stride", "z", "xd", "theta", "thetadot"))
@@ -223,7 +223,7 @@ def _x_star(meta: dict) -> str | None:
 
 def fig3_8(ctx):
     path = ctx.runs["simulate"]
-    if not (path / "apexes.parquet").is_file():
+    if not (path / SIMULATE_RECORD).is_file():  # no run (a missing apexes file is damage)
         return Skipped("Figure 3.8", missing_run("simulate", path))
     frame = sibling_file(ctx, "simulate", "apexes.parquet", APEX_COLUMNS)
     meta = sibling_file(ctx, "simulate", SIMULATE_RECORD, check=_x_star)

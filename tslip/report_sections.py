@@ -220,12 +220,14 @@ def _simulate_config(meta: dict) -> str | None:
 
 def _simulate(ctx) -> dict:
     path = ctx.runs["simulate"]
-    if not (path / "apexes.parquet").is_file():
+    if not (path / SIMULATE_RECORD).is_file():
+        return {}  # no simulate run
+    try:  # (missing where simulate.json records it: damage, from sibling_file)
+        frame = sibling_file(ctx, "simulate", "apexes.parquet", APEX_COLUMNS)
+    except FileNotFoundError:
         return {}
-    frame = sibling_file(ctx, "simulate", "apexes.parquet", APEX_COLUMNS)
     below = np.flatnonzero(frame.error.to_numpy() < 0.01)
-    meta = sibling_file(ctx, "simulate", SIMULATE_RECORD, check=_simulate_config) if (
-        path / SIMULATE_RECORD).is_file() else {}
+    meta = sibling_file(ctx, "simulate", SIMULATE_RECORD, check=_simulate_config)
     x0 = (meta.get("config") or {}).get("x0") or {}
     return {"first_within_1pct": int(below[0]) if below.size else None,
             "final_error": float(frame.error.iloc[-1]), "strides": len(frame) - 1, "x0": x0}

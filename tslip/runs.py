@@ -561,7 +561,8 @@ def checked_file(folder: Path, relative: str, remake: str, columns=(), text=(),
     are read. ``columns`` (numeric) and ``text`` (any dtype) must be there, with at least one
     row unless ``rows`` is false; a JSON file must hold an object; ``check(obj)`` returns what
     else is wrong (None: nothing). Anything wrong is a one-line ``ConfigError`` naming the
-    file and ``remake``, the command that writes it again. A missing file stays a
+    file and ``remake``, the command that writes it again. A missing file that the run
+    records is damage too; one it does not record (a run of an earlier version) stays a
     ``FileNotFoundError`` (the caller's: a figure whose data is missing is skipped).
     """
     import io
@@ -578,6 +579,8 @@ def checked_file(folder: Path, relative: str, remake: str, columns=(), text=(),
     try:
         data = path.read_bytes()
     except FileNotFoundError:
+        if _recorded_extra(Path(folder), relative, damaged, remake) is not None:
+            raise damaged("missing, though its run records it") from None
         raise
     except OSError as exc:
         raise damaged(f"unreadable: {exc.strerror or exc}") from None
