@@ -522,3 +522,27 @@ def test_a_chunk_plan_must_list_every_recorded_chunk(plan, refused):
                 if isinstance(plan, int) else plan}
     why = RunFolder.malformed(manifest)
     assert (why is not None and "chunk plan" in why) if refused else why is None
+
+
+@pytest.mark.parametrize("inside", ["data/rep", "data/a/b", "extras", "extras/rep"])
+def test_a_report_is_not_written_into_a_runs_chunks_or_extras(reference, tmp_path, inside):
+    # there it would be taken for the run's own files (every later read warned of a foreign
+    # file, or a report sat among a study's extras); <run>/report stays the default
+    run = _copy(reference, tmp_path / "run")
+    before = sorted(p.relative_to(run) for p in run.rglob("*"))
+    res = tslip("report", f"run={run}", f"out={run / inside}", "figures=[]", "n_jobs=0")
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+    assert f"folder of the run at {run}" in res.stderr and "Traceback" not in res.stderr
+    assert sorted(p.relative_to(run) for p in run.rglob("*")) == before
+
+
+def test_a_run_is_not_made_inside_another_run(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    assert tslip("report", f"run={run}", "figures=[]", "n_jobs=0").returncode == 0
+    for inner in (run / "report" / "s", run / "s"):
+        res = tslip(*ARGS, f"out={inner}")
+        assert res.returncode == 2 and f"is inside the run at {run}" in res.stderr, res.stderr
+        assert len(res.stderr.strip().splitlines()) == 1 and not inner.exists()
+    # and the run itself still resumes (its own folder is not "inside" it)
+    res = tslip(*ARGS, f"out={run}")
+    assert res.returncode == 0, res.stderr

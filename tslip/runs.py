@@ -785,11 +785,29 @@ def foreign_contents(path: Path, own: str | None = None) -> str | None:
     return None
 
 
+def _inside_run(path: Path, names=None) -> Path | None:
+    """The first of ``path`` and the folders above it that is a folder in a run's folder (its
+    parent holds a manifest or a simulation's record), among ``names`` if given (a run's
+    ``data/``, ``extras/``); None."""
+    here = Path(os.path.abspath(path))
+    for above in (here, *here.parents):
+        parent = above.parent
+        if (names is None or above.name in names) and above != parent and (
+                (parent / MANIFEST).is_file() or (parent / SIMULATE_RECORD).is_file()):
+            return above
+    return None
+
+
 def refuse_foreign(where: str, path: Path, own: str | None = None) -> None:
-    """``ConfigError`` if ``path`` holds another command's run (``foreign_contents``)."""
+    """``ConfigError`` if ``path`` holds another command's run (``foreign_contents``), or
+    lies in a run's ``data/`` or ``extras/`` folder."""
     what = foreign_contents(Path(path), own)
     if what is not None:
         raise ConfigError(f"{where}: {path} holds {what}; choose another folder")
+    inside = _inside_run(path, (DATA, "extras"))  # where the run's chunks or extras go
+    if inside is not None:
+        raise ConfigError(f"{where}: {path} is in the {inside.name}/ folder of the run at "
+                          f"{inside.parent}; choose another folder")
 
 
 def check_target(folder: RunFolder, digest: str) -> dict | None:
@@ -799,6 +817,10 @@ def check_target(folder: RunFolder, digest: str) -> dict | None:
     """
     if folder.path.exists() and not folder.path.is_dir():
         raise ConfigError(f"{folder.path} exists and is not a folder")
+    inside = _inside_run(folder.path)  # a run within another run's folder
+    if inside is not None:
+        raise ConfigError(f"{folder.path} is inside the run at {inside.parent}; choose a "
+                          "folder outside it")
     old = folder.manifest()
     if old is None:
         def ours(p):  # the lock, a killed writer's temp files, the empty data/ a lock makes
