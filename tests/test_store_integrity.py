@@ -546,3 +546,35 @@ def test_a_run_is_not_made_inside_another_run(reference, tmp_path):
     # and the run itself still resumes (its own folder is not "inside" it)
     res = tslip(*ARGS, f"out={run}")
     assert res.returncode == 0, res.stderr
+
+
+@pytest.mark.parametrize("edit, part", [
+    (lambda c: c["grid"]["z"].update(values=[1.0, 2.0]), "grid"),
+    (lambda c: c["model"].update(m=40.0), "model"),
+    (lambda c: c["validity"].update(max_compression=0.5), "validity"),
+    (lambda c: c["integrator"].update(rtol=1e-6), "integrator")])
+def test_a_manifest_whose_config_was_edited_is_refused(reference, tmp_path, edit, part):
+    # the report reads the grid and the model from the manifest: an edited one (its chunks,
+    # their hashes and its config_hash untouched) gave wrong bins without a word
+    run = _copy(reference, tmp_path / "run")
+    path = run / "manifest.json"
+    manifest = json.loads(path.read_text())
+    edit(manifest["config"])
+    path.write_text(json.dumps(manifest))
+    for extra in ([], ["--partial"]):
+        res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0", *extra)
+        assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1, res.stderr
+        assert f"its config ({part}) is not the one its chunks were made with" in res.stderr
+        assert not (run / "report").exists()
+
+
+def test_a_manifest_edited_where_no_number_depends_on_it_is_read(reference, tmp_path):
+    # what a resume may change (n_jobs, out, model.kv: k_v is the grid's axis) is not science
+    run = _copy(reference, tmp_path / "run")
+    path = run / "manifest.json"
+    manifest = json.loads(path.read_text())
+    manifest["config"].update(n_jobs=7, out="/elsewhere")
+    manifest["config"]["model"]["kv"] = 12345.0
+    path.write_text(json.dumps(manifest))
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0")
+    assert res.returncode == 0, res.stderr

@@ -27,11 +27,12 @@ from .grid import Grid, grid_size
 from .model import at_mass
 from .prediction import STATUS_COLUMNS, SWEEP_STATUS
 from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
+from .science import Science, sweep_model
 from .settings import (
     ConfigError,
     check_table,
 )
-from .sweep import Science, compute_chunk, sweep_model
+from .sweep import compute_chunk
 
 KIND = "mass-sweep"
 #: The columns each row keeps: the grid inputs, the mass, and what the status rules read.

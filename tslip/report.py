@@ -148,12 +148,20 @@ class Context:
 def open_run(path: Path, partial: bool = False) -> dict:
     """The manifest of a sweep run folder; anything else is a one-line ``ConfigError``.
 
-    An incomplete run is refused unless ``partial``.
+    An incomplete run is refused unless ``partial``, and one whose manifest config is not
+    its chunks' (``science.edited_config``) always.
     """
+    from .science import edited_config
+
     folder = RunFolder(Path(path), KIND)
     manifest = folder.require()
     if not manifest.get("complete") and not partial:
         raise ConfigError(folder.incomplete_message(manifest))
+    edited = edited_config(path, manifest)
+    if edited is not None:
+        raise ConfigError(f"{folder.path / 'manifest.json'}: its config ({edited}) is not the "
+                          "one its chunks were made with (an edited manifest); rerun the sweep "
+                          "into a new folder")
     return manifest
 
 

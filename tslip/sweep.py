@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from functools import cache, partial
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -39,10 +39,10 @@ from .runs import (
     Chunk,
     RunFolder,
     check_target,
-    config_digest,
     run_chunks,
     tally_total,
 )
+from .science import Science, sweep_model
 from .settings import ConfigError, check_table
 from .store import provenance
 from .stride import FIELD, N_FIELDS, STATUS, apex_map_batch, control_rows
@@ -65,36 +65,6 @@ DERIVED = (*(f"{m}_{k}" for m in METHODS for k in APPROX_STATES), "approx_t_stan
 DERIVED_INPUTS = ("z_a", "xd_a", "theta_a", "thetadot_a", "alpha", "kv")
 #: Rows ``load`` derives at once.
 DERIVE_ROWS = 65_536
-
-
-def sweep_model(model: dict) -> dict:
-    """A sweep's model settings without kv: in a sweep k_v is the grid axis ``grid.kv``, so
-    model.kv changes no number (``Science.model``; ``load`` rebuilds the model from it)."""
-    return {k: v for k, v in model.items() if k != "kv"}
-
-
-@dataclass(frozen=True)
-class Science:
-    """Everything that determines the numbers of a sweep (its hash keys the run folder).
-
-    ``model`` leaves out kv: in a sweep k_v is the grid axis ``grid.kv``, so model.kv changes
-    no number and must not change the hash.
-    """
-
-    model: dict
-    integrator: dict
-    grid: dict
-    neutral: dict
-    validity: dict
-    approximation: dict
-    chunk_size: int
-
-    def digest(self) -> str:
-        return config_digest(asdict(self))
-
-    @property
-    def grid_(self) -> Grid:
-        return Grid.from_config(self.grid)
 
 
 @dataclass(frozen=True)

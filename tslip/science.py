@@ -1,0 +1,79 @@
+"""What determines a sweep's numbers (``Science``): its hash keys the run folder, and a
+sweep's store is read by it. No kernels are loaded here, so the report can check a store's
+config (``Science.of``) before it reads the store."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+
+from .grid import Grid
+from .runs import config_digest
+
+
+def sweep_model(model: dict) -> dict:
+    """A sweep's model settings without kv: in a sweep k_v is the grid axis ``grid.kv``, so
+    model.kv changes no number (``Science.model``; ``load`` rebuilds the model from it)."""
+    return {k: v for k, v in model.items() if k != "kv"}
+
+
+@dataclass(frozen=True)
+class Science:
+    """Everything that determines the numbers of a sweep (its hash keys the run folder).
+
+    ``model`` leaves out kv: in a sweep k_v is the grid axis ``grid.kv``, so model.kv changes
+    no number and must not change the hash.
+    """
+
+    model: dict
+    integrator: dict
+    grid: dict
+    neutral: dict
+    validity: dict
+    approximation: dict
+    chunk_size: int
+
+    def digest(self) -> str:
+        return config_digest(asdict(self))
+
+    @property
+    def grid_(self) -> Grid:
+        return Grid.from_config(self.grid)
+
+    @classmethod
+    def of(cls, config: Mapping) -> Science | None:
+        """The science of a sweep's resolved config (a manifest's or a chunk's ``config``),
+        as checked settings make it; None where the config lacks a part."""
+        try:
+            parts = {f.name: config[f.name] for f in fields(cls)}
+            parts["model"] = sweep_model(dict(parts["model"]))
+        except (KeyError, TypeError, ValueError):
+            return None
+        return cls(**parts)
+
+
+def edited_config(run, manifest: Mapping) -> str | None:
+    """The parts of ``Science`` in which a sweep's manifest config differs from the config its
+    chunks were made with (the first recorded chunk's Parquet footer, ``runs.footer_meta``):
+    an edited manifest, whose grid or model would be read in place of the run's. None where
+    they agree, or where no chunk tells (one that does not read is the scan's to refuse)."""
+    from pathlib import Path
+
+    import pyarrow.parquet as pq
+
+    from .runs import footer_meta
+
+    ours = Science.of(manifest.get("config") or {})
+    for entry in manifest.get("chunks") or []:
+        if not isinstance(entry, Mapping) or "sha256" not in entry:
+            continue
+        try:
+            made = footer_meta(pq.ParquetFile(Path(run) / entry["file"])).get("config")
+        except Exception:  # noqa: BLE001 - missing or damaged: the scan names it
+            continue
+        theirs = Science.of(made) if isinstance(made, Mapping) else None
+        if ours is None or theirs is None:
+            return None
+        return ", ".join(f.name for f in fields(Science)
+                         if getattr(ours, f.name) != getattr(theirs, f.name)) or None
+    return None
