@@ -117,7 +117,18 @@ def test_a_malformed_manifest_writes_nothing(reference, tmp_path):
         res = tslip(*args)
         assert res.returncode == 2 and "manifest.json" in res.stderr
         assert "Traceback" not in res.stderr
+        # and what to do: a run cannot be resumed without its records
+        assert "move the folder away and run its command again" in res.stderr
     assert sorted(p.name for p in run.rglob("*")) == before
+
+
+def test_a_run_of_another_kind_is_named_as_such(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    manifest = json.loads((run / "manifest.json").read_text())
+    manifest["kind"] = "basin"
+    (run / "manifest.json").write_text(json.dumps(manifest))
+    res = tslip(*ARGS, f"out={run}")
+    assert res.returncode == 2 and "holds a basin run, not a sweep run" in res.stderr
 
 
 def test_a_second_writer_is_refused_and_keeps_the_first_ones_temp_files(reference, tmp_path):

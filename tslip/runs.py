@@ -150,17 +150,20 @@ class RunFolder:
         path = self.path / MANIFEST
         if not path.exists():
             return None
+        # no chunk can be trusted without its record: the run is made again, elsewhere
+        again = "; move the folder away and run its command again"
         try:
             manifest = json.loads(path.read_text())
         except (OSError, ValueError, UnicodeDecodeError):
-            raise ConfigError(f"{path} is unreadable or not JSON") from None
+            raise ConfigError(f"{path} is unreadable or not JSON{again}") from None
         chunks = manifest.get("chunks", []) if isinstance(manifest, dict) else None
         if not isinstance(chunks, list) or not all(
                 isinstance(e, dict) and isinstance(e.get("file"), str) for e in chunks):
-            raise ConfigError(f"{path} is not a tslip manifest (needs a list of chunk records)")
+            raise ConfigError(f"{path} is not a tslip manifest (needs a list of chunk "
+                              f"records){again}")
         why = self.malformed(manifest)
         if why:
-            raise ConfigError(f"{path} is malformed: {why}")
+            raise ConfigError(f"{path} is malformed: {why}{again}")
         if manifest.get("complete") and "n_chunks" not in manifest and "points" not in manifest:
             # nothing to count its records against (older runs, or records dropped from the
             # end with their counts): read as incomplete, which a rerun checks and finishes
@@ -830,9 +833,12 @@ def check_target(folder: RunFolder, digest: str) -> dict | None:
         if folder.path.is_dir() and not all(ours(p) for p in folder.path.iterdir()):
             raise ConfigError(f"{folder.path} exists and is not a tslip run folder")
         return None
-    if old.get("config_hash") != digest or old.get("kind", "sweep") != folder.kind:
+    if old.get("kind", "sweep") != folder.kind:
+        raise ConfigError(f"{folder.path} holds a {old.get('kind', 'sweep')} run, not a "
+                          f"{folder.kind} run; choose another out=")
+    if old.get("config_hash") != digest:
         raise ConfigError(
-            f"{folder.path} holds a {old.get('kind', 'run')} of another config (hash "
+            f"{folder.path} holds a {folder.kind} of another config (hash "
             f"{old.get('config_hash')}, this one {digest}); choose another out=")
     return old
 
