@@ -589,3 +589,48 @@ def test_a_manifest_edited_where_no_number_depends_on_it_is_read(reference, tmp_
     path.write_text(json.dumps(manifest))
     res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0")
     assert res.returncode == 0, res.stderr
+
+
+def test_only_a_tslip_run_makes_a_folder_a_run(reference, tmp_path):
+    # a manifest.json of some other tool above out= is not a run: nothing is refused
+    (tmp_path / "manifest.json").write_text('{"name": "my web app"}')
+    res = tslip(*ARGS, f"out={tmp_path / 'results' / 'sweep'}")
+    assert res.returncode == 0, res.stderr
+
+
+def test_a_simulation_or_a_link_does_not_get_into_a_run(reference, tmp_path):
+    run = _copy(reference, tmp_path / "run")
+    res = tslip("simulate", "strides=2", f"out={run / 'report'}")
+    assert res.returncode == 2 and f"is inside the run at {run}" in res.stderr, res.stderr
+    assert not (run / "report").exists()
+    link = tmp_path / "link"
+    link.symlink_to(run / "data")  # the run's chunks under another name
+    res = tslip("report", f"run={run}", f"out={link / 'rep'}", "figures=[]", "n_jobs=0")
+    assert res.returncode == 2 and "inside the data/ folder of the run" in res.stderr
+    res = tslip(*ARGS, f"out={link / 'sw'}")
+    assert res.returncode == 2 and f"is inside the run at {run}" in res.stderr
+    assert sorted(p.name for p in (run / "data").iterdir()) == [
+        f"chunk-{k:06d}.parquet" for k in range(4)]
+
+
+def test_a_chunk_of_another_run_is_damage_not_an_edited_manifest(reference, tmp_path):
+    # its footer's config is another run's: the chunk fails its hash first, and is named
+    run = _copy(reference, tmp_path / "run")
+    other = tmp_path / "other"
+    assert tslip(*ARGS, "grid.z.values=[1.3,2.0]", f"out={other}").returncode == 0
+    chunk = run / "data" / "chunk-000000.parquet"
+    chunk.write_bytes((other / "data" / "chunk-000000.parquet").read_bytes())
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0")
+    assert res.returncode == 2 and f"{chunk} is damaged" in res.stderr, res.stderr
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0", "--partial")
+    assert res.returncode == 0, res.stderr
+    assert "PARTIAL REPORT: 3 of 4 chunks" in (run / "report" / "report.md").read_text()
+
+
+def test_an_unset_setting_and_a_null_one_are_the_same_config(tmp_path):
+    # the resume accepts it (the hashes agree), and so does the report
+    run = tmp_path / "run"
+    assert tslip(*ARGS, "validity.max_compression=null", f"out={run}").returncode == 0
+    assert tslip(*ARGS, "~validity.max_compression", f"out={run}").returncode == 0
+    res = tslip("report", f"run={run}", "figures=[]", "n_jobs=0")
+    assert res.returncode == 0, res.stderr

@@ -297,7 +297,8 @@ def plan(cfg):
     open_run(run, v["partial"])
     out = v["out"] if v["out"] is not None else run / "report"
     writable_folder("out", str(out))
-    refuse_foreign("out", out)  # a report there would replace, or remove, the run's figures
+    # a report there would replace, or remove, the run's figures (or sit among its chunks)
+    refuse_foreign("out", out, run=False)
     named = {f"runs.{k}": (k, p) for k, p in (v["runs"] or {}).items() if p is not None}
     if v["fig6_6_run"] is not None:
         named["fig6_6_run"] = ("fig6_6_run", v["fig6_6_run"])

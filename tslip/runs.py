@@ -788,29 +788,44 @@ def foreign_contents(path: Path, own: str | None = None) -> str | None:
     return None
 
 
+def _holds_run(folder: Path) -> bool:
+    """Whether ``folder`` is a tslip run's: its manifest.json or simulate.json is a JSON
+    object that a run writes (a config hash, or a simulation's config), not just any file of
+    that name."""
+    for name, key in ((MANIFEST, "config_hash"), (SIMULATE_RECORD, "config")):
+        try:
+            record = json.loads((folder / name).read_text())
+        except (OSError, ValueError, UnicodeDecodeError):
+            continue
+        if isinstance(record, dict) and key in record:
+            return True
+    return False
+
+
 def _inside_run(path: Path, names=None) -> Path | None:
-    """The first of ``path`` and the folders above it that is a folder in a run's folder (its
-    parent holds a manifest or a simulation's record), among ``names`` if given (a run's
-    ``data/``, ``extras/``); None."""
-    here = Path(os.path.abspath(path))
+    """The first of ``path`` and the folders above it (symbolic links followed) that is a
+    folder in a run's folder (``_holds_run`` of its parent), among ``names`` if given (a
+    run's ``data/``, ``extras/``); None."""
+    here = Path(os.path.realpath(path))
     for above in (here, *here.parents):
         parent = above.parent
-        if (names is None or above.name in names) and above != parent and (
-                (parent / MANIFEST).is_file() or (parent / SIMULATE_RECORD).is_file()):
+        if (names is None or above.name in names) and above != parent and _holds_run(parent):
             return above
     return None
 
 
-def refuse_foreign(where: str, path: Path, own: str | None = None) -> None:
+def refuse_foreign(where: str, path: Path, own: str | None = None, run: bool = True) -> None:
     """``ConfigError`` if ``path`` holds another command's run (``foreign_contents``), or
-    lies in a run's ``data/`` or ``extras/`` folder."""
+    lies in another run's folder: anywhere in it for a ``run`` (or a folder of runs), in its
+    ``data/`` or ``extras/`` for a report (whose default is ``<run>/report``)."""
     what = foreign_contents(Path(path), own)
     if what is not None:
         raise ConfigError(f"{where}: {path} holds {what}; choose another folder")
-    inside = _inside_run(path, (DATA, "extras"))  # where the run's chunks or extras go
+    inside = _inside_run(path, None if run else (DATA, "extras"))
     if inside is not None:
-        raise ConfigError(f"{where}: {path} is in the {inside.name}/ folder of the run at "
-                          f"{inside.parent}; choose another folder")
+        where_in = f"the {inside.name}/ folder of " if not run else ""
+        raise ConfigError(f"{where}: {path} is inside {where_in}the run at {inside.parent}; "
+                          "choose another folder")
 
 
 def check_target(folder: RunFolder, digest: str) -> dict | None:

@@ -52,28 +52,43 @@ class Science:
         return cls(**parts)
 
 
+def _set(value):
+    """A config's values with its unset (None) entries left out: a missing optional key and
+    an explicit null are one setting (as checked settings read them, and as they hash)."""
+    if isinstance(value, Mapping):
+        return {k: _set(v) for k, v in value.items() if v is not None}
+    return value
+
+
 def edited_config(run, manifest: Mapping) -> str | None:
     """The parts of ``Science`` in which a sweep's manifest config differs from the config its
-    chunks were made with (the first recorded chunk's Parquet footer, ``runs.footer_meta``):
-    an edited manifest, whose grid or model would be read in place of the run's. None where
-    they agree, or where no chunk tells (one that does not read is the scan's to refuse)."""
+    chunks were made with (the footer of its first recorded chunk whose bytes match their
+    record): an edited manifest, whose grid or model would be read in place of the run's.
+    None where they agree, or where no chunk tells (a chunk that does not match its record is
+    the scan's to name)."""
     from pathlib import Path
 
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     from .runs import footer_meta
+    from .store import sha256
 
     ours = Science.of(manifest.get("config") or {})
     for entry in manifest.get("chunks") or []:
         if not isinstance(entry, Mapping) or "sha256" not in entry:
             continue
         try:
-            made = footer_meta(pq.ParquetFile(Path(run) / entry["file"])).get("config")
+            data = (Path(run) / entry["file"]).read_bytes()
+            if sha256(data) != entry["sha256"]:
+                continue
+            made = footer_meta(pq.ParquetFile(pa.BufferReader(data))).get("config")
         except Exception:  # noqa: BLE001 - missing or damaged: the scan names it
             continue
         theirs = Science.of(made) if isinstance(made, Mapping) else None
         if ours is None or theirs is None:
             return None
         return ", ".join(f.name for f in fields(Science)
-                         if getattr(ours, f.name) != getattr(theirs, f.name)) or None
+                         if _set(getattr(ours, f.name)) != _set(getattr(theirs, f.name))) \
+            or None
     return None
