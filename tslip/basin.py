@@ -9,7 +9,7 @@ resumes like a sweep's.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
@@ -19,7 +19,7 @@ import pandas as pd
 from . import store
 from .control import Gait, GaitConfig, gait_from, relative_error, simulate
 from .model import Model, Tolerances
-from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
+from .runs import Backend, Chunk, Digested, RunFolder, check_target, run_chunks
 from .settings import check_table
 
 KIND = "basin"
@@ -27,7 +27,7 @@ ROWS_PER_CHUNK = 10
 
 
 @dataclass(frozen=True)
-class Basin:
+class Basin(Digested):
     """A validated basin study."""
 
     model: dict
@@ -38,9 +38,6 @@ class Basin:
     cases: dict
     duration: float
     tolerance: float
-
-    def digest(self) -> str:
-        return config_digest(asdict(self))
 
     def chunks(self) -> list[tuple[str, int, int]]:
         """(case, first z row, end z row) of every chunk."""

@@ -25,7 +25,7 @@ and figures; ``headline(run)`` the flat headline numbers.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
 
@@ -49,10 +49,10 @@ from .model import ConfigError, Model, Tolerances
 from .runs import (
     Backend,
     Chunk,
+    Digested,
     RunFolder,
     check_target,
     checked_file,
-    config_digest,
     run_chunks,
 )
 from .settings import Interval, axis_values, check_table, speed_sequence
@@ -65,7 +65,7 @@ CHUNK_ROWS = 250
 
 
 @dataclass(frozen=True)
-class Study:
+class Study(Digested):
     """A validated control study: everything that determines its numbers."""
 
     model: dict
@@ -79,9 +79,6 @@ class Study:
     mismatch: dict
     timing: dict
     approximation: dict
-
-    def digest(self) -> str:
-        return config_digest(asdict(self))
 
     def chunks(self) -> list[tuple[str, str, str, int, int]]:
         """(part, controller, variant, first start, end start) of every chunk."""

@@ -11,7 +11,7 @@ eigenvalues, and those of its (z, xdot) block (NOTES §3).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
 
@@ -22,7 +22,7 @@ from . import store
 from .control import closed_loop_jacobian, design, gait_from
 from .model import ConfigError, Model, Tolerances
 from .return_map import lines_roots, next_apex, spectral_radius, state_jacobian
-from .runs import Backend, Chunk, RunFolder, check_target, config_digest, run_chunks
+from .runs import Backend, Chunk, Digested, RunFolder, check_target, run_chunks
 from .settings import check_table
 from .stride import PULL_AT_TOUCHDOWN, apex_map_batch, controls_for
 
@@ -36,7 +36,7 @@ COLUMNS = (["idx", "model", "alpha", "alpha_deg", "z", "xd", "theta", "theta_deg
 
 
 @dataclass(frozen=True)
-class Search:
+class Search(Digested):
     """A validated fixed-point search (``conf/fixed_points.yaml``)."""
 
     model: dict
@@ -49,9 +49,6 @@ class Search:
     threshold: float
     jacobian: dict
     gait: dict | None = None  # cpp: the PD + LQR controller for closed-loop eigenvalues
-
-    def digest(self) -> str:
-        return config_digest(asdict(self))
 
     def chunks(self) -> list[tuple[float, float]]:
         """(k_v in kN/m, alpha in deg) of each chunk, k_v slowest."""

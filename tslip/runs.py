@@ -66,6 +66,16 @@ def config_digest(obj) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+class Digested:
+    """A study's validated settings (a dataclass) whose fields are everything that determines
+    its numbers: ``digest`` hashes them (``config_digest``), and the hash keys its run folder."""
+
+    def digest(self) -> str:
+        from dataclasses import asdict
+
+        return config_digest(asdict(self))
+
+
 def warn(message: str) -> None:
     print(f"warning: {message}", file=sys.stderr)
 

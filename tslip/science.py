@@ -5,10 +5,10 @@ config (``Science.of``) before it reads the store."""
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 
 from .grid import Grid
-from .runs import config_digest
+from .runs import Digested
 
 
 def sweep_model(model: dict) -> dict:
@@ -18,7 +18,7 @@ def sweep_model(model: dict) -> dict:
 
 
 @dataclass(frozen=True)
-class Science:
+class Science(Digested):
     """Everything that determines the numbers of a sweep (its hash keys the run folder).
 
     ``model`` leaves out kv: in a sweep k_v is the grid axis ``grid.kv``, so model.kv changes
@@ -32,9 +32,6 @@ class Science:
     validity: dict
     approximation: dict
     chunk_size: int
-
-    def digest(self) -> str:
-        return config_digest(asdict(self))
 
     @property
     def grid_(self) -> Grid:
