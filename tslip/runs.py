@@ -482,11 +482,10 @@ def is_complete(path: Path, kind: str | None = None, digest: str | None = None) 
 def _recorded_extra(folder: Path, relative: str, damaged, remake: str) -> dict | None:
     """The record (bytes, sha256) the run keeps of its file ``relative``: in its manifest's
     ``summary.extras`` by file name (``_by_file_name``; ``tslip fixed-points``, ``tslip
-    control``), or in a
-    simulation's ``SIMULATE_RECORD`` under ``files.<relative>``; None when the run records no
-    files (older runs). A run that records its files but not this one, or records it
-    malformed, does not vouch for the file: ``damaged(why)``; a damaged record is refused as
-    itself (``checked_file``, ``remake``)."""
+    control``), or in a simulation's ``SIMULATE_RECORD`` under ``files.<relative>``; None when
+    the run records no files (older runs). A run that records its files but not this one, or
+    records it malformed, does not vouch for the file: ``damaged(why)``; a damaged record is
+    refused as itself (``checked_file``, ``remake``)."""
     rel = Path(relative)
     if (folder / SIMULATE_RECORD).is_file() and relative != SIMULATE_RECORD:
         where = folder / SIMULATE_RECORD

@@ -503,10 +503,11 @@ def stance_samples(model, apex, alpha, n=200, tol: Tolerances = Tolerances(), **
     toe frame (x, z, theta, xdot, zdot, thetadot), and the stride's ``apex_map`` fields.
 
     The stride's events come from the compiled map (``apex_map``, with ``tol``); the states in
-    between are integrated again from its touchdown state by the same steps and dense output
-    (``_stance_states``, rtol 1e-11, atol 1e-13), in two legs around the bottom event, where a
-    stiffness switch (kv_d != kv) acts. (Compiled, and not scipy's ``solve_ivp`` on the
-    compiled equations: importing ``scipy.integrate`` alone costs a report about 0.5 s.)
+    between are integrated again from its touchdown state by the stance kernel's method and
+    dense output (``_stance_states``, rtol 1e-11, atol 1e-13; its own first step), in two legs
+    around the bottom event, where a stiffness switch (kv_d != kv) acts. (Compiled, and not
+    scipy's ``solve_ivp`` on the compiled equations: importing ``scipy.integrate`` alone costs
+    a report about 0.5 s.)
     """
     from .dynamics import P_KV, P_KV_D, param_vector
 
