@@ -18,8 +18,8 @@ _STAMP = "tslip-source.sha256"
 
 
 #: The modules whose functions numba compiles (and inlines into each other).
-KERNEL_MODULES = ("_cache", "geometry", "dynamics", "integrator", "stride", "approximation",
-                  "neutral", "lm")
+KERNEL_MODULES = ("_cache", "geometry", "dynamics", "integrator", "lanes", "stride",
+                  "approximation", "neutral", "lm")
 
 
 def _source_hash() -> str:

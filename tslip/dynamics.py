@@ -133,16 +133,28 @@ def stance_terms(x, z, th, xd, zd, thd, p):
         s, c = rotated_sin_cos(p[P_SIN_TH], p[P_COS_TH], th - p[P_TH0])
     else:
         s, c = np.sin(th), np.cos(th)
-    xh, zh, rr, q, P = leg_scaled(x, z, s, c, p[P_D])  # eqs. A.5-A.7: P = r^2 psi_theta
+    return leg_terms(x, z, th, xd, zd, thd, s, c, p[P_MODEL] == MODEL_CPP, p, 0, 1)
+
+
+@inline
+def leg_terms(x, z, th, xd, zd, thd, s, c, cpp, p, at, stride):
+    """``stance_terms`` from s = sin(theta) and c = cos(theta), ``cpp`` for the cpp model (else
+    embedded), with parameter P_i at ``p[at + P_i * stride]``: no branch but the model's, so
+    that the lanes of ``tslip.lanes`` (stride: the lane count) run it side by side in vector
+    registers, with ``cpp`` the same for all. Each parameter is read where it is used."""
+    d_hip = p[at + P_D * stride]
+    xh, zh, rr, q, P = leg_scaled(x, z, s, c, d_hip)  # eqs. A.5-A.7: P = r^2 psi_theta
     Hx = P * xh + q * zh             # r^3 G
     Hz = P * zh - q * xh
-    tau_pd = p[P_KP] * (p[P_THREF] - th) - p[P_KD] * thd  # eq. 3.2
+    kp, kd, theta_ref = p[at + P_KP * stride], p[at + P_KD * stride], p[at + P_THREF * stride]
+    tau_pd = kp * (theta_ref - th) - kd * thd  # eq. 3.2
     r = np.sqrt(rr)
     r_rdot = xh * xd + zh * zd + q * thd  # r (D r . qdot)
-    if p[P_MODEL] == MODEL_CPP:
+    if cpp:
         inv = 1.0 / (P * r * rr)
         rdot = r_rdot * (P * rr) * inv
-        fr = -p[P_K] * (r - p[P_R0]) - p[P_DAMP] * rdot  # eq. 2.3
+        k, r0, damping = p[at + P_K * stride], p[at + P_R0 * stride], p[at + P_DAMP * stride]
+        fr = -k * (r - r0) - damping * rdot  # eq. 2.3
         # m xddot = (F_r / psi_theta) G_x + tau_pd alpha_x, each over P r r^2
         num_x = fr * Hx * rr - tau_pd * zh * P * r
         num_z = fr * Hz * rr + tau_pd * xh * P * r
@@ -154,8 +166,9 @@ def stance_terms(x, z, th, xd, zd, thd, p):
         rv2 = x * x + z * z
         rv = np.sqrt(rv2)
         ang = x * zd - z * xd  # r_v^2 thetadot_v
-        fv3 = p[P_KV] * (p[P_R0V] - rv) * rv * rv2 - p[P_M] * ang * ang \
-            + p[P_M] * p[P_G] * z * rv2  # F_v r_v^3
+        m, g, kv, r0v = p[at + P_M * stride], p[at + P_G * stride], p[at + P_KV * stride], \
+            p[at + P_R0V * stride]
+        fv3 = kv * (r0v - rv) * rv * rv2 - m * ang * ang + m * g * z * rv2  # F_v r_v^3
         num_f = fv3 * rr - tau_pd * (xh * z - zh * x) * rv2
         den_f = (Hx * x + Hz * z) * rv2  # F_r / (psi_theta r) = num_f / den_f
         inv = 1.0 / (den_f * rr)
@@ -165,10 +178,10 @@ def stance_terms(x, z, th, xd, zd, thd, p):
         num_z = num_f * Hz + tau_pd * xh * den_f
         num_th = tau_pd * P * den_f
     # Q = F_r D_q r + tau D_q psi (eq. A.3); M qddot = Q - (0, m g, 0) (eq. 2.2)
-    inv_m = 1.0 / p[P_M]
+    inv_m = 1.0 / p[at + P_M * stride]
     xdd = num_x * inv * inv_m
-    zdd = num_z * inv * inv_m - p[P_G]
-    thdd = num_th * inv / p[P_J]
+    zdd = num_z * inv * inv_m - p[at + P_G * stride]
+    thdd = num_th * inv / p[at + P_J * stride]
     return xdd, zdd, thdd, fr, r, rdot
 
 

@@ -16,8 +16,9 @@ stance step takes about half the time it takes with ``n = y.size``.
 from __future__ import annotations
 
 import numpy as np
+from llvmlite import ir
 from numba import literally, njit, types
-from numba.extending import overload
+from numba.extending import intrinsic, overload
 
 from .geometry import FASTMATH, JIT_OPTIONS, inline
 
@@ -79,11 +80,12 @@ def workspace(n, n_extra=0):
 # zero entries left out (DOP853 has 136 of them among the 312 used): about a third of the
 # multiply-adds of a step. Each sum keeps the order of the full one, starting from 0.0, so the
 # results are bit for bit those of the loops over the full arrays.
-def _sum(coef, rows, i="i"):
-    """Source lines accumulating sum_j coef[j] K[j, i] into ``acc`` (nonzero terms only)."""
-    lines = ["acc = 0.0"]
-    lines += [f"acc += {float(coef[j])!r} * K[{j}, {i}]" for j in rows if coef[j] != 0.0]
-    return lines
+def _sum(coef, rows, i="i", term=None):
+    """Source lines accumulating sum_j coef[j] K[j, i] into ``acc`` (nonzero terms only);
+    ``term(j)``, if given, is the source of K[j, i] (``tslip.lanes``)."""
+    term = term or (lambda j: f"K[{j}, {i}]")
+    return ["acc = 0.0"] + [f"acc += {float(coef[j])!r} * {term(j)}" for j in rows
+                            if coef[j] != 0.0]
 
 
 def _literal(n):
@@ -172,19 +174,46 @@ def _error_sums_impl(K, i):
     return _compiled("impl", ("K", "i"), lines, {})
 
 
+@intrinsic
+def fma(typingctx, a, b, c):
+    """a b + c rounded once (LLVM's fma), in scalar and in vectorized code alike."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        f64 = ir.DoubleType()
+        fn = builder.module.declare_intrinsic("llvm.fma", [f64], ir.FunctionType(f64, [f64] * 3))
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
 @inline
 def error_norm(K, h, y, y_new, rtol, atol, n):
     """scipy's DOP853 error norm of the step just taken (< 1 means accept)."""
     e5 = 0.0
     e3 = 0.0
     for i in range(n):
-        scale = atol + rtol * max(abs(y[i]), abs(y_new[i]))
         a5, a3 = _error_sums(K, i)
-        e5 += (a5 / scale) ** 2
-        e3 += (a3 / scale) ** 2
-    if e5 == 0.0 and e3 == 0.0:
-        return 0.0
-    return abs(h) * e5 / np.sqrt((e5 + 0.01 * e3) * n)
+        e5, e3 = error_terms(e5, e3, a5, a3, y[i], y_new[i], rtol, atol)
+    return error_value(e5, e3, h, n)
+
+
+@inline
+def error_terms(e5, e3, a5, a3, y, y_new, rtol, atol):
+    """The sums of squares of the 5th- and 3rd-order error estimates with one component's
+    (a5, a3) added, each over scipy's scale atol + rtol max(|y|, |y_new|)."""
+    scale = atol + rtol * max(abs(y), abs(y_new))
+    q5 = a5 / scale
+    q3 = a3 / scale
+    # an explicit fused multiply-add: the scalar kernel contracts the sum of squares into one,
+    # the vectorized lanes of ``tslip.lanes`` did not (their norms were an ulp apart)
+    return fma(q5, q5, e5), fma(q3, q3, e3)
+
+
+@inline
+def error_value(e5, e3, h, n):
+    """The error norm of a step of size h from the sums of squares of its n components."""
+    return 0.0 if e5 == 0.0 and e3 == 0.0 else abs(h) * e5 / np.sqrt((e5 + 0.01 * e3) * n)
 
 
 @inline

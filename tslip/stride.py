@@ -8,6 +8,12 @@ closed-form ascent to the next apex (eq. 5.29).
 Liftoff is the first downward zero crossing of the vertical ground reaction force after the
 bottom event (rdot_v >= 0) (NOTES §3). x is in the world frame, with the starting apex at x = 0.
 
+The stances of a batch run four at a time, each step of all four at once in vector registers
+(``tslip.lanes``, ``run_rows``); a stride is the same bit for bit in any lane and alone
+(``apex_map_point``, lane 0 of a batch of one). The step of a stance is cut into
+``stance_next`` (its size), the step itself, and ``stance_after`` (acceptance, events, the next
+size), with the stance's scalars in a tuple (``STANCE_STATE``).
+
 ``apex_map_batch`` is the array API the later stages use; ``apex_map`` wraps one point.
 """
 
@@ -15,14 +21,17 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.cpython.unsafe.tuple import tuple_setitem
 
 from . import dynamics as dyn
+from . import lanes
 from .dynamics import CONTROLS, N_CONTROLS
 from .geometry import (
     JIT_OPTIONS,
     ascent,
     cartesian_to_virtual,
     grad_r,
+    hip_position,
     inline,
     jit,
     leg_length,
@@ -30,6 +39,7 @@ from .geometry import (
     touchdown_com,
 )
 from .integrator import (
+    INTERPOLATOR_POWER,
     N_STAGES,
     dense_build,
     dense_eval,
@@ -165,137 +175,157 @@ def _store_virtual(out, at, y):
     out[at + 3] = thvd
 
 
-@jit
-def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
-    """Integrate one stance from touchdown state y (toe frame); fills out, returns status.
+#: The scalars of a stance in progress, a tuple of floats by these names (``_set`` makes the
+#: next one; ``tslip.lanes`` keeps one per lane as a row of an array).
+STANCE_STATE = ("t", "h", "steps", "nfev", "rv_min", "r_min", "bottom", "switch", "rejected",
+                "status", "x_toe")
+(S_T, S_H, S_STEPS, S_NFEV, S_RV_MIN, S_R_MIN, S_BOTTOM, S_SWITCH, S_REJECTED, S_STATUS,
+ S_XTOE) = range(len(STANCE_STATE))
+N_STANCE_STATE = len(STANCE_STATE)
+_set = tuple_setitem  # the state with one entry replaced (a tuple stays in registers)
 
-    The last stage of every step (K[12], the right-hand side at y_new) also carries the leg
-    length, its rate and the hip height (``dyn.stance_rhs_events``), so the per-step event
-    checks need no further evaluation of the leg geometry.
-    """
-    K, F, tmp, y_new, f, g_old, g_new = ws
-    rhs = dyn.stance_rhs_events
+
+@inline
+def stance_begin(y, p, x_toe, K, f, g_old):
+    """The start of a stance from touchdown state y (toe frame): f and the event values, and
+    the stance's state (``STANCE_STATE``) with the first step's size."""
     _begin(0.0, y, p, K, f, g_old)
-    nfev = 1
-    rv_min = np.sqrt(y[0] * y[0] + y[1] * y[1])
-    r0 = p[dyn.P_R0]
-    r_min = r0
-    bottom = False
-    t = 0.0
     embedded = p[dyn.P_MODEL] == dyn.MODEL_EMBEDDED
     h = 0.2 / natural_frequency(p[dyn.P_KV] if embedded else p[dyn.P_K], p[dyn.P_M])
-    switch = embedded and p[dyn.P_KV_D] != p[dyn.P_KV]
-    rejected = False
-    status = NO_LIFTOFF
-    for _ in range(MAX_STEPS):
-        if t >= t_max:
-            break
-        h = min(h, t_max - t)
-        rk_step(rhs, t, y, f, h, p, K, y_new, tmp, _N)
-        nfev += N_STAGES
-        err = error_norm(K, h, y, y_new, rtol, atol, _N)
-        fac = step_factor(err, rejected)
-        if not err < 1.0:  # a NaN error norm is a failed step too
-            rejected = True
-            h *= fac
-            if h < 1e-15:
-                status = INTEGRATION_FAILED
-                break
-            continue
-        rejected = False
-        rv_new = np.sqrt(y_new[0] * y_new[0] + y_new[1] * y_new[1])
-        g_new[0] = (y_new[0] * y_new[3] + y_new[1] * y_new[4]) / rv_new  # rdot_v
-        g_new[1] = K[N_STAGES, dyn.AUX_RDOT]
-        g_new[2] = _vertical_grf(p, K, N_STAGES)
-        hit_b = (not bottom) and g_old[0] < 0.0 <= g_new[0]
-        hit_r = g_old[1] < 0.0 <= g_new[1]
-        hit_lo = g_old[2] > 0.0 >= g_new[2]
-        if hit_b or hit_r or hit_lo:
-            dense_build(rhs, t, y, y_new, h, p, K, F, tmp, _N)
-            nfev += 3
-            if hit_b:
-                s = _locate(_EV_BOTTOM, F, y, p, g_old[0], g_new[0], tmp, K)
-                bottom = True
-                out[_F_TB] = t + s * h
-                _store_state(out, _B, tmp, x_toe)
-                rv_min = min(rv_min, np.sqrt(tmp[0] * tmp[0] + tmp[1] * tmp[1]))
-                if switch:
-                    # k_v,c -> k_v,d at the bottom: the right-hand side jumps, so the step is
-                    # cut there and the integration restarts from the bottom state.
-                    y_new[:] = tmp
-                    r_min = min(r_min, leg_length(tmp[0], tmp[1], tmp[2], p[dyn.P_D]))
-                    if hit_r and _locate(_EV_LEG, F, y, p, g_old[1], g_new[1], tmp, K) < s:
-                        r_min = min(r_min, leg_length(tmp[0], tmp[1], tmp[2], p[dyn.P_D]))
-                    p[dyn.P_KV] = p[dyn.P_KV_D]
-                    switch = False
-                    t = out[_F_TB]
-                    y[:] = y_new
-                    dyn.step_pitch(p, y[2])
-                    _begin(t, y, p, K, f, g_old)
-                    nfev += 1
-                    g_old[_EV_BOTTOM] = 0.0  # at the bottom event itself
-                    continue
-            if hit_r:
-                _locate(_EV_LEG, F, y, p, g_old[1], g_new[1], tmp, K)
-                r_min = min(r_min, leg_length(tmp[0], tmp[1], tmp[2], p[dyn.P_D]))
-            if hit_lo:
-                s = _locate(_EV_LIFTOFF, F, y, p, g_old[2], g_new[2], tmp, K)
-                if _event_value(_EV_BOTTOM, tmp, p, K) >= 0.0:
-                    out[_F_TS] = t + s * h
-                    _store_state(out, _LO, tmp, x_toe)
-                    _store_virtual(out, _LOV, tmp)
-                    status = OK
-                    break
-        rv_min = min(rv_min, rv_new)
-        r_min = min(r_min, K[N_STAGES, dyn.AUX_R])
-        if y_new[1] <= 0.0 or K[N_STAGES, dyn.AUX_ZHIP] <= 0.0:
-            status = FALLS
-            break
-        t += h
-        for i in range(6):
-            y[i] = y_new[i]
-            f[i] = K[N_STAGES, i]
-        dyn.step_pitch(p, y[2])
-        g_old[:] = g_new
+    switch = 1.0 if embedded and p[dyn.P_KV_D] != p[dyn.P_KV] else 0.0
+    return (0.0, h, 0.0, 1.0, np.sqrt(y[0] * y[0] + y[1] * y[1]), p[dyn.P_R0], 0.0, switch,
+            0.0, float(NO_LIFTOFF), x_toe)
+
+
+@inline
+def stance_next(st, t_max):
+    """(go, state): whether the stance takes another step (of size state[S_H], cut at t_max);
+    if not, it has ended, at t_max (no_liftoff) or after MAX_STEPS steps, accepted or not."""
+    if st[S_STEPS] >= MAX_STEPS:
+        return False, _set(st, S_STATUS, float(INTEGRATION_FAILED))
+    if st[S_T] >= t_max:
+        return False, st
+    st = _set(st, S_STEPS, st[S_STEPS] + 1.0)
+    return True, _set(st, S_H, min(st[S_H], t_max - st[S_T]))
+
+
+@inline
+def stance_after(err, y, y_new, f, p, K, F, tmp, g_old, g_new, st, out):
+    """(done, state) after a step of size st[S_H] from (st[S_T], y) with error norm ``err``
+    (K and y_new filled, K[12] with the event columns of ``dyn.stance_rhs_events``): the
+    step's acceptance, its events (bottom, minimum leg length, liftoff, located on the dense
+    output) and the next step's size. done when the stance has ended (its status in
+    state[S_STATUS]).
+    """
+    rhs = dyn.stance_rhs_events
+    st = _set(st, S_NFEV, st[S_NFEV] + N_STAGES)
+    t, h = st[S_T], st[S_H]
+    fac = step_factor(err, st[S_REJECTED] != 0.0)
+    if not err < 1.0:  # a NaN error norm is a failed step too
         h *= fac
-    else:
-        status = INTEGRATION_FAILED
-    out[_F_CV] = (out[_TDV] - rv_min) / out[_TDV]
-    out[_F_C] = (r0 - r_min) / r0
-    out[_F_NRHS] = nfev
-    return status
+        st = _set(_set(st, S_REJECTED, 1.0), S_H, h)
+        if h < 1e-15:
+            return True, _set(st, S_STATUS, float(INTEGRATION_FAILED))
+        return False, st
+    st = _set(st, S_REJECTED, 0.0)
+    x_toe = st[S_XTOE]
+    rv_min, r_min = st[S_RV_MIN], st[S_R_MIN]
+    rv_new = np.sqrt(y_new[0] * y_new[0] + y_new[1] * y_new[1])
+    g_new[0] = (y_new[0] * y_new[3] + y_new[1] * y_new[4]) / rv_new  # rdot_v
+    g_new[1] = K[N_STAGES, dyn.AUX_RDOT]
+    g_new[2] = _vertical_grf(p, K, N_STAGES)
+    hit_b = st[S_BOTTOM] == 0.0 and g_old[0] < 0.0 <= g_new[0]
+    hit_r = g_old[1] < 0.0 <= g_new[1]
+    hit_lo = g_old[2] > 0.0 >= g_new[2]
+    if hit_b or hit_r or hit_lo:
+        dense_build(rhs, t, y, y_new, h, p, K, F, tmp, _N)
+        st = _set(st, S_NFEV, st[S_NFEV] + 3.0)
+        if hit_b:
+            s = _locate(_EV_BOTTOM, F, y, p, g_old[0], g_new[0], tmp, K)
+            st = _set(st, S_BOTTOM, 1.0)
+            out[_F_TB] = t + s * h
+            _store_state(out, _B, tmp, x_toe)
+            rv_min = min(rv_min, np.sqrt(tmp[0] * tmp[0] + tmp[1] * tmp[1]))
+            st = _set(st, S_RV_MIN, rv_min)
+            if st[S_SWITCH] != 0.0:
+                # k_v,c -> k_v,d at the bottom: the right-hand side jumps, so the step is cut
+                # there and the integration restarts from the bottom state.
+                y_new[:] = tmp
+                r_min = min(r_min, leg_length(tmp[0], tmp[1], tmp[2], p[dyn.P_D]))
+                if hit_r and _locate(_EV_LEG, F, y, p, g_old[1], g_new[1], tmp, K) < s:
+                    r_min = min(r_min, leg_length(tmp[0], tmp[1], tmp[2], p[dyn.P_D]))
+                p[dyn.P_KV] = p[dyn.P_KV_D]
+                t = out[_F_TB]
+                y[:] = y_new
+                dyn.step_pitch(p, y[2])
+                _begin(t, y, p, K, f, g_old)
+                g_old[_EV_BOTTOM] = 0.0  # at the bottom event itself
+                st = _set(_set(_set(st, S_R_MIN, r_min), S_SWITCH, 0.0), S_T, t)
+                return False, _set(st, S_NFEV, st[S_NFEV] + 1.0)
+        if hit_r:
+            _locate(_EV_LEG, F, y, p, g_old[1], g_new[1], tmp, K)
+            r_min = min(r_min, leg_length(tmp[0], tmp[1], tmp[2], p[dyn.P_D]))
+            st = _set(st, S_R_MIN, r_min)
+        if hit_lo:
+            s = _locate(_EV_LIFTOFF, F, y, p, g_old[2], g_new[2], tmp, K)
+            if _event_value(_EV_BOTTOM, tmp, p, K) >= 0.0:
+                out[_F_TS] = t + s * h
+                _store_state(out, _LO, tmp, x_toe)
+                _store_virtual(out, _LOV, tmp)
+                return True, _set(st, S_STATUS, float(OK))
+    st = _set(st, S_RV_MIN, min(rv_min, rv_new))
+    st = _set(st, S_R_MIN, min(r_min, K[N_STAGES, dyn.AUX_R]))
+    if y_new[1] <= 0.0 or K[N_STAGES, dyn.AUX_ZHIP] <= 0.0:
+        return True, _set(st, S_STATUS, float(FALLS))
+    for i in range(6):
+        y[i] = y_new[i]
+        f[i] = K[N_STAGES, i]
+    dyn.step_pitch(p, y[2])
+    g_old[:] = g_new
+    return False, _set(_set(st, S_T, t + h), S_H, h * fac)
+
+
+@inline
+def stance_end(out, st, r0):
+    """The stance's compressions and right-hand-side count into out; returns its status."""
+    out[_F_CV] = (out[_TDV] - st[S_RV_MIN]) / out[_TDV]
+    out[_F_C] = (r0 - st[S_R_MIN]) / r0
+    out[_F_NRHS] = st[S_NFEV]
+    return int(st[S_STATUS])
 
 
 @jit
 def make_workspace():
-    """Scratch arrays of one stride, allocated once per batch."""
-    K, F, tmp = workspace(6, dyn.N_AUX)  # K[12] also carries the event columns
-    return K, F, tmp, np.empty(6), np.empty(6), np.empty(3), np.empty(3), np.empty(6), np.empty(
-        dyn.N_PARAMS
-    )
+    """Scratch arrays of a batch of strides (``run_rows``) or of one (``apex_map_point``),
+    allocated once: the lanes' buffer (``tslip.lanes``), each lane's dense output, scratch,
+    event values and stance state, and one step's contiguous arrays."""
+    n_lanes = lanes.LANES
+    return (lanes.buffer(), np.empty((n_lanes, INTERPOLATOR_POWER, _N)), np.empty((n_lanes, _N)),
+            np.empty((n_lanes, 3)), np.empty((n_lanes, 3)), np.zeros((n_lanes, N_STANCE_STATE)),
+            np.full(n_lanes, -1), workspace(_N, dyn.N_AUX)[0], np.empty(_N), np.empty(_N),
+            np.empty(_N), np.empty(dyn.N_PARAMS), np.zeros(1, dtype=np.int64),
+            np.empty(1, dtype=np.int8))
 
 
 @jit
 def fall_side(out, ws):
-    """Where the stride that last filled ``out`` with workspace ``ws`` fell: +1 with its COM
-    ahead of the toe (x > 0 at its last accepted stance step: it vaulted over the leg, as where
-    alpha is below the strides with a symmetric stance), -1 behind it (alpha above), 0 if its
-    stance did not fall."""
+    """Where the stride that last filled ``out`` with workspace ``ws`` (``apex_map_point``)
+    fell: +1 with its COM ahead of the toe (x > 0 at its last accepted stance step: it vaulted
+    over the leg, as where alpha is below the strides with a symmetric stance), -1 behind it
+    (alpha above), 0 if its stance did not fall."""
     if out[_F_OUTCOME] != FALLS:
         return 0
-    return 1 if ws[7][0] > 0.0 else -1
+    return 1 if lanes.views(ws[0])[1][0, 0] > 0.0 else -1  # lane 0's x
 
 
 @jit
-def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
-    """One stride from apex (z, xdot, theta, thetadot) with controls ``ctrl`` (see CONTROLS).
-
-    ``phys`` is (m, J, g, d_hip, r0, k). Fills ``out`` (N_FIELDS, NaN where not reached) and
-    returns the status code.
-    """
+def stride_touchdown(apex, ctrl, phys, out, y, p, K):
+    """A stride's flight to touchdown from apex (z, xdot, theta, thetadot) with controls
+    ``ctrl``: out filled with NaN and the touchdown fields, y the touchdown state (toe frame),
+    p the stance's parameters. Returns False if the leg never touches down (out's outcome
+    no_touchdown)."""
     out[:] = np.nan
     z_a, xd_a, th_a, thd_a = apex[0], apex[1], apex[2], apex[3]
-    y, p = ws[7], ws[8]
     dyn.load_params(p, phys, ctrl)
     alpha = ctrl[dyn.C_ALPHA]
     g, d_hip, r0 = p[dyn.P_G], p[dyn.P_D], p[dyn.P_R0]
@@ -303,7 +333,7 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     t_td = dyn.touchdown_time(z_a, 0.0, th_a, thd_a, alpha, g, r0, d_hip)
     if t_td < 0.0:
         out[_F_OUTCOME] = NO_TOUCHDOWN
-        return NO_TOUCHDOWN
+        return False
     th_td = th_a + thd_a * t_td
     x_rel, z_rel = touchdown_com(alpha, th_td, r0, d_hip)
     x_toe = xd_a * t_td - x_rel
@@ -319,12 +349,14 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     _store_virtual(out, _TDV, y)
     p[dyn.P_R0V] = out[_TDV]  # r0v := r_v at touchdown (NOTES §3)
     dyn.start_pitch(p, th_td, thd_a)
-    fr_td = dyn.stance_accelerations(y, p, ws[0], _SCRATCH)
-    out[_F_FRTD] = fr_td
-    pulled = fr_td < -PULL_TOLERANCE * p[dyn.P_M] * g  # not round-off of F_r(td) = 0
-    # A pulling leg at touchdown (F_r < 0) is flagged, but the stance is still integrated
-    # (the template's motion is defined), so its states stay available, e.g. to alpha_n.
-    outcome = _stance(y, p, x_toe, rtol, atol, t_max, out, ws[:7])
+    out[_F_FRTD] = dyn.stance_accelerations(y, p, K, _SCRATCH)
+    return True
+
+
+@jit
+def stride_finish(outcome, out, p):
+    """The ascent to the next apex after a stance that ended with ``outcome`` (eq. 5.29);
+    returns the stride's status."""
     if outcome == OK:
         zd_lo = out[_LO + 3]
         if zd_lo <= 0.0:
@@ -332,7 +364,7 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
         else:
             t_up, x_a, z_a, xd_a, th_a, thd_a = ascent(out[_LO + 0], out[_LO + 1], out[_LO + 2],
                                                        zd_lo, out[_LO + 4], out[_LO + 5],
-                                                       g)  # eq. 5.29
+                                                       p[dyn.P_G])  # eq. 5.29
             out[_F_TA] = t_up
             out[_APEX + 0] = x_a
             out[_APEX + 1] = z_a
@@ -340,7 +372,25 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
             out[_APEX + 3] = th_a
             out[_APEX + 4] = thd_a
     out[_F_OUTCOME] = outcome
+    # A pulling leg at touchdown (F_r < 0) is flagged, but the stance is still integrated
+    # (the template's motion is defined), so its states stay available, e.g. to alpha_n.
+    pulled = out[_F_FRTD] < -PULL_TOLERANCE * p[dyn.P_M] * p[dyn.P_G]  # not round-off of 0
     return PULL_AT_TOUCHDOWN if pulled else outcome
+
+
+@jit
+def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
+    """One stride from apex (z, xdot, theta, thetadot) with controls ``ctrl`` (see CONTROLS).
+
+    ``phys`` is (m, J, g, d_hip, r0, k), ``ws`` from ``make_workspace``. Fills ``out``
+    (N_FIELDS, NaN where not reached) and returns the status code. (``run_rows`` on one row:
+    its stance in lane 0.)
+    """
+    one_row, one_status = ws[12], ws[13]
+    run_rows(apex.reshape((1, apex.size)), ctrl.reshape((1, ctrl.size)), phys, rtol, atol,
+             t_max, one_row, ctrl[dyn.C_MODEL] == dyn.MODEL_CPP, out.reshape((1, out.size)),
+             one_status, ws)
+    return one_status[0]
 
 
 @jit
@@ -358,11 +408,96 @@ def allowed_rows(ctrl, ok):
         ok[i] = stride_allowed(ctrl[i])
 
 
+_NO_STATE = (0.0,) * N_STANCE_STATE
+
+
+@inline
+def _row_state(S, l):
+    """Lane l's stance state from its row of S."""
+    st = _NO_STATE
+    for k in range(N_STANCE_STATE):
+        st = _set(st, k, S[l, k])
+    return st
+
+
+@inline
+def _keep_state(S, l, st):
+    for k in range(N_STANCE_STATE):
+        S[l, k] = st[k]
+
+
 @njit(**JIT_OPTIONS, nogil=True)  # no GIL: threads run row blocks side by side
-def _batch(apex, ctrl, phys, rtol, atol, t_max, out, status):
-    ws = make_workspace()
-    for i in range(apex.shape[0]):
-        status[i] = apex_map_point(apex[i], ctrl[i], phys, rtol, atol, t_max, out[i], ws)
+def run_rows(apex, ctrl, phys, rtol, atol, t_max, rows, cpp, out, status, ws):
+    """The strides of ``rows`` of apex (z, xdot, theta, thetadot) and controls, all of one model
+    (``cpp`` or not), into ``out`` and ``status``: the descent to touchdown, the stance and the
+    ascent (eq. 5.29). The stances run ``LANES`` at a time (``tslip.lanes``), each step of all
+    lanes at once; a lane whose stance ends takes the next row. A stride is the same bit for
+    bit in any lane, beside any others.
+
+    The last stage of every step (K[12], the right-hand side at y_new) also carries the leg
+    length, its rate and the hip height (``dyn.stance_rhs_events``), so the per-step event
+    checks need no further evaluation of the leg geometry.
+    """
+    W, F, TMP, G_OLD, G_NEW, S, row_of, K_c, y_c, f_c, yn_c, p_c = ws[:12]
+    n_lanes = lanes.LANES
+    K, Y, Y_NEW, FY, P, H, ERR, SERIES = lanes.views(W)
+    row_of[:] = -1
+    taken = 0
+    while True:
+        # every lane with a stance that takes a step: a stance that has ended is finished
+        # and the lane takes the next row that reaches touchdown
+        busy = 0
+        for l in range(n_lanes):
+            k_l, y_l, f_l, p_l = K[:, :, l], Y[:, l], FY[:, l], P[:, l]
+            while True:
+                i = row_of[l]
+                if i >= 0:
+                    go, st = stance_next(_row_state(S, l), t_max)
+                    _keep_state(S, l, st)
+                    if go:
+                        break
+                    status[i] = stride_finish(stance_end(out[i], st, p_l[dyn.P_R0]), out[i], p_l)
+                    row_of[l] = -1
+                if taken == rows.size:
+                    break
+                i = rows[taken]
+                taken += 1
+                if stride_touchdown(apex[i], ctrl[i], phys, out[i], y_l, p_l, k_l):
+                    _keep_state(S, l, stance_begin(y_l, p_l, out[i, _F_XTOE], k_l, f_l, G_OLD[l]))
+                    row_of[l] = i
+                else:
+                    status[i] = NO_TOUCHDOWN
+            H[l] = S[l, S_H] if row_of[l] >= 0 else 0.0
+            busy += row_of[l] >= 0
+        if busy == 0:
+            return
+        lanes.steps(W, cpp, rtol, atol)
+        for l in range(n_lanes):
+            i = row_of[l]
+            if i < 0:
+                continue
+            k_l, y_l, yn_l, f_l, p_l = K[:, :, l], Y[:, l], Y_NEW[:, l], FY[:, l], P[:, l]
+            st = _row_state(S, l)
+            h = st[S_H]
+            if SERIES[l] == 1.0:
+                err = ERR[l]
+                k_l[N_STAGES, dyn.AUX_ZHIP] = hip_position(yn_l[0], yn_l[1], yn_l[2],
+                                                           p_l[dyn.P_D])[1]
+            else:  # a stage's pitch outside the series: the step as apex_map_point takes it
+                # (on contiguous copies: the step compiled for the one-point kernel)
+                y_c[:] = y_l
+                f_c[:] = f_l
+                p_c[:] = p_l
+                rk_step(dyn.stance_rhs_events, st[S_T], y_c, f_c, h, p_c, K_c, yn_c, TMP[l], _N)
+                k_l[:N_STAGES + 1] = K_c[:N_STAGES + 1]
+                yn_l[:] = yn_c
+                err = error_norm(K_c, h, y_c, yn_c, rtol, atol, _N)
+            done, st = stance_after(err, y_l, yn_l, f_l, p_l, k_l, F[l], TMP[l], G_OLD[l],
+                                    G_NEW[l], st, out[i])
+            _keep_state(S, l, st)
+            if done:
+                status[i] = stride_finish(stance_end(out[i], st, p_l[dyn.P_R0]), out[i], p_l)
+                row_of[l] = -1
 
 
 def apex_map_batch(apex, controls, phys, tol: Tolerances = Tolerances(), threads: int = 1):
@@ -397,8 +532,17 @@ def apex_map_batch(apex, controls, phys, tol: Tolerances = Tolerances(), threads
     out = np.empty((n, N_FIELDS))
     status = np.empty(n, dtype=np.int8)
     phys = np.asarray(phys, dtype=np.float64)
-    in_threads(lambda b: _batch(apex[b], controls[b], phys, tol.rtol, tol.atol, tol.t_max,
-                                out[b], status[b]), row_blocks(n, threads))
+    cpp = controls[:, dyn.C_MODEL] == dyn.MODEL_CPP  # the rest runs as embedded (stance_terms)
+
+    def block(b):
+        ws = make_workspace()
+        for model in (True, False):
+            rows = b.start + np.flatnonzero(cpp[b] == model)
+            if rows.size:
+                run_rows(apex, controls, phys, tol.rtol, tol.atol, tol.t_max, rows, model, out,
+                         status, ws)
+
+    in_threads(block, row_blocks(n, threads))
     return out, status
 
 
@@ -453,7 +597,7 @@ def apex_map(model, apex, alpha, tol: Tolerances = Tolerances(), **controls):
 def _stance_states(y, p, t0, times, rtol, atol, Y):
     """The stance from state ``y`` (toe frame) at ``t0``, at ``times`` (sorted, from t0) into
     the rows of ``Y``: the stance kernel's method (``rk_step``, its step control, the pitch
-    kept by ``dyn.step_pitch`` as ``_stance`` keeps it) with its 7th-order dense output, from
+    kept by ``dyn.step_pitch`` as ``stance_after`` keeps it) with its 7th-order dense output, from
     its own first step. Returns False when a step fails or the steps run out (the rows not
     reached are left as they were)."""
     K, F, tmp = workspace(_N, dyn.N_AUX)
