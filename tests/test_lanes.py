@@ -16,7 +16,20 @@ from tslip.geometry import JIT_OPTIONS
 from tslip.integrator import error_norm, rk_step, workspace
 from tslip.model import Tolerances
 from tslip.reference import random_points
-from tslip.stride import N_FIELDS, apex_map_point, make_workspace, stride_touchdown
+from tslip.stride import (
+    FIELD,
+    N_FIELDS,
+    S_H,
+    S_T,
+    apex_map_point,
+    make_workspace,
+    stance_after,
+    stance_begin,
+    stance_end,
+    stance_next,
+    stride_finish,
+    stride_touchdown,
+)
 
 
 def one_point_kernel(apex, ctrl, phys, tol=Tolerances()):
@@ -28,6 +41,48 @@ def one_point_kernel(apex, ctrl, phys, tol=Tolerances()):
         status[i] = apex_map_point(apex[i], ctrl[i], phys, tol.rtol, tol.atol, tol.t_max,
                                    out[i], ws)
     return out, status
+
+
+X_TOE = FIELD["x_toe"]
+
+
+@njit(**JIT_OPTIONS)
+def _scalar_stride(apex, ctrl, phys, rtol, atol, t_max, out):
+    """A stride whose every stance step is the scalar integrator's (``rk_step`` and
+    ``error_norm``, on contiguous arrays, no lanes), with the stance's own acceptance and
+    events (``stance_after``): the kernel before the lanes."""
+    y, p = np.empty(6), np.empty(dyn.N_PARAMS)
+    K, F, tmp = workspace(6, dyn.N_AUX)
+    y_new, f, g_old, g_new = np.empty(6), np.empty(6), np.empty(3), np.empty(3)
+    if not stride_touchdown(apex, ctrl, phys, out, y, p, K):
+        return 1  # no_touchdown
+    st = stance_begin(y, p, out[X_TOE], K, f, g_old)
+    while True:
+        go, st = stance_next(st, t_max)
+        if not go:
+            break
+        h = st[S_H]
+        rk_step(dyn.stance_rhs_events, st[S_T], y, f, h, p, K, y_new, tmp, 6)
+        done, st = stance_after(error_norm(K, h, y, y_new, rtol, atol, 6), y, y_new, f, p, K,
+                                F, tmp, g_old, g_new, st, out)
+        if done:
+            break
+    return stride_finish(stance_end(out, st, p[dyn.P_R0]), out, p)
+
+
+def test_lanes_give_the_scalar_integrators_strides(embedded):
+    # the vectorized step (and its scalar fallback where a stage's pitch leaves the series)
+    # against the scalar step, over whole strides of both models with every event
+    apex, ctrl = mixed_points(300, seed=8)
+    phys = np.asarray(embedded.physical(), dtype=float)
+    tol = Tolerances()
+    out, status = apex_map_batch(apex, ctrl, phys, tol)
+    ref = np.empty_like(out)
+    for i in range(len(apex)):
+        assert _scalar_stride(apex[i], ctrl[i], phys, tol.rtol, tol.atol, tol.t_max,
+                              ref[i]) == status[i]
+    np.testing.assert_array_equal(out, ref)
+    assert np.sum(status == 0) > 100
 
 
 def mixed_points(n, seed):
@@ -141,8 +196,8 @@ def test_one_lane_step_is_the_kernels_step(embedded):
     phys = embedded.physical()
     checked = 0
     for a, c in zip(apex, ctrl):
-        if not np.isfinite(dyn.touchdown_time(a[0], 0.0, a[2], a[3], c[dyn.C_ALPHA], phys[2],
-                                              phys[4], phys[3])) or a[0] < 1.0:
+        if dyn.touchdown_time(a[0], 0.0, a[2], a[3], c[dyn.C_ALPHA], phys[2], phys[4],
+                              phys[3]) < 0.0:
             continue
         got_K, ref_K, got_yn, ref_yn, got_err, ref_err, series = _one_step_both_ways(
             a, c, phys, 2e-3, 3e-10, 1e-12)

@@ -132,9 +132,9 @@ def _steps_impl(W, cpp, rtol, atol):
 
 @jit
 def steps(W, cpp, rtol, atol):
-    """One step of every lane (W the buffer, ``cpp`` the model of all lanes): K[1..12], y_new,
-    and err and series of each lane, from y, f (dy/dt at y), p and h. A lane with h = 0 (idle)
-    takes a step of no length, at no harm."""
+    """One step of every lane (W the buffer, ``cpp`` the model of all lanes): K[0..12] (K[0] =
+    f), y_new, and err and series of each lane, from y, f (dy/dt at y), p and h (tmp is
+    scratch). A lane with h = 0 (idle) takes a step of no length, at no harm."""
     _steps(W, cpp, rtol, atol)
 
 

@@ -176,7 +176,7 @@ def _store_virtual(out, at, y):
 
 
 #: The scalars of a stance in progress, a tuple of floats by these names (``_set`` makes the
-#: next one; ``tslip.lanes`` keeps one per lane as a row of an array).
+#: next one; ``run_rows`` keeps each lane's as a row of an array between steps).
 STANCE_STATE = ("t", "h", "steps", "nfev", "rv_min", "r_min", "bottom", "switch", "rejected",
                 "status", "x_toe")
 (S_T, S_H, S_STEPS, S_NFEV, S_RV_MIN, S_R_MIN, S_BOTTOM, S_SWITCH, S_REJECTED, S_STATUS,
@@ -304,7 +304,8 @@ def make_workspace():
             np.empty((n_lanes, 3)), np.empty((n_lanes, 3)), np.zeros((n_lanes, N_STANCE_STATE)),
             np.full(n_lanes, -1), workspace(_N, dyn.N_AUX)[0], np.empty(_N), np.empty(_N),
             np.empty(_N), np.empty(dyn.N_PARAMS), np.zeros(1, dtype=np.int64),
-            np.empty(1, dtype=np.int8))
+            np.empty(1, dtype=np.int8), np.empty((1, 4)), np.empty((1, N_CONTROLS)),
+            np.empty((1, N_FIELDS)))
 
 
 @jit
@@ -383,13 +384,15 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     """One stride from apex (z, xdot, theta, thetadot) with controls ``ctrl`` (see CONTROLS).
 
     ``phys`` is (m, J, g, d_hip, r0, k), ``ws`` from ``make_workspace``. Fills ``out``
-    (N_FIELDS, NaN where not reached) and returns the status code. (``run_rows`` on one row:
-    its stance in lane 0.)
+    (N_FIELDS, NaN where not reached) and returns the status code. (``run_rows`` on one row,
+    copied into the workspace's row: its stance runs in lane 0.)
     """
-    one_row, one_status = ws[12], ws[13]
-    run_rows(apex.reshape((1, apex.size)), ctrl.reshape((1, ctrl.size)), phys, rtol, atol,
-             t_max, one_row, ctrl[dyn.C_MODEL] == dyn.MODEL_CPP, out.reshape((1, out.size)),
-             one_status, ws)
+    one_row, one_status, one_apex, one_ctrl, one_out = ws[12:]
+    one_apex[0, :] = apex
+    one_ctrl[0, :] = ctrl
+    run_rows(one_apex, one_ctrl, phys, rtol, atol, t_max, one_row,
+             ctrl[dyn.C_MODEL] == dyn.MODEL_CPP, one_out, one_status, ws)
+    out[:] = one_out[0]
     return one_status[0]
 
 
@@ -435,8 +438,8 @@ def run_rows(apex, ctrl, phys, rtol, atol, t_max, rows, cpp, out, status, ws):
     bit in any lane, beside any others.
 
     The last stage of every step (K[12], the right-hand side at y_new) also carries the leg
-    length, its rate and the hip height (``dyn.stance_rhs_events``), so the per-step event
-    checks need no further evaluation of the leg geometry.
+    length and its rate (from the lanes' step) and the hip height (set here), so the per-step
+    event checks need no further evaluation of the leg geometry.
     """
     W, F, TMP, G_OLD, G_NEW, S, row_of, K_c, y_c, f_c, yn_c, p_c = ws[:12]
     n_lanes = lanes.LANES
