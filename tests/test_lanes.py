@@ -1,6 +1,6 @@
 """The lanes (``tslip.lanes``): stances side by side in vector registers. A lane's step is the
 scalar DOP853 step (``integrator.rk_step`` and ``error_norm``) bit for bit, and a stride is the
-same in any lane, beside any others, as alone (``apex_map_point``, lane 0 of a batch of one).
+same in any lane, beside any others, as alone with the scalar step (``apex_map_point``).
 Agreement with solve_ivp is in test_stride.py."""
 
 from dataclasses import replace
@@ -17,23 +17,15 @@ from tslip.integrator import error_norm, rk_step, workspace
 from tslip.model import Tolerances
 from tslip.reference import random_points
 from tslip.stride import (
-    FIELD,
     N_FIELDS,
-    S_H,
-    S_T,
     apex_map_point,
     make_workspace,
-    stance_after,
-    stance_begin,
-    stance_end,
-    stance_next,
-    stride_finish,
     stride_touchdown,
 )
 
 
 def one_point_kernel(apex, ctrl, phys, tol=Tolerances()):
-    """Each row alone, by ``apex_map_point``."""
+    """Each row alone, by ``apex_map_point`` (the scalar step, no lanes)."""
     out = np.empty((len(apex), N_FIELDS))
     status = np.empty(len(apex), dtype=np.int8)
     ws = make_workspace()
@@ -41,48 +33,6 @@ def one_point_kernel(apex, ctrl, phys, tol=Tolerances()):
         status[i] = apex_map_point(apex[i], ctrl[i], phys, tol.rtol, tol.atol, tol.t_max,
                                    out[i], ws)
     return out, status
-
-
-X_TOE = FIELD["x_toe"]
-
-
-@njit(**JIT_OPTIONS)
-def _scalar_stride(apex, ctrl, phys, rtol, atol, t_max, out):
-    """A stride whose every stance step is the scalar integrator's (``rk_step`` and
-    ``error_norm``, on contiguous arrays, no lanes), with the stance's own acceptance and
-    events (``stance_after``): the kernel before the lanes."""
-    y, p = np.empty(6), np.empty(dyn.N_PARAMS)
-    K, F, tmp = workspace(6, dyn.N_AUX)
-    y_new, f, g_old, g_new = np.empty(6), np.empty(6), np.empty(3), np.empty(3)
-    if not stride_touchdown(apex, ctrl, phys, out, y, p, K):
-        return 1  # no_touchdown
-    st = stance_begin(y, p, out[X_TOE], K, f, g_old)
-    while True:
-        go, st = stance_next(st, t_max)
-        if not go:
-            break
-        h = st[S_H]
-        rk_step(dyn.stance_rhs_events, st[S_T], y, f, h, p, K, y_new, tmp, 6)
-        done, st = stance_after(error_norm(K, h, y, y_new, rtol, atol, 6), y, y_new, f, p, K,
-                                F, tmp, g_old, g_new, st, out)
-        if done:
-            break
-    return stride_finish(stance_end(out, st, p[dyn.P_R0]), out, p)
-
-
-def test_lanes_give_the_scalar_integrators_strides(embedded):
-    # the vectorized step (and its scalar fallback where a stage's pitch leaves the series)
-    # against the scalar step, over whole strides of both models with every event
-    apex, ctrl = mixed_points(300, seed=8)
-    phys = np.asarray(embedded.physical(), dtype=float)
-    tol = Tolerances()
-    out, status = apex_map_batch(apex, ctrl, phys, tol)
-    ref = np.empty_like(out)
-    for i in range(len(apex)):
-        assert _scalar_stride(apex[i], ctrl[i], phys, tol.rtol, tol.atol, tol.t_max,
-                              ref[i]) == status[i]
-    np.testing.assert_array_equal(out, ref)
-    assert np.sum(status == 0) > 100
 
 
 def mixed_points(n, seed):

@@ -10,9 +10,9 @@ bottom event (rdot_v >= 0) (NOTES §3). x is in the world frame, with the starti
 
 The stances of a batch run four at a time, each step of all four at once in vector registers
 (``tslip.lanes``, ``run_rows``); a stride is the same bit for bit in any lane and alone
-(``apex_map_point``, lane 0 of a batch of one). The step of a stance is cut into
-``stance_next`` (its size), the step itself, and ``stance_after`` (acceptance, events, the next
-size), with the stance's scalars in a tuple (``STANCE_STATE``).
+(``apex_map_point``, whose stance takes the scalar step, ``_stance``). The step of a stance is
+cut into ``stance_next`` (its size), the step itself, and ``stance_after`` (acceptance, events,
+the next size), with the stance's scalars in a tuple (``STANCE_STATE``).
 
 ``apex_map_batch`` is the array API the later stages use; ``apex_map`` wraps one point.
 """
@@ -296,16 +296,17 @@ def stance_end(out, st, r0):
 
 @jit
 def make_workspace():
-    """Scratch arrays of a batch of strides (``run_rows``) or of one (``apex_map_point``),
-    allocated once: the lanes' buffer (``tslip.lanes``), each lane's dense output, scratch,
-    event values and stance state, and one step's contiguous arrays."""
+    """Scratch arrays of strides, allocated once: those of one stance integrated alone (the
+    stages K, dense output, scratch, y_new, f, event values, y, p; ``apex_map_point``, and a
+    lane's step taken again the scalar way), then the lanes' (``run_rows``: their buffer
+    (``tslip.lanes``), each lane's dense output, scratch, event values and stance state, the row
+    in each lane)."""
+    K, F, tmp = workspace(_N, dyn.N_AUX)  # K[12] also carries the event columns
     n_lanes = lanes.LANES
-    return (lanes.buffer(), np.empty((n_lanes, INTERPOLATOR_POWER, _N)), np.empty((n_lanes, _N)),
-            np.empty((n_lanes, 3)), np.empty((n_lanes, 3)), np.zeros((n_lanes, N_STANCE_STATE)),
-            np.full(n_lanes, -1), workspace(_N, dyn.N_AUX)[0], np.empty(_N), np.empty(_N),
-            np.empty(_N), np.empty(dyn.N_PARAMS), np.zeros(1, dtype=np.int64),
-            np.empty(1, dtype=np.int8), np.empty((1, 4)), np.empty((1, N_CONTROLS)),
-            np.empty((1, N_FIELDS)))
+    return (K, F, tmp, np.empty(_N), np.empty(_N), np.empty(3), np.empty(3), np.empty(_N),
+            np.empty(dyn.N_PARAMS), lanes.buffer(), np.empty((n_lanes, INTERPOLATOR_POWER, _N)),
+            np.empty((n_lanes, _N)), np.empty((n_lanes, 3)), np.empty((n_lanes, 3)),
+            np.zeros((n_lanes, N_STANCE_STATE)), np.full(n_lanes, -1))
 
 
 @jit
@@ -316,7 +317,7 @@ def fall_side(out, ws):
     (alpha above), 0 if its stance did not fall."""
     if out[_F_OUTCOME] != FALLS:
         return 0
-    return 1 if lanes.views(ws[0])[1][0, 0] > 0.0 else -1  # lane 0's x
+    return 1 if ws[7][0] > 0.0 else -1
 
 
 @jit
@@ -380,20 +381,37 @@ def stride_finish(outcome, out, p):
 
 
 @jit
+def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
+    """Integrate one stance alone from touchdown state y (toe frame): the scalar step
+    (``rk_step``, ``error_norm``) where ``run_rows`` takes the lanes' (the same bits; a single
+    stride is faster so than in one of four lanes). Fills out, returns the status."""
+    K, F, tmp, y_new, f, g_old, g_new = ws[:7]
+    st = stance_begin(y, p, x_toe, K, f, g_old)
+    while True:
+        go, st = stance_next(st, t_max)
+        if not go:
+            break
+        h = st[S_H]
+        rk_step(dyn.stance_rhs_events, st[S_T], y, f, h, p, K, y_new, tmp, _N)
+        done, st = stance_after(error_norm(K, h, y, y_new, rtol, atol, _N), y, y_new, f, p,
+                                K, F, tmp, g_old, g_new, st, out)
+        if done:
+            break
+    return stance_end(out, st, p[dyn.P_R0])
+
+
+@jit
 def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     """One stride from apex (z, xdot, theta, thetadot) with controls ``ctrl`` (see CONTROLS).
 
     ``phys`` is (m, J, g, d_hip, r0, k), ``ws`` from ``make_workspace``. Fills ``out``
-    (N_FIELDS, NaN where not reached) and returns the status code. (``run_rows`` on one row,
-    copied into the workspace's row: its stance runs in lane 0.)
+    (N_FIELDS, NaN where not reached) and returns the status code: the stride ``run_rows``
+    gives in any lane, bit for bit.
     """
-    one_row, one_status, one_apex, one_ctrl, one_out = ws[12:]
-    one_apex[0, :] = apex
-    one_ctrl[0, :] = ctrl
-    run_rows(one_apex, one_ctrl, phys, rtol, atol, t_max, one_row,
-             ctrl[dyn.C_MODEL] == dyn.MODEL_CPP, one_out, one_status, ws)
-    out[:] = one_out[0]
-    return one_status[0]
+    y, p = ws[7], ws[8]
+    if not stride_touchdown(apex, ctrl, phys, out, y, p, ws[0]):
+        return NO_TOUCHDOWN
+    return stride_finish(_stance(y, p, out[_F_XTOE], rtol, atol, t_max, out, ws), out, p)
 
 
 @jit
@@ -441,7 +459,7 @@ def run_rows(apex, ctrl, phys, rtol, atol, t_max, rows, cpp, out, status, ws):
     length and its rate (from the lanes' step) and the hip height (set here), so the per-step
     event checks need no further evaluation of the leg geometry.
     """
-    W, F, TMP, G_OLD, G_NEW, S, row_of, K_c, y_c, f_c, yn_c, p_c = ws[:12]
+    K_c, _, _, yn_c, f_c, _, _, y_c, p_c, W, F, TMP, G_OLD, G_NEW, S, row_of = ws
     n_lanes = lanes.LANES
     K, Y, Y_NEW, FY, P, H, ERR, SERIES = lanes.views(W)
     row_of[:] = -1
