@@ -47,8 +47,8 @@ def main() -> None:
         f"- {os.cpu_count()} cores ({cpu}), {mem / 1024 / 1024:.0f} GiB memory, no GPU",
         f"- Python {platform.python_version()}, numpy {numpy.__version__}, scipy "
         f"{scipy.__version__}, numba {numba.__version__}",
-        f"- tslip at git {rev}; numba kernels already cached (a first compile adds about a "
-        "minute)", *[f"- {note}" for note in args.note],
+        f"- tslip at git {rev}; numba kernels already cached (a first compile adds about two "
+        "minutes)", *[f"- {note}" for note in args.note],
         "", "## Wall time per stage (n_jobs = 2)", "", "| stage | wall time [s] | result |",
         "|---|---:|---|"]
     lines += [f"| {s['name']} | {s['seconds']:.1f} | {s['detail']} |" for s in stages]
