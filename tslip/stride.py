@@ -286,12 +286,14 @@ def stance_after(err, y, y_new, f, p, K, F, tmp, g_old, g_new, st, out):
 
 
 @inline
-def stance_end(out, st, r0):
-    """The stance's compressions and right-hand-side count into out; returns its status."""
+def stance_end(out, st, p):
+    """The stance's compressions and right-hand-side count into out, then the ascent
+    (``stride_finish``); returns the stride's status."""
+    r0 = p[dyn.P_R0]
     out[_F_CV] = (out[_TDV] - st[S_RV_MIN]) / out[_TDV]
     out[_F_C] = (r0 - st[S_R_MIN]) / r0
     out[_F_NRHS] = st[S_NFEV]
-    return int(st[S_STATUS])
+    return stride_finish(int(st[S_STATUS]), out, p)
 
 
 @jit
@@ -382,9 +384,10 @@ def stride_finish(outcome, out, p):
 
 @jit
 def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
-    """Integrate one stance alone from touchdown state y (toe frame): the scalar step
-    (``rk_step``, ``error_norm``) where ``run_rows`` takes the lanes' (the same bits; a single
-    stride is faster so than in one of four lanes). Fills out, returns the status."""
+    """Integrate one stance alone from touchdown state y (toe frame), then the ascent: the
+    scalar step (``rk_step``, ``error_norm``) where ``run_rows`` takes the lanes' (the same
+    bits; alone, a stride runs faster so than in one of four lanes). Fills out, returns the
+    stride's status."""
     K, F, tmp, y_new, f, g_old, g_new = ws[:7]
     st = stance_begin(y, p, x_toe, K, f, g_old)
     while True:
@@ -397,7 +400,7 @@ def _stance(y, p, x_toe, rtol, atol, t_max, out, ws):
                                 K, F, tmp, g_old, g_new, st, out)
         if done:
             break
-    return stance_end(out, st, p[dyn.P_R0])
+    return stance_end(out, st, p)
 
 
 @jit
@@ -411,7 +414,7 @@ def apex_map_point(apex, ctrl, phys, rtol, atol, t_max, out, ws):
     y, p = ws[7], ws[8]
     if not stride_touchdown(apex, ctrl, phys, out, y, p, ws[0]):
         return NO_TOUCHDOWN
-    return stride_finish(_stance(y, p, out[_F_XTOE], rtol, atol, t_max, out, ws), out, p)
+    return _stance(y, p, out[_F_XTOE], rtol, atol, t_max, out, ws)
 
 
 @jit
@@ -477,7 +480,7 @@ def run_rows(apex, ctrl, phys, rtol, atol, t_max, rows, cpp, out, status, ws):
                     _keep_state(S, l, st)
                     if go:
                         break
-                    status[i] = stride_finish(stance_end(out[i], st, p_l[dyn.P_R0]), out[i], p_l)
+                    status[i] = stance_end(out[i], st, p_l)
                     row_of[l] = -1
                 if taken == rows.size:
                     break
@@ -517,7 +520,7 @@ def run_rows(apex, ctrl, phys, rtol, atol, t_max, rows, cpp, out, status, ws):
                                     G_NEW[l], st, out[i])
             _keep_state(S, l, st)
             if done:
-                status[i] = stride_finish(stance_end(out[i], st, p_l[dyn.P_R0]), out[i], p_l)
+                status[i] = stance_end(out[i], st, p_l)
                 row_of[l] = -1
 
 
